@@ -1,0 +1,168 @@
+"""Force closure and the grasp quality ``Q`` (Ferrari-Canny, L1 over primitive wrenches).
+
+``Q`` is the distance from the origin to the nearest facet of the convex hull of the grasp's
+primitive wrenches, computed with Qhull. ``Q <= 0`` means not force closure. Degenerate input
+(too few wrenches, wrenches in a lower-dimensional subspace) is reported as "not force closure"
+with the reason, never as a crash.
+
+A second, independent method decides force closure by linear programming (HiGHS): the origin is
+interior to ``CH(W)`` iff ``W`` spans the wrench space and some strictly positive convex
+combination of the wrenches is zero. :func:`lp_force_closure` solves many such problems in one
+block-diagonal LP.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, QhullError
+
+from . import defaults
+
+__all__ = ["GraspHull", "grasp_hull", "grasp_quality", "lp_force_closure", "qualities"]
+
+
+@dataclass(frozen=True, eq=False)
+class GraspHull:
+    """Convex hull of a grasp's primitive wrenches, with ownership and facet incidence."""
+
+    wrenches: np.ndarray
+    """``(k, w)`` float: the primitive wrenches."""
+    owner: np.ndarray
+    """``(k,)`` int: the finger (grasp position) each wrench belongs to."""
+    quality: float
+    """``Q``: distance from the origin to the nearest facet; ``<= 0`` when not force closure."""
+    force_closure: bool
+    """Whether the origin is strictly inside the hull."""
+    reason: str
+    """Why the grasp is not force closure (empty when it is)."""
+    normals: np.ndarray
+    """``(F, w)`` float: outward unit facet normals ``a_k`` (duplicates merged)."""
+    offsets: np.ndarray
+    """``(F,)`` float: facet plane offsets ``b_k``, with ``a_k . x <= b_k`` inside."""
+    incidence: np.ndarray
+    """``(F, k)`` bool: wrench lies on the facet's plane (within tolerance)."""
+    vertices: np.ndarray
+    """``(V,)`` int: indices of the wrenches that are hull vertices (extreme points)."""
+
+    @property
+    def n_facets(self) -> int:
+        """Number of distinct facets ``F``."""
+        return int(self.normals.shape[0])
+
+
+def _empty(wr, owner, reason, quality=0.0) -> GraspHull:
+    w = wr.shape[1]
+    return GraspHull(
+        wr, owner, float(quality), False, reason, np.zeros((0, w)), np.zeros(0),
+        np.zeros((0, len(wr)), bool), np.zeros(0, np.int64),
+    )
+
+
+def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> GraspHull:
+    """Hull, quality and facet structure of a set of wrenches.
+
+    Args:
+        wrenches: ``(k, w)`` primitive wrenches.
+        owner: ``(k,)`` finger index per wrench (default: all 0).
+        facet_tol: distance under which a wrench counts as lying on a facet plane.
+
+    Returns:
+        A :class:`GraspHull`; for degenerate input it has no facets, ``quality`` 0 and a reason.
+    """
+    wr = np.asarray(wrenches, dtype=float)
+    k, w = wr.shape
+    own = np.zeros(k, np.int64) if owner is None else np.asarray(owner, np.int64)
+    if not np.all(np.isfinite(wr)):
+        return _empty(wr, own, "wrenches contain NaN or infinity")
+    if k < w + 1:
+        return _empty(wr, own, f"{k} primitive wrenches cannot enclose the origin in {w}D (need > {w})")
+    scale = float(np.max(np.linalg.norm(wr, axis=1)))
+    rank = int(np.linalg.matrix_rank(wr, tol=1e-10 * max(scale, 1e-300)))
+    if rank < w:
+        return _empty(wr, own, f"wrenches span only {rank} of {w} wrench dimensions (too few or degenerate contacts)")
+    try:
+        hull = ConvexHull(wr)
+    except QhullError as exc:
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else "Qhull failed"
+        return _empty(wr, own, f"degenerate wrench set: {msg}")
+    eq = hull.equations
+    # merge the triangulated pieces of one facet
+    key = np.round(eq / max(facet_tol, 1e-12) / 1e3) if facet_tol > 0 else eq
+    _, first = np.unique(key, axis=0, return_index=True)
+    eq = eq[np.sort(first)]
+    normals, offsets = eq[:, :w], -eq[:, w]
+    quality = float(offsets.min())
+    dist = wr @ normals.T - offsets  # (k, F), <= 0 inside
+    incidence = (np.abs(dist) <= facet_tol * max(scale, 1.0)).T
+    fc = quality > facet_tol * max(scale, 1.0)
+    return GraspHull(
+        wr, own, quality, bool(fc), "" if fc else "the origin is not strictly inside the wrench hull",
+        normals, offsets, incidence, np.asarray(hull.vertices, np.int64),
+    )
+
+
+def grasp_quality(wrenches) -> float:
+    """``Q`` of a wrench set (see :func:`grasp_hull`): ``<= 0`` when not force closure."""
+    wr = np.asarray(wrenches, dtype=float)
+    k, w = wr.shape
+    if k < w + 1 or not np.all(np.isfinite(wr)):
+        return 0.0
+    try:
+        hull = ConvexHull(wr)
+    except QhullError:
+        return 0.0
+    return float(-hull.equations[:, -1].max())
+
+
+def qualities(wrench_sets) -> np.ndarray:
+    """``Q`` of each of ``B`` wrench sets given as a ``(B, k, w)`` array."""
+    ws = np.asarray(wrench_sets, dtype=float)
+    return np.array([grasp_quality(x) for x in ws])
+
+
+def lp_force_closure(wrench_sets, tol: float = defaults.LP_FC_TOL) -> tuple[np.ndarray, np.ndarray]:
+    """Force closure of ``B`` wrench sets by linear programming, in one HiGHS solve.
+
+    For each set, ``max t`` s.t. ``W^T lambda = 0``, ``sum(lambda) = 1``, ``lambda_j >= t``.
+    The set is force closure iff ``t* > tol`` and the wrenches span the wrench space.
+
+    Args:
+        wrench_sets: ``(B, k, w)`` array, or ``(k, w)`` for one set.
+        tol: margin above which ``t*`` counts as positive.
+
+    Returns:
+        ``(force_closure (B,) bool, margin (B,) float)`` where margin is ``t*``.
+    """
+    ws = np.asarray(wrench_sets, dtype=float)
+    if ws.ndim == 2:
+        ws = ws[None]
+    B, k, w = ws.shape
+    nv = k + 1  # lambda (k) and t per block
+    # equality block: [W^T 0; 1^T 0]
+    blk_eq = np.zeros((B, w + 1, nv))
+    blk_eq[:, :w, :k] = np.transpose(ws, (0, 2, 1))
+    blk_eq[:, w, :k] = 1.0
+    A_eq = sp.block_diag(list(blk_eq), format="csr")
+    b_eq = np.tile(np.r_[np.zeros(w), 1.0], B)
+    blk_ub = np.hstack([-np.eye(k), np.ones((k, 1))])  # t - lambda_j <= 0
+    A_ub = sp.kron(sp.eye(B), sp.csr_matrix(blk_ub), format="csr")
+    b_ub = np.zeros(B * k)
+    c = np.zeros(B * nv)
+    c[k::nv] = -1.0
+    # lambda may go negative (bounded) so that every block stays feasible; t* > 0 still
+    # certifies a strictly positive combination.
+    bounds = np.tile(np.array([[-1e3, 1e3]] * k + [[-1.0, 1.0]]), (B, 1))
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
+    if res.status == 0:
+        margin = np.asarray(res.x[k::nv], dtype=float)
+    elif B > 1:  # some block is infeasible (degenerate wrenches): solve them one by one
+        margin = np.concatenate([lp_force_closure(x[None], tol)[1] for x in ws])
+    else:
+        margin = np.full(1, -np.inf)
+    ranks = np.linalg.matrix_rank(ws) if B else np.zeros(0, int)
+    fc = (margin > tol) & (ranks >= w)
+    return fc, margin

@@ -1,0 +1,59 @@
+"""Exception types of reach-icr.
+
+Every error that a user can cause derives from :class:`ReachICRError`, so a caller can catch one
+type. Each subclass names one problem, and its message says what was wrong and how to fix it.
+Several also derive from the matching built-in (``ValueError``, ``FileNotFoundError``...) so that
+generic handlers keep working.
+"""
+
+from __future__ import annotations
+
+
+class ReachICRError(Exception):
+    """Root of every error raised by reach-icr for bad input or an impossible request."""
+
+
+# --- parameters and indices -------------------------------------------------------------------
+class InvalidParameterError(ReachICRError, ValueError):
+    """A numeric or named parameter is out of range (``mu < 0``, ``alpha`` not in (0, 1], ...)."""
+
+
+class NonFiniteInputError(ReachICRError, ValueError):
+    """An array given by the caller contains NaN or infinity."""
+
+
+class GraspIndexError(ReachICRError, IndexError):
+    """A grasp names a point index that is out of range or repeated."""
+
+
+# --- objects ----------------------------------------------------------------------------------
+class UnknownObjectError(ReachICRError, KeyError):
+    """An object name is neither a built-in nor an existing mesh file."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+class MeshLoadError(ReachICRError, OSError):
+    """A mesh file is missing, unreadable, empty or of an unknown format."""
+
+
+class DegenerateMeshError(ReachICRError, ValueError):
+    """A mesh has no faces, or no face of positive area, or too few points to grasp."""
+
+
+class NotWatertightError(ReachICRError, ValueError):
+    """A mesh is not closed, and the caller asked for a watertight one (``strict=True``)."""
+
+
+# --- grasps -----------------------------------------------------------------------------------
+class NotForceClosureError(ReachICRError, ValueError):
+    """The initial grasp given to ICR computation is not force closure."""
+
+
+class NoGraspFoundError(ReachICRError, RuntimeError):
+    """A search (random initial grasp, palm poses) found no force-closure grasp."""
+
+
+class ReachICRWarning(UserWarning):
+    """Warning category for recoverable input problems (repaired meshes, several bodies...)."""
