@@ -1,0 +1,471 @@
+"""Independent contact regions: Algorithm 1 of the seed paper with three inclusion tests.
+
+Given a force-closure grasp with quality ``Q0`` and ``r = alpha * Q0``, each facet ``k`` of the
+wrench hull ``CH(W)`` (outward unit normal ``a_k``) gives a shifted plane; a wrench ``w`` lies
+beyond it when ``a_k . w >= r``. Region ``i`` grows by breadth-first search over the neighbour
+graph from the initial contact ``p_i``, through accepted points only. A point is accepted by:
+
+``paper``
+    the seed paper's Algorithm 2: for every facet touching a wrench of finger ``i``, *some*
+    primitive wrench of the point lies beyond it. Not sound in general
+    (``shared/design/soundness.md``); audit it.
+``vertex``
+    for every hull vertex ``v`` owned by finger ``i``, *one* primitive wrench of the point lies
+    beyond all facets incident to ``v`` at once. Sound: the normal cones of the vertices cover
+    every direction, so every placement's hull contains the ball of radius ``r``.
+``convex``
+    like ``vertex``, but a *convex combination* of the point's primitive wrenches may serve each
+    vertex. Sound for the same reason (the combination lies in the placement's hull) and never
+    smaller than ``vertex``. Decided exactly: single wrenches and pairs in closed form, the
+    rest by one block-diagonal HiGHS LP per growth wave, whose solution is re-checked.
+
+Every result can audit itself (:meth:`ICRResult.audit`): finger placements are drawn from the
+regions (all of them when few enough), their quality is computed with Qhull and their force
+closure re-decided by linear programming.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from itertools import combinations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.optimize import linprog
+
+from . import defaults
+from .closure import GraspHull, grasp_hull, grasp_quality, lp_force_closure
+from .errors import InvalidParameterError, NoGraspFoundError, NotForceClosureError
+from .wrenches import WrenchSet
+
+__all__ = [
+    "Audit",
+    "ICRResult",
+    "audit_regions",
+    "check_alpha",
+    "compute_icr",
+    "gather_neighbors",
+    "random_grasp",
+]
+
+
+def check_alpha(alpha) -> float:
+    """Validate ``alpha`` in (0, 1].
+
+    Raises:
+        InvalidParameterError: not a number in (0, 1].
+    """
+    try:
+        a = float(alpha)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"alpha must be a number in (0, 1], got {alpha!r}") from None
+    if not (np.isfinite(a) and 0 < a <= 1):
+        raise InvalidParameterError(f"alpha must be in (0, 1], got {alpha}")
+    return a
+
+
+def gather_neighbors(indptr: np.ndarray, indices: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """All neighbours of ``nodes`` in a CSR graph (with repeats), without a Python loop."""
+    starts, ends = indptr[nodes], indptr[nodes + 1]
+    lengths = ends - starts
+    total = int(lengths.sum())
+    if total == 0:
+        return np.zeros(0, np.int64)
+    offs = np.repeat(starts - np.cumsum(lengths) + lengths, lengths)
+    return indices[offs + np.arange(total)]
+
+
+# ---------------------------------------------------------------------------------------------
+# audit
+@dataclass(frozen=True)
+class Audit:
+    """Soundness audit of a region set: finger placements checked against the guarantee."""
+
+    n_checked: int
+    """Placements checked."""
+    n_combinations: int
+    """Placements the regions allow (product of region sizes)."""
+    exhaustive: bool
+    """Whether every placement was checked (else a seeded random sample)."""
+    threshold: float
+    """The promised quality ``alpha * Q0`` (0 under the ``fc`` criterion)."""
+    fc_fraction: float
+    """Fraction of checked placements that are force closure (Qhull, ``Q > 0``)."""
+    quality_fraction: float
+    """Fraction with ``Q >= threshold`` (relative slack ``QUALITY_RTOL``)."""
+    worst_quality: float
+    """Lowest ``Q`` seen."""
+    counterexamples: tuple
+    """Up to 5 ``(placement, Q)`` pairs that break the guarantee, worst first."""
+    lp_disagreements: int
+    """Placements where Qhull and the LP force-closure test disagree."""
+    seed: int
+    """Seed of the sample."""
+
+    @property
+    def sound(self) -> bool:
+        """True when every checked placement kept the guarantee."""
+        return self.quality_fraction == 1.0 and self.fc_fraction == 1.0
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict."""
+        return {
+            "n_checked": self.n_checked,
+            "n_combinations": self.n_combinations,
+            "exhaustive": self.exhaustive,
+            "threshold": self.threshold,
+            "fc_fraction": self.fc_fraction,
+            "quality_fraction": self.quality_fraction,
+            "worst_quality": self.worst_quality,
+            "counterexamples": [{"grasp": list(g), "quality": q} for g, q in self.counterexamples],
+            "lp_disagreements": self.lp_disagreements,
+            "seed": self.seed,
+        }
+
+
+def audit_regions(
+    wrench_set: WrenchSet,
+    regions,
+    threshold: float,
+    samples: int = defaults.AUDIT_SAMPLES,
+    seed: int = defaults.SEED,
+    exhaustive_limit: int = defaults.AUDIT_EXHAUSTIVE_LIMIT,
+    rtol: float = defaults.QUALITY_RTOL,
+    lp_check: bool = True,
+) -> Audit:
+    """Audit finger placements drawn from ``regions`` (one index array per finger).
+
+    Args:
+        wrench_set: primitive wrenches of the object.
+        regions: sequence of ``n`` int arrays.
+        threshold: the promised quality (``alpha * Q0``; 0 for plain force closure).
+        samples: placements drawn when there are more than ``exhaustive_limit``.
+        seed: seed of the sample.
+        exhaustive_limit: enumerate every placement up to this many.
+        rtol: relative slack on ``threshold``.
+        lp_check: also decide force closure by LP and count disagreements with Qhull.
+    """
+    regs = [np.asarray(r, np.int64) for r in regions]
+    sizes = [len(r) for r in regs]
+    total = int(np.prod([int(s) for s in sizes], dtype=object))
+    rng = np.random.default_rng(seed)
+    if total <= exhaustive_limit:
+        grid = np.indices(sizes).reshape(len(sizes), -1).T
+        exhaustive = True
+    else:
+        grid = np.column_stack([rng.integers(0, s, size=samples) for s in sizes])
+        exhaustive = False
+    combos = np.column_stack([regs[i][grid[:, i]] for i in range(len(regs))])
+    ws = wrench_set.wrenches[combos].reshape(len(combos), -1, wrench_set.wrench_dim)
+    q = np.array([grasp_quality(x) for x in ws])
+    fc_hull = q > defaults.FACET_TOL
+    disagreements = 0
+    if lp_check and len(ws):
+        chunk = 256
+        fc_lp = np.concatenate([lp_force_closure(ws[s : s + chunk])[0] for s in range(0, len(ws), chunk)])
+        # placements with coinciding fingers or |Q| at round-off are not counted as disagreements
+        clear = np.abs(q) > 1e-7
+        disagreements = int(np.sum((fc_lp != fc_hull) & clear))
+    ok = q >= threshold * (1 - rtol) - 1e-12
+    bad = np.flatnonzero(~ok)
+    worst = bad[np.argsort(q[bad])][: defaults.AUDIT_MAX_COUNTEREXAMPLES]
+    n = max(len(q), 1)
+    return Audit(
+        n_checked=len(q),
+        n_combinations=total,
+        exhaustive=exhaustive,
+        threshold=float(threshold),
+        fc_fraction=float(fc_hull.sum() / n),
+        quality_fraction=float(ok.sum() / n),
+        worst_quality=float(q.min()) if len(q) else float("nan"),
+        counterexamples=tuple((tuple(int(x) for x in combos[j]), float(q[j])) for j in worst),
+        lp_disagreements=disagreements,
+        seed=int(seed),
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# result
+@dataclass(frozen=True, eq=False)
+class ICRResult:
+    """Independent contact regions around one initial grasp."""
+
+    wrench_set: WrenchSet
+    """Primitive wrenches the regions were computed with (object and contact model)."""
+    grasp: np.ndarray
+    """``(n,)`` int: initial contact point per finger."""
+    quality: float
+    """``Q0``: quality of the initial grasp."""
+    alpha: float
+    """Regions guarantee ``Q >= alpha * Q0``."""
+    test: str
+    """Inclusion test used: ``paper``, ``vertex`` or ``convex``."""
+    regions: tuple
+    """``n`` sorted int arrays: the point indices of each finger's region."""
+    hull: GraspHull = field(repr=False)
+    """Hull of the initial grasp's wrenches."""
+    timing_s: dict = field(default_factory=dict)
+    """Seconds: ``hull`` (hull and planes), ``growth``, ``icr`` (their sum, per grasp)."""
+    tests_run: int = 0
+    """Point inclusion tests evaluated during growth."""
+
+    @property
+    def sizes(self) -> tuple:
+        """Number of points per region."""
+        return tuple(len(r) for r in self.regions)
+
+    @property
+    def volume(self) -> int:
+        """Product of the region sizes (placements the regions allow)."""
+        return int(np.prod([int(s) for s in self.sizes], dtype=object))
+
+    @property
+    def threshold(self) -> float:
+        """``alpha * Q0``."""
+        return self.alpha * self.quality
+
+    @property
+    def sound_by_construction(self) -> bool:
+        """Whether the inclusion test carries a proof (``vertex``, ``convex``)."""
+        return self.test in ("vertex", "convex")
+
+    def audit(self, samples: int = defaults.AUDIT_SAMPLES, seed: int = defaults.SEED, **kw) -> Audit:
+        """Audit the regions against ``Q >= alpha * Q0`` (see :func:`audit_regions`)."""
+        return audit_regions(self.wrench_set, self.regions, self.threshold, samples, seed, **kw)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict with ``grasp``, ``quality``, ``alpha``, ``test``, ``regions``,
+        ``volume`` and ``timing_s``."""
+        return {
+            "grasp": self.grasp.tolist(),
+            "quality": self.quality,
+            "alpha": self.alpha,
+            "test": self.test,
+            "regions": [r.tolist() for r in self.regions],
+            "volume": self.volume,
+            "timing_s": dict(self.timing_s),
+        }
+
+
+# ---------------------------------------------------------------------------------------------
+# inclusion tests
+@dataclass(frozen=True, eq=False)
+class _FingerPlanes:
+    normals: np.ndarray  # (K, w) facets touching the finger
+    v_cols: np.ndarray  # concatenated column indices (into normals) of each vertex's facets
+    v_starts: np.ndarray  # (V,) reduceat offsets into v_cols
+    v_lists: tuple  # per vertex: column indices
+
+
+def _finger_planes(hull: GraspHull, finger: int) -> _FingerPlanes:
+    own = hull.owner == finger
+    touching = np.flatnonzero(hull.incidence[:, own].any(axis=1))
+    col_of = -np.ones(hull.n_facets, np.int64)
+    col_of[touching] = np.arange(len(touching))
+    verts = hull.vertices[own[hull.vertices]]
+    lists = tuple(col_of[np.flatnonzero(hull.incidence[:, v])] for v in verts)
+    lens = np.array([len(x) for x in lists], np.int64)
+    starts = np.concatenate([[0], np.cumsum(lens)[:-1]]).astype(np.int64)
+    cols = np.concatenate(lists) if lists else np.zeros(0, np.int64)
+    return _FingerPlanes(hull.normals[touching], cols, starts, lists)
+
+
+def _vertex_margins(S: np.ndarray, fp: _FingerPlanes) -> np.ndarray:
+    """``min_{k in F_v} S[..., k]`` per vertex: ``(..., V)``."""
+    return np.minimum.reduceat(S[..., fp.v_cols], fp.v_starts, axis=-1)
+
+
+def _convex_undecided(S, fp, r, cand_b, cand_v):
+    """Decide (point, vertex) pairs that need a convex combination. Returns bool per pair."""
+    out = np.zeros(len(cand_b), bool)
+    m = S.shape[1]
+    # pairs of primitive wrenches in closed form
+    groups = {}
+    for idx, v in enumerate(cand_v):
+        groups.setdefault(int(v), []).append(idx)
+    pairs = np.array(list(combinations(range(m), 2)), np.int64)
+    lp_items = []
+    for v, idxs in groups.items():
+        idxs = np.asarray(idxs)
+        G = S[cand_b[idxs]][:, :, fp.v_lists[v]] - r  # (P, m, K_v)
+        g1, g2 = G[:, pairs[:, 0], :], G[:, pairs[:, 1], :]  # (P, npairs, K_v)
+        # theta*g1 + (1-theta)*g2 >= 0  <=>  theta*(g1-g2) >= -g2
+        d = g1 - g2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = -g2 / d
+        lo = np.where(d > 0, bound, -np.inf).max(axis=2)
+        hi = np.where(d < 0, bound, np.inf).min(axis=2)
+        flat_ok = np.where(d == 0, g2 >= 0, True).all(axis=2)
+        lo, hi = np.maximum(lo, 0.0), np.minimum(hi, 1.0)
+        ok = ((lo <= hi) & flat_ok).any(axis=1)
+        out[idxs[ok]] = True
+        for j in idxs[~ok]:
+            lp_items.append((j, G[np.searchsorted(idxs, j)]))
+    if not lp_items or m <= 2:
+        return out
+    # the rest: one block-diagonal LP, max s_b s.t. G_b^T lambda_b >= s_b, lambda_b in simplex
+    blocks_ub, blocks_eq, nvar = [], [], m + 1
+    for _, G in lp_items:
+        blocks_ub.append(np.hstack([-G.T, np.ones((G.shape[1], 1))]))
+        blocks_eq.append(np.r_[np.ones(m), 0.0][None, :])
+    A_ub = sp.block_diag(blocks_ub, format="csr")
+    A_eq = sp.block_diag(blocks_eq, format="csr")
+    B = len(lp_items)
+    c = np.zeros(B * nvar)
+    c[m::nvar] = -1.0
+    bounds = np.tile(np.array([[0.0, 1.0]] * m + [[-1e3, 1.0]]), (B, 1))
+    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(A_ub.shape[0]), A_eq=A_eq, b_eq=np.ones(B),
+                  bounds=bounds, method="highs")
+    if res.status != 0:
+        return out
+    x = res.x.reshape(B, nvar)
+    for (j, G), row in zip(lp_items, x):
+        lam = np.clip(row[:m], 0.0, None)
+        lam = lam / lam.sum()
+        if float((lam @ G).min()) >= -1e-12:  # re-check the certificate itself
+            out[j] = True
+    return out
+
+
+def _include(test: str, W: np.ndarray, fp: _FingerPlanes, r: float) -> np.ndarray:
+    """Inclusion test of a batch of points with primitive wrenches ``W (B, m, w)``."""
+    if len(W) == 0:
+        return np.zeros(0, bool)
+    S = W @ fp.normals.T  # (B, m, K)
+    if test == "paper":
+        return (S >= r).any(axis=1).all(axis=1)
+    per_vertex = (_vertex_margins(S, fp) >= r).any(axis=1)  # (B, V)
+    if test == "vertex" or per_vertex.all():
+        return per_vertex.all(axis=1)
+    # convex: a facet of F_v that no primitive wrench reaches rules vertex v out at once
+    reachable = _vertex_margins(S.max(axis=1), fp) >= r  # (B, V)
+    undecided = ~per_vertex & reachable
+    if undecided.any():
+        bi, vi = np.nonzero(undecided)
+        per_vertex = per_vertex.copy()
+        per_vertex[bi, vi] = _convex_undecided(S, fp, r, bi, vi)
+    return per_vertex.all(axis=1)
+
+
+# ---------------------------------------------------------------------------------------------
+def random_grasp(
+    wrench_set: WrenchSet,
+    n_fingers: int,
+    seed: int = defaults.SEED,
+    tries: int = defaults.RANDOM_GRASP_TRIES,
+    candidates=None,
+) -> np.ndarray:
+    """A random force-closure grasp: distinct points drawn uniformly until ``Q > 0``.
+
+    Args:
+        wrench_set: primitive wrenches of the object.
+        n_fingers: number of contacts.
+        seed: random seed (the draw is reproducible).
+        tries: draws before giving up.
+        candidates: optional sequence of ``n_fingers`` index arrays to draw each finger from.
+
+    Raises:
+        NoGraspFoundError: no force-closure grasp in ``tries`` draws.
+    """
+    n = int(n_fingers)
+    N = wrench_set.obj.n_points
+    if n < 2 or n > N:
+        raise InvalidParameterError(f"fingers must be between 2 and {N}, got {n_fingers}")
+    rng = np.random.default_rng(seed)
+    for _ in range(int(tries)):
+        if candidates is None:
+            g = rng.choice(N, size=n, replace=False)
+        else:
+            g = np.array([rng.choice(np.asarray(c)) for c in candidates])
+            if len(np.unique(g)) < n:
+                continue
+        if grasp_quality(wrench_set.of(g)) > defaults.FACET_TOL:
+            return g.astype(np.int64)
+    raise NoGraspFoundError(
+        f"no force-closure {n}-finger grasp on '{wrench_set.obj.name}' in {tries} random draws; "
+        "raise mu, or give a grasp with --grasp"
+    )
+
+
+def compute_icr(
+    wrench_set: WrenchSet,
+    grasp,
+    alpha: float = defaults.ALPHA,
+    test: str = defaults.TEST,
+    candidate_mask=None,
+    facet_tol: float = defaults.FACET_TOL,
+) -> ICRResult:
+    """Independent contact regions around a force-closure grasp (Algorithm 1).
+
+    Args:
+        wrench_set: primitive wrenches of the object (:func:`~reach_icr.primitive_wrenches`).
+        grasp: ``n`` distinct point indices, one per finger.
+        alpha: minimum quality of the regions as a fraction of ``Q0``, in (0, 1].
+        test: inclusion test, ``paper``, ``vertex`` (default, sound) or ``convex`` (sound).
+        candidate_mask: optional ``(n, N)`` bool: points each finger may use (reachability).
+            Points outside the mask never enter, nor are grown through.
+        facet_tol: plane-incidence tolerance of the hull.
+
+    Returns:
+        An :class:`ICRResult`.
+
+    Raises:
+        GraspIndexError: bad indices. InvalidParameterError: bad ``alpha``/``test``/mask.
+        NotForceClosureError: the initial grasp is not force closure.
+    """
+    obj = wrench_set.obj
+    g = obj.check_indices(grasp)
+    a = check_alpha(alpha)
+    if test not in defaults.TESTS:
+        raise InvalidParameterError(f"unknown inclusion test '{test}': use one of {', '.join(defaults.TESTS)}")
+    n, N, m = len(g), obj.n_points, wrench_set.n_per_point
+    mask = None
+    if candidate_mask is not None:
+        mask = np.asarray(candidate_mask, dtype=bool)
+        if mask.shape != (n, N):
+            raise InvalidParameterError(f"candidate_mask must have shape ({n}, {N}), got {mask.shape}")
+        if not mask[np.arange(n), g].all():
+            bad = int(np.flatnonzero(~mask[np.arange(n), g])[0])
+            raise InvalidParameterError(f"initial contact {int(g[bad])} of finger {bad} is not in its candidate mask")
+    t0 = time.perf_counter()
+    hull = grasp_hull(wrench_set.of(g), np.repeat(np.arange(n), m), facet_tol=facet_tol)
+    if not hull.force_closure:
+        raise NotForceClosureError(
+            f"initial grasp {g.tolist()} on '{obj.name}' is not force closure (Q = {hull.quality:.3g}: "
+            f"{hull.reason}); pick other points or raise mu"
+        )
+    r = a * hull.quality
+    planes = [_finger_planes(hull, i) for i in range(n)]
+    t1 = time.perf_counter()
+    regions, tests_run = [], 0
+    W = wrench_set.wrenches
+    for i in range(n):
+        marked = np.zeros(N, bool)
+        accepted = np.zeros(N, bool)
+        frontier = g[i : i + 1]
+        marked[frontier] = True
+        while frontier.size:
+            if mask is not None:
+                frontier = frontier[mask[i, frontier]]
+            ok = _include(test, W[frontier], planes[i], r)
+            tests_run += len(frontier)
+            acc = frontier[ok]
+            accepted[acc] = True
+            nb = gather_neighbors(obj.neighbor_indptr, obj.neighbor_indices, acc)
+            nb = nb[~marked[nb]]
+            marked[nb] = True
+            frontier = np.unique(nb)
+        regions.append(np.flatnonzero(accepted))
+    t2 = time.perf_counter()
+    return ICRResult(
+        wrench_set=wrench_set,
+        grasp=g,
+        quality=float(hull.quality),
+        alpha=a,
+        test=test,
+        regions=tuple(regions),
+        hull=hull,
+        timing_s={"hull": t1 - t0, "growth": t2 - t1, "icr": t2 - t0},
+        tests_run=tests_run,
+    )
