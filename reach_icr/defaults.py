@@ -36,3 +36,36 @@ AUDIT_MAX_COUNTEREXAMPLES: int = 5
 RANDOM_GRASP_TRIES: int = 2000
 #: Seed used where the caller gives none.
 SEED: int = 0
+
+# --- hands: workspaces, reachability filter, IK, collision (reach_icr.hand ... collision) -----
+#: Joint-space samples per finger for a fingertip workspace (scrambled Sobol).
+WORKSPACE_SAMPLES: int = 20000
+#: Low-discrepancy sequence used to sample joint space: ``"sobol"`` or ``"halton"``.
+WORKSPACE_SAMPLER: str = "sobol"
+#: Filter: a tip target counts as reachable within this distance of a workspace sample [m].
+#: A hand description can override it (``[tolerances] reach``), e.g. for the unitless planar hand.
+REACH_TOLERANCE: float = 0.005
+#: Filter: workspace samples looked at around each tip target (nearest first) for the pad test.
+REACH_NEIGHBOURS: int = 32
+#: Pad cone half-angle when a finger gives none [deg].
+PAD_HALF_ANGLE_DEG: float = 60.0
+#: IK: a solution is accepted when the tip is within this distance of its target [m].
+IK_TOLERANCE: float = 1e-4
+#: IK: maximum damped-least-squares iterations per seed.
+IK_MAX_ITERATIONS: int = 100
+#: IK: damping of the damped least squares [m] (lambda in ``J^T (J J^T + lambda^2 I)^-1``).
+IK_DAMPING: float = 1e-3
+#: IK: seeds (nearest workspace samples passing the pad test) tried per point.
+IK_SEEDS: int = 3
+#: IK: largest joint step per iteration [rad or m].
+IK_MAX_STEP: float = 0.2
+#: Collision: a link other than the touching fingertip may penetrate the object this deep [m].
+LINK_PENETRATION_TOL: float = 0.001
+#: Collision: the touching fingertip may penetrate the object this deep [m].
+TIP_PENETRATION_TOL: float = 0.002
+#: Collision: pairs of links of different fingers (or a finger and the palm) that collide in
+#: at least this fraction of random hand configurations are treated as always in contact by
+#: design and skipped, like the "always colliding" pairs of an SRDF.
+ALWAYS_COLLIDING_FRACTION: float = 0.95
+#: Collision: random hand configurations used to find always-colliding pairs.
+ALWAYS_COLLIDING_SAMPLES: int = 64

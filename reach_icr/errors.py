@@ -57,3 +57,41 @@ class NoGraspFoundError(ReachICRError, RuntimeError):
 
 class ReachICRWarning(UserWarning):
     """Warning category for recoverable input problems (repaired meshes, several bodies...)."""
+
+
+# --- hands (reach_icr.hand, workspace, reach, collision) --------------------------------------
+class UnknownHandError(ReachICRError, KeyError):
+    """A hand name is neither a shipped description nor an existing ``.toml`` file."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+class HandDescriptionError(ReachICRError, ValueError):
+    """A hand description (TOML) is unreadable, malformed, or has a missing or bad value."""
+
+
+class URDFLoadError(ReachICRError, ValueError):
+    """A hand's URDF is missing or fails to parse."""
+
+
+class MissingFrameError(ReachICRError, KeyError):
+    """A hand description names a frame that the URDF does not have; lists the frames it has."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+class FingerWithoutJointsError(ReachICRError, ValueError):
+    """A finger's tip frame is not moved by any joint between it and the palm frame."""
+
+
+class UnsupportedJointError(ReachICRError, ValueError):
+    """A finger chain holds a joint that is not a 1-DoF revolute or prismatic joint."""
+
+
+class UnknownFingerError(ReachICRError, KeyError):
+    """A finger subset names a finger the hand does not have."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
