@@ -544,9 +544,7 @@ def load_hand(name_or_path, fingers=None) -> Hand:
         qidx = np.array([model.joints[j].idx_q for j in jids], dtype=np.int64)
         lower = np.asarray(model.lowerPositionLimit)[qidx].astype(float)
         upper = np.asarray(model.upperPositionLimit)[qidx].astype(float)
-        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))) or np.any(
-            upper < lower
-        ):
+        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))) or np.any(upper < lower):
             raise HandDescriptionError(
                 f"{fw}: joints {', '.join(jnames)} need finite URDF limits (lower <= upper)"
             )
