@@ -1,0 +1,56 @@
+"""reach-icr: independent contact regions for grasp planning, certified and hand-aware.
+
+The curated public API; everything else lives in the modules named after its concept
+(``objects``, ``wrenches``, ``closure``, ``regions``, ...).
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+from .closure import GraspHull, grasp_hull, grasp_quality, lp_force_closure
+from .errors import (
+    DegenerateMeshError,
+    GraspIndexError,
+    InvalidParameterError,
+    MeshLoadError,
+    NoGraspFoundError,
+    NonFiniteInputError,
+    NotForceClosureError,
+    NotWatertightError,
+    ReachICRError,
+    ReachICRWarning,
+    UnknownObjectError,
+)
+from .objects import SurfaceModel, get_object, load_mesh
+from .regions import Audit, ICRResult, audit_regions, compute_icr, random_grasp
+from .wrenches import WrenchSet, primitive_wrenches
+
+__all__ = [
+    "Audit",
+    "DegenerateMeshError",
+    "GraspHull",
+    "GraspIndexError",
+    "ICRResult",
+    "InvalidParameterError",
+    "MeshLoadError",
+    "NoGraspFoundError",
+    "NonFiniteInputError",
+    "NotForceClosureError",
+    "NotWatertightError",
+    "ReachICRError",
+    "ReachICRWarning",
+    "SurfaceModel",
+    "UnknownObjectError",
+    "WrenchSet",
+    "__version__",
+    "audit_regions",
+    "compute_icr",
+    "get_object",
+    "grasp_hull",
+    "grasp_quality",
+    "load_mesh",
+    "lp_force_closure",
+    "primitive_wrenches",
+    "random_grasp",
+]

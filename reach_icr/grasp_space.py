@@ -1,0 +1,589 @@
+"""The grasp space of a 2D contour and the optimal ICRs (Section II-C of the seed paper).
+
+For a contour with ``N`` points and ``p`` fingers the grasp space is the ``p``-dimensional array
+over point indices; cell ``(x_1, ..., x_p)`` is the grasp with finger ``i`` on point ``x_i``. A
+cell is *valid* under the criterion
+
+``quality`` (default)
+    ``Q >= alpha * Q0`` (relative slack ``QUALITY_RTOL``, as in the audits): the guarantee ICRs
+    carry;
+``fc``
+    ``Q > FACET_TOL`` (force closure), the paper's grasp space.
+
+The optimal ICRs are the largest axis-aligned box of valid cells that contains the initial grasp:
+one cyclic interval of the closed contour per finger, each containing the finger's initial point.
+Its volume is the product of the side lengths.
+
+Conventions
+-----------
+*Wrap-around.* An interval on axis ``i`` is ``s_i - a_i .. s_i + b_i`` (mod ``N``) with
+``a_i, b_i >= 0`` and ``a_i + b_i + 1 <= N``. An interval of length ``N`` covers the whole
+contour (that finger may go anywhere); it is reported starting at the finger's initial point.
+Regions are listed in cyclic order from their first point.
+
+*Repeated indices.* Cells where two fingers share a point belong to the grasp space (as in the
+paper) and are ordinary cells: their quality is that of the distinct points (a duplicated
+wrench adds nothing to the hull). A box containing such a cell must have it valid, so
+overlapping regions are allowed only when even coinciding fingers keep the guarantee.
+
+Method
+------
+A cell is valid iff every unit direction ``u`` of wrench space is *covered*: some finger's point
+``x_i`` has support ``h_x(u) = max_j u . w_xj >= r`` (that is the ball of radius ``r`` lying in the
+hull). An invalid cell has a *witness* ``u`` (the normal of its nearest facet) that no finger
+covers. A witness ``u`` turns into a constraint on boxes: the box must have an axis ``i`` whose
+whole interval covers ``u``, i.e. ``a_i <= alpha_i(u)`` and ``b_i <= beta_i(u)``, where
+``[s_i - alpha_i(u), s_i + beta_i(u)]`` is the run of points around ``s_i`` covering ``u``. Every
+valid box meets every witness constraint, so the largest box meeting the constraints found so far
+is an upper bound. The search alternates:
+
+1. evaluate the ``p`` lines through the initial grasp (their invalid cells give the runs);
+2. find the largest box meeting every witness constraint, exactly, by branch and bound: take a
+   violated witness, branch on the axis that covers it (the reduction of the paper's method to one
+   dimension fewer per branch), bound by the volume of the shrunken run box;
+3. evaluate the box's cells not evaluated yet, far ones first, in batches (memoized, permutation
+   invariant); if one is invalid, add its witness and go to 2; otherwise the box is optimal.
+
+For ``p = 2`` the same search is used; :func:`largest_box_dense` implements the paper's
+histogram-and-stack largest rectangle on a fully evaluated grasp space (tests, pictures).
+
+Quality is evaluated in batches by :func:`batched_quality`: candidate facet planes from wrench
+triples (pairs from one contact restricted to its fan's edges, since the wrenches of a 2D contact
+lie in one plane through the origin), kept when every wrench lies on one side; ``Q`` is the
+smallest offset. It agrees with Qhull to round-off.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass, field
+from itertools import combinations
+
+import numpy as np
+
+from . import defaults
+from .closure import grasp_quality
+from .errors import InvalidParameterError, NotForceClosureError
+from .wrenches import WrenchSet
+
+__all__ = [
+    "CRITERIA",
+    "GraspSpace",
+    "OptimalICR",
+    "batched_quality",
+    "box_cells",
+    "cyclic_interval",
+    "evaluate_grasp_space",
+    "largest_box_dense",
+    "optimal_icr",
+]
+
+#: Validity criteria of a grasp-space cell.
+CRITERIA: tuple[str, ...] = ("quality", "fc")
+
+
+# ---------------------------------------------------------------------------------------------
+# batched quality
+@functools.lru_cache(maxsize=32)
+def _triples(p: int, m: int) -> np.ndarray:
+    """Candidate facet triples of ``p`` contacts with ``m`` coplanar rays each: ``(T, 3)`` int.
+
+    Two wrenches of one contact can share a hull facet only along an edge of that contact's planar
+    fan (consecutive rays, or the two boundary rays); three wrenches of one contact span a plane
+    through the origin, which is never a facet of a force-closure hull and not needed otherwise.
+    """
+    k = p * m
+    out = []
+    fan = [(a, a + 1) for a in range(m - 1)] + ([(0, m - 1)] if m > 2 else [])
+    for i in range(p):
+        for a, b in fan:
+            for j in range(k):
+                if j // m != i:
+                    out.append((i * m + a, i * m + b, j))
+    for fi, fj, fl in combinations(range(p), 3):
+        for a in range(m):
+            for b in range(m):
+                for c in range(m):
+                    out.append((fi * m + a, fj * m + b, fl * m + c))
+    arr = np.array(out, np.int64).reshape(-1, 3)
+    arr.setflags(write=False)
+    return arr
+
+
+def batched_quality(wrenches, n_fingers: int, chunk: int = 128,
+                    facet_tol: float = defaults.FACET_TOL) -> tuple[np.ndarray, np.ndarray]:
+    """Quality ``Q`` of many 2D grasps at once, with the nearest facet's normal.
+
+    Args:
+        wrenches: ``(B, p * m, 3)`` float: per grasp the stacked primitive wrenches of its ``p``
+            contacts, ``m`` per contact, contact by contact.
+        n_fingers: ``p``.
+        chunk: grasps per vectorized block (memory ``~ chunk * T * p*m`` floats).
+        facet_tol: a wrench within this distance of a plane counts as on it.
+
+    Returns:
+        ``(Q (B,) float, normal (B, 3) float)``: ``Q`` as :func:`reach_icr.closure.grasp_quality`
+        (distance to the nearest facet, ``<= 0`` when not force closure, 0 when degenerate) and
+        the outward unit normal of the nearest facet (NaN when there is none).
+    """
+    W = np.asarray(wrenches, dtype=float)
+    B, k, w = W.shape
+    if w != 3 or k % n_fingers:
+        raise InvalidParameterError(f"batched_quality needs (B, p*m, 3) wrenches, got {W.shape}")
+    tri = _triples(int(n_fingers), k // int(n_fingers))
+    q = np.zeros(B)
+    nrm = np.full((B, 3), np.nan)
+    for s in range(0, B, chunk):
+        Wc = W[s : s + chunk]
+        P0 = Wc[:, tri[:, 0]]
+        e1 = Wc[:, tri[:, 1]] - P0
+        e2 = Wc[:, tri[:, 2]] - P0
+        n = np.cross(e1, e2)
+        nn = np.sqrt(np.einsum("btc,btc->bt", n, n))
+        ok = nn > 1e-12
+        n /= np.where(ok, nn, 1.0)[..., None]
+        d = np.einsum("btc,btc->bt", n, P0)
+        S = n @ Wc.transpose(0, 2, 1)  # (b, T, k)
+        hi = S.max(axis=2) - d
+        lo = S.min(axis=2) - d
+        off_pos = np.where(ok & (hi <= facet_tol), d, np.inf)  # outward normal +n
+        off_neg = np.where(ok & (lo >= -facet_tol), -d, np.inf)  # outward normal -n
+        flip = off_neg < off_pos
+        off = np.where(flip, off_neg, off_pos)
+        j = np.argmin(off, axis=1)
+        rows = np.arange(len(Wc))
+        best = off[rows, j]
+        found = np.isfinite(best)
+        sign = np.where(flip[rows, j], -1.0, 1.0)
+        q[s : s + chunk] = np.where(found, best, 0.0)
+        nrm[s : s + chunk] = np.where(found[:, None], n[rows, j] * sign[:, None], np.nan)
+    return q, nrm
+
+
+# ---------------------------------------------------------------------------------------------
+# intervals and boxes
+def cyclic_interval(start: int, before: int, after: int, n: int) -> np.ndarray:
+    """Indices ``start - before .. start + after`` (mod ``n``) in cyclic order, at most ``n``."""
+    length = min(int(before) + int(after) + 1, int(n))
+    first = int(start) - int(before) if length < n else int(start)
+    return (first + np.arange(length)) % n
+
+
+def box_cells(intervals) -> np.ndarray:
+    """All cells of the box given as one index array per axis: ``(prod sizes, p)`` int."""
+    grids = np.meshgrid(*[np.asarray(iv, np.int64) for iv in intervals], indexing="ij")
+    return np.stack([g.ravel() for g in grids], axis=1)
+
+
+def _check_criterion(criterion: str) -> str:
+    if criterion not in CRITERIA:
+        raise InvalidParameterError(f"unknown criterion '{criterion}': use one of {', '.join(CRITERIA)}")
+    return criterion
+
+
+def _check_fingers(p) -> int:
+    if isinstance(p, bool) or int(p) != p or not 2 <= int(p) <= 4:
+        raise InvalidParameterError(f"the grasp space supports 2, 3 or 4 fingers, got {p!r}")
+    return int(p)
+
+
+# ---------------------------------------------------------------------------------------------
+class GraspSpace:
+    """Lazily evaluated grasp space of a 2D contour: cell validity, memoized, in batches.
+
+    Args:
+        wrench_set: primitive wrenches of a 2D contour.
+        n_fingers: ``p`` in {2, 3, 4}.
+        threshold: a cell is valid when its ``Q >= threshold`` (with the slack below).
+        strict: compare with ``Q > threshold`` instead (the ``fc`` criterion).
+        rtol: relative slack on the threshold (``QUALITY_RTOL``).
+    """
+
+    def __init__(self, wrench_set: WrenchSet, n_fingers: int, threshold: float, strict: bool = False,
+                 rtol: float = defaults.QUALITY_RTOL, chunk: int = 128):
+        if wrench_set.obj.dim != 2:
+            raise InvalidParameterError(
+                f"the grasp space is built for 2D contours; '{wrench_set.obj.name}' is 3D"
+            )
+        self.ws = wrench_set
+        self.p = _check_fingers(n_fingers)
+        self.N = wrench_set.obj.n_points
+        self.threshold = float(threshold)
+        self.strict = bool(strict)
+        self.level = self.threshold if strict else self.threshold * (1 - rtol) - 1e-12
+        self.chunk = int(chunk)
+        self._memo: dict[int, bool] = {}
+        self.cells_evaluated = 0
+        self.time_quality_s = 0.0
+
+    def _covers(self, h: np.ndarray) -> np.ndarray:
+        return h > self.level if self.strict else h >= self.level
+
+    def _keys(self, cells: np.ndarray) -> np.ndarray:
+        srt = np.sort(cells, axis=1)  # the quality does not depend on the finger order
+        key = np.zeros(len(cells), np.int64)
+        for i in range(self.p):
+            key = key * self.N + srt[:, i]
+        return key
+
+    def evaluate(self, cells) -> tuple[np.ndarray, np.ndarray]:
+        """Validity of cells ``(B, p)`` and, for new invalid ones, their witness directions.
+
+        Returns:
+            ``(valid (B,) bool, witnesses (K, 3) float)``: unit directions that no finger of some
+            newly found invalid cell covers.
+        """
+        cells = np.asarray(cells, np.int64).reshape(-1, self.p)
+        keys = self._keys(cells)
+        memo = self._memo
+        known = np.fromiter((kk in memo for kk in keys.tolist()), bool, len(keys))
+        valid = np.zeros(len(cells), bool)
+        if known.any():
+            valid[known] = [memo[kk] for kk in keys[known].tolist()]
+        witnesses = np.zeros((0, 3))
+        todo = np.flatnonzero(~known)
+        if todo.size:
+            ukeys, first, inv = np.unique(keys[todo], return_index=True, return_inverse=True)
+            new = cells[todo[first]]
+            t0 = time.perf_counter()
+            W = self.ws.wrenches[new].reshape(len(new), -1, 3)
+            q, nrm = batched_quality(W, self.p, chunk=self.chunk)
+            ok = q > self.level if self.strict else q >= self.level
+            bad = np.flatnonzero(~ok)
+            if bad.size:
+                u = nrm[bad]
+                miss = ~np.isfinite(u).all(axis=1)
+                for j in np.flatnonzero(miss):  # degenerate set: normal of its span
+                    vt = np.linalg.svd(W[bad[j]])[2]
+                    u[j] = vt[-1]
+                # a witness must leave every finger of its cell uncovered (round-off guard)
+                h = np.einsum("bkc,bc->bk", W[bad], u).max(axis=1)
+                h2 = np.einsum("bkc,bc->bk", W[bad], -u).max(axis=1)
+                use_neg = h2 < h
+                u = np.where(use_neg[:, None], -u, u)
+                effective = ~self._covers(np.minimum(h, h2))
+                ok[bad[~effective]] = True  # a borderline cell at round-off counts as valid
+                witnesses = u[effective]
+            self.time_quality_s += time.perf_counter() - t0
+            self.cells_evaluated += len(new)
+            memo.update(zip(ukeys.tolist(), ok.tolist()))
+            valid[todo] = ok[inv]
+        return valid, witnesses
+
+    def support(self, u: np.ndarray) -> np.ndarray:
+        """``h_x(u)`` of every point for directions ``u (K, 3)``: ``(K, N)``."""
+        return np.einsum("nmc,kc->knm", self.ws.wrenches, np.atleast_2d(u)).max(axis=2)
+
+    def runs(self, u: np.ndarray, seed: np.ndarray) -> np.ndarray:
+        """Per witness and axis, how far the covering run around the seed reaches.
+
+        Returns:
+            ``(K, p, 2)`` int: ``(alpha, beta)``: points ``s - alpha .. s + beta`` cover ``u``;
+            ``-1`` when the seed point itself does not; ``N - 1`` both when all points do.
+        """
+        N = self.N
+        cov = self._covers(self.support(u))  # (K, N)
+        out = np.empty((len(cov), self.p, 2), np.int64)
+        ar = np.arange(N)
+        for i, s in enumerate(seed):
+            fwd = cov[:, (s + ar) % N]  # fwd[:, 0] is the seed point
+            bwd = cov[:, (s - ar) % N]
+            full = fwd.all(axis=1)
+            beta = np.where(fwd[:, 1:].all(axis=1), N - 1, np.argmin(fwd[:, 1:], axis=1)) if N > 1 \
+                else np.zeros(len(cov), np.int64)
+            alpha = np.where(bwd[:, 1:].all(axis=1), N - 1, np.argmin(bwd[:, 1:], axis=1)) if N > 1 \
+                else np.zeros(len(cov), np.int64)
+            alpha = np.where(fwd[:, 0], alpha, -1)
+            beta = np.where(fwd[:, 0], beta, -1)
+            alpha = np.where(full, N - 1, alpha)
+            beta = np.where(full, N - 1, beta)
+            out[:, i, 0], out[:, i, 1] = alpha, beta
+        return out
+
+
+def _side(a: int, b: int, N: int) -> int:
+    return min(a + b + 1, N)
+
+
+def _largest_box(cons: np.ndarray, bounds: np.ndarray, N: int, incumbent: int):
+    """Largest ``(a, b)`` box meeting every witness constraint, by branch and bound.
+
+    Args:
+        cons: ``(K, p, 2)`` run reaches per witness (see :meth:`GraspSpace.runs`).
+        bounds: ``(p, 2)`` starting upper bounds on ``(a_i, b_i)``.
+        N: points per axis.
+        incumbent: volume to beat (strictly).
+
+    Returns:
+        ``(volume, (p, 2) box)`` or ``(incumbent, None)`` when nothing beats it.
+    """
+    p = bounds.shape[0]
+    best = [incumbent, None]
+    seen = set()
+
+    def vol(bd):
+        v = 1
+        for i in range(p):
+            v *= _side(int(bd[i, 0]), int(bd[i, 1]), N)
+        return v
+
+    def rec(bd, active):
+        key = bd.tobytes()
+        if key in seen:
+            return
+        seen.add(key)
+        v = vol(bd)
+        if v <= best[0]:
+            return
+        # witnesses some axis already covers with the whole current interval drop out
+        covered = ((bd[None, :, 0] <= cons[active, :, 0]) & (bd[None, :, 1] <= cons[active, :, 1])).any(axis=1)
+        active = active[~covered]
+        if active.size == 0:
+            best[0], best[1] = v, bd.copy()
+            return
+        # branch on the witness whose best covering branch loses the most volume
+        newa = np.minimum(bd[None, :, 0], cons[active, :, 0])
+        newb = np.minimum(bd[None, :, 1], cons[active, :, 1])
+        feas = (newa >= 0) & (newb >= 0)
+        side_now = np.minimum(bd[:, 0] + bd[:, 1] + 1, N)
+        side_new = np.minimum(newa + newb + 1, N)
+        ratio = np.where(feas, side_new / side_now[None, :], 0.0)  # (K, p)
+        j = int(np.argmin(ratio.max(axis=1)))
+        order = np.argsort(-ratio[j])
+        for i in order:
+            if not feas[j, i]:
+                continue
+            nb = bd.copy()
+            nb[i, 0], nb[i, 1] = newa[j, i], newb[j, i]
+            rec(nb, active)
+
+    rec(bounds.astype(np.int64).copy(), np.arange(len(cons)))
+    return best[0], best[1]
+
+
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class OptimalICR:
+    """The largest box of valid grasp-space cells containing the initial grasp."""
+
+    grasp: np.ndarray
+    """``(p,)`` int: initial contact point per finger."""
+    quality: float
+    """``Q0``: quality of the initial grasp."""
+    criterion: str
+    """``quality`` (``Q >= alpha*Q0``) or ``fc`` (``Q > 0``)."""
+    alpha: float
+    """Quality fraction of the ``quality`` criterion (kept for the record under ``fc``)."""
+    regions: tuple
+    """``p`` int arrays: each finger's interval of point indices, in cyclic order."""
+    sides: np.ndarray
+    """``(p,)`` int: interval lengths (points)."""
+    volume: int
+    """Product of the sides: grasp-space cells in the box."""
+    cells_evaluated: int
+    """Distinct grasp-space cells whose quality was computed."""
+    threshold: float
+    """Quality every cell of the box reaches: ``alpha*Q0`` (``quality``) or 0 (``fc``)."""
+    timing_s: dict = field(default_factory=dict)
+    """Seconds: ``optimal`` (all), ``quality`` (batched quality), ``search`` (box search)."""
+    iterations: int = 0
+    """Search rounds (box proposals)."""
+
+    @property
+    def sizes(self) -> tuple:
+        """Region sizes (same as ``sides``)."""
+        return tuple(int(s) for s in self.sides)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict."""
+        return {
+            "grasp": self.grasp.tolist(),
+            "quality": self.quality,
+            "criterion": self.criterion,
+            "alpha": self.alpha,
+            "threshold": self.threshold,
+            "regions": [r.tolist() for r in self.regions],
+            "sides": self.sides.tolist(),
+            "volume": self.volume,
+            "cells_evaluated": self.cells_evaluated,
+            "iterations": self.iterations,
+            "timing_s": dict(self.timing_s),
+        }
+
+
+def _prepare(wrench_set, grasp, alpha, criterion):
+    from .regions import check_alpha
+
+    obj = wrench_set.obj
+    if obj.dim != 2:
+        raise InvalidParameterError(f"optimal ICRs are computed for 2D contours; '{obj.name}' is 3D")
+    g = obj.check_indices(grasp)
+    _check_fingers(len(g))
+    a = check_alpha(alpha)
+    _check_criterion(criterion)
+    q0 = grasp_quality(wrench_set.of(g))
+    if q0 <= defaults.FACET_TOL:
+        raise NotForceClosureError(
+            f"initial grasp {g.tolist()} on '{obj.name}' is not force closure (Q = {q0:.3g}); "
+            "pick other points or raise mu"
+        )
+    thr = a * q0 if criterion == "quality" else defaults.FACET_TOL
+    return g, a, q0, thr
+
+
+def optimal_icr(
+    wrench_set: WrenchSet,
+    grasp,
+    alpha: float = defaults.ALPHA,
+    criterion: str = "quality",
+    batch: int = 2048,
+) -> OptimalICR:
+    """Optimal ICRs of a 2D contour: the largest valid grasp-space box around ``grasp``.
+
+    Args:
+        wrench_set: primitive wrenches of a 2D contour.
+        grasp: ``p`` distinct point indices, ``p`` in {2, 3, 4}.
+        alpha: quality fraction of the ``quality`` criterion, in (0, 1].
+        criterion: ``quality`` (``Q >= alpha*Q0``, default) or ``fc`` (``Q > 0``).
+        batch: cells evaluated per round while checking a proposed box.
+
+    Returns:
+        An :class:`OptimalICR`.
+
+    Raises:
+        InvalidParameterError: 3D object, bad ``alpha``/criterion, or not 2 to 4 fingers.
+        GraspIndexError: bad indices. NotForceClosureError: the grasp is not force closure.
+    """
+    t0 = time.perf_counter()
+    g, a, q0, thr = _prepare(wrench_set, grasp, alpha, criterion)
+    p, N = len(g), wrench_set.obj.n_points
+    space = GraspSpace(wrench_set, p, thr, strict=(criterion == "fc"))
+    # 1. the p lines through the initial grasp
+    lines = []
+    for i in range(p):
+        c = np.repeat(g[None, :], N, axis=0)
+        c[:, i] = np.arange(N)
+        lines.append(c)
+    _, wit = space.evaluate(np.concatenate(lines))
+    cons = space.runs(wit, g) if len(wit) else np.zeros((0, p, 2), np.int64)
+    bounds = np.full((p, 2), N - 1, np.int64)
+    best_vol, best_box = 1, np.zeros((p, 2), np.int64)  # the seed cell alone is valid
+    iterations = 0
+    t_search = 0.0
+    while True:
+        iterations += 1
+        ts = time.perf_counter()
+        cons = _prune_dominated(cons)
+        vol, box = _largest_box(cons, bounds, N, best_vol)
+        t_search += time.perf_counter() - ts
+        if box is None:
+            break
+        intervals = [cyclic_interval(g[i], box[i, 0], box[i, 1], N) for i in range(p)]
+        cells = box_cells(intervals)
+        # far cells first: they are the likely invalid ones
+        offs = [np.minimum((iv - s) % N, (s - iv) % N) for iv, s in zip(intervals, g)]
+        dist = sum(np.meshgrid(*offs, indexing="ij")).ravel() if p > 1 else offs[0]
+        order = np.argsort(-dist, kind="stable")
+        found = np.zeros((0, 3))
+        for s in range(0, len(order), batch):
+            _, wit = space.evaluate(cells[order[s : s + batch]])
+            if len(wit):
+                found = wit
+                break
+        if len(found) == 0:
+            best_vol, best_box = vol, box
+            break
+        cons = np.concatenate([cons, space.runs(found, g)])
+    intervals = tuple(cyclic_interval(g[i], best_box[i, 0], best_box[i, 1], N) for i in range(p))
+    sides = np.array([len(iv) for iv in intervals], np.int64)
+    t1 = time.perf_counter()
+    return OptimalICR(
+        grasp=g, quality=float(q0), criterion=criterion, alpha=a, regions=intervals, sides=sides,
+        volume=int(np.prod(sides, dtype=object)), cells_evaluated=space.cells_evaluated,
+        threshold=float(thr) if criterion == "quality" else 0.0,
+        timing_s={"optimal": t1 - t0, "quality": space.time_quality_s, "search": t_search},
+        iterations=iterations,
+    )
+
+
+def _prune_dominated(cons: np.ndarray) -> np.ndarray:
+    """Drop witness constraints implied by a stricter one (smaller reach on every axis)."""
+    if len(cons) <= 1:
+        return cons
+    flat = cons.reshape(len(cons), -1)
+    flat, idx = np.unique(flat, axis=0, return_index=True)
+    cons = cons[np.sort(idx)]
+    flat = cons.reshape(len(cons), -1)
+    # j dominates i when flat[j] <= flat[i] everywhere and j != i
+    le = (flat[None, :, :] <= flat[:, None, :]).all(axis=2)  # le[i, j]: j <= i
+    np.fill_diagonal(le, False)
+    return cons[~le.any(axis=1)]
+
+
+# ---------------------------------------------------------------------------------------------
+# dense helpers (tests, pictures)
+def evaluate_grasp_space(wrench_set: WrenchSet, n_fingers: int, threshold: float = 0.0,
+                         strict: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Evaluate the whole grasp space of a small contour (``N**p`` cells: keep it small).
+
+    Args:
+        wrench_set: primitive wrenches of a 2D contour.
+        n_fingers: ``p`` in {2, 3, 4}.
+        threshold: validity threshold on ``Q``.
+        strict: ``Q > threshold`` (``True``) or ``Q >= threshold`` (with ``QUALITY_RTOL`` slack).
+
+    Returns:
+        ``(quality (N,)*p float, valid (N,)*p bool)``.
+    """
+    p = _check_fingers(n_fingers)
+    N = wrench_set.obj.n_points
+    if N**p > 5_000_000:
+        raise InvalidParameterError(f"{N}^{p} cells is too many to evaluate densely; use optimal_icr")
+    cells = np.indices((N,) * p).reshape(p, -1).T
+    q, _ = batched_quality(wrench_set.wrenches[cells].reshape(len(cells), -1, 3), p)
+    level = threshold if strict else threshold * (1 - defaults.QUALITY_RTOL) - 1e-12
+    valid = q > level if strict else q >= level
+    return q.reshape((N,) * p), valid.reshape((N,) * p)
+
+
+def _largest_rectangle_histogram(heights: np.ndarray) -> tuple[int, int, int]:
+    """Largest rectangle under a histogram with one stack scan: ``(area, left, right)``."""
+    stack: list[int] = []
+    best = (0, 0, -1)
+    h = list(heights) + [0]
+    for j, hj in enumerate(h):
+        start = j
+        while stack and h[stack[-1]] >= hj:
+            top = stack.pop()
+            left = stack[-1] + 1 if stack else 0
+            area = h[top] * (j - left)
+            if area > best[0]:
+                best = (int(area), left, j - 1)
+            start = left
+        del start
+        stack.append(j)
+    return best
+
+
+def largest_box_dense(valid: np.ndarray) -> tuple[int, tuple]:
+    """The paper's largest all-valid rectangle of a 2D binary grasp space (no wrap, no seed).
+
+    Builds the histogram of consecutive valid cells row by row and scans it with a stack
+    (linear time in the cells). Used for pictures like the paper's Fig. 3.
+
+    Returns:
+        ``(area, ((row0, row1), (col0, col1)))`` inclusive bounds.
+    """
+    v = np.asarray(valid, bool)
+    if v.ndim != 2:
+        raise InvalidParameterError("largest_box_dense takes a 2D boolean array")
+    heights = np.zeros(v.shape[1], np.int64)
+    best = (0, ((0, -1), (0, -1)))
+    for r in range(v.shape[0]):
+        heights = np.where(v[r], heights + 1, 0)
+        area, left, right = _largest_rectangle_histogram(heights)
+        if area > best[0]:
+            hgt = int(heights[left : right + 1].min())
+            best = (area, ((r - hgt + 1, r), (left, right)))
+    return best

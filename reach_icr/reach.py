@@ -1,0 +1,557 @@
+"""Reachability filter and fingertip inverse kinematics.
+
+Frames and poses
+----------------
+- Surface points and normals are in the **object frame** (``SurfaceModel.points``).
+- Workspaces, tip points and pad normals are in the **palm frame** (see :mod:`reach_icr.hand`).
+- A palm pose is given as ``transform_object_to_palm``: the ``(4, 4)`` homogeneous matrix that
+  maps object coordinates to palm coordinates, ``x_palm = R x_object + t``. It is the inverse of
+  the palm's pose in the object frame (``palm_in_object``); :func:`palm_pose_inverse` converts
+  between the two. A ``pinocchio.SE3`` or a ``(R, t)`` pair is accepted too.
+- 2D objects (points ``(N, 2)``) are lifted to the object's ``z = 0`` plane; for a planar hand
+  the transform should then rotate about ``z`` only and translate in ``x, y``.
+
+Filter
+------
+For finger ``f`` (tip radius ``r``, pad cone half-angle ``theta``), surface point ``p`` with
+outward unit normal ``n`` is a **candidate** when, in the palm frame,
+
+1. some workspace sample's tip point lies within ``tolerance`` of the tip target ``p + r n``, and
+2. among the ``n_neighbours`` nearest such samples, one has a pad normal ``u`` with
+   ``u . (-n) >= cos(theta)``.
+
+One KD-tree query per finger covers all points at once.
+
+IK
+--
+Damped least squares on the finger's own joints (the rest of the hand is held at its rest
+values), clamped to the joint limits after every step. The primary task is the tip-point
+position ``p + r n``; when ``align_pad`` is on, a secondary task in the null space of the
+position task turns the pad normal towards ``-n`` (it never disturbs the position task to first
+order). A solution is accepted when the tip point is within ``ik_tolerance`` of the target and
+the pad normal is within the pad cone. Seeds are the nearest workspace samples that pass the pad
+test; each seed tried counts as one IK call.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import defaults
+from .errors import InvalidParameterError, NonFiniteInputError
+from .hand import Finger, Hand
+from .workspace import FingerWorkspace, HandWorkspace
+
+__all__ = [
+    "CandidateMask",
+    "IKBatch",
+    "IKSolution",
+    "as_transform",
+    "candidate_mask",
+    "confirm_points",
+    "palm_pose_inverse",
+    "solve_tip_ik",
+    "surface_in_palm",
+]
+
+
+# ---------------------------------------------------------------------------------------------
+# frames
+def as_transform(pose) -> np.ndarray:
+    """A rigid transform as a ``(4, 4)`` float matrix.
+
+    Args:
+        pose: ``(4, 4)`` homogeneous matrix, ``(3, 3)`` 2D homogeneous matrix (rotation about
+            ``z`` plus an ``x, y`` translation), ``pinocchio.SE3``, or a ``(R (3, 3), t (3,))``
+            pair.
+
+    Raises:
+        InvalidParameterError: not a proper rigid transform.
+    """
+    if hasattr(pose, "homogeneous"):
+        T = np.asarray(pose.homogeneous, dtype=float)
+    elif isinstance(pose, tuple) and len(pose) == 2:
+        T = np.eye(4)
+        T[:3, :3] = np.asarray(pose[0], dtype=float)
+        T[:3, 3] = np.asarray(pose[1], dtype=float).reshape(3)
+    else:
+        A = np.asarray(pose, dtype=float)
+        if A.shape == (3, 3):
+            T = np.eye(4)
+            T[:2, :2] = A[:2, :2]
+            T[:2, 3] = A[:2, 2]
+        elif A.shape == (4, 4):
+            T = A.copy()
+        else:
+            raise InvalidParameterError(f"a pose must be a 4x4 (or 2D 3x3) matrix, got {A.shape}")
+    R = T[:3, :3]
+    if (
+        not np.all(np.isfinite(T))
+        or not np.allclose(R @ R.T, np.eye(3), atol=1e-8)
+        or np.linalg.det(R) < 0
+        or not np.allclose(T[3], [0, 0, 0, 1])
+    ):
+        raise InvalidParameterError("a pose must be a finite rigid transform (proper rotation)")
+    return T
+
+
+def palm_pose_inverse(transform) -> np.ndarray:
+    """Inverse rigid transform: ``palm_in_object`` <-> ``transform_object_to_palm``."""
+    T = as_transform(transform)
+    out = np.eye(4)
+    out[:3, :3] = T[:3, :3].T
+    out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+    return out
+
+
+def _surface_arrays(surface) -> tuple[np.ndarray, np.ndarray]:
+    if hasattr(surface, "points") and hasattr(surface, "normals"):
+        pts, nrm = surface.points, surface.normals
+    else:
+        pts, nrm = surface
+    pts = np.asarray(pts, dtype=float)
+    nrm = np.asarray(nrm, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] not in (2, 3) or nrm.shape != pts.shape:
+        raise InvalidParameterError(
+            f"surface points and normals must both be (N, 2) or (N, 3); got {pts.shape}, "
+            f"{nrm.shape}"
+        )
+    if not (np.all(np.isfinite(pts)) and np.all(np.isfinite(nrm))):
+        raise NonFiniteInputError("surface points or normals contain NaN or infinity")
+    if pts.shape[1] == 2:
+        pts = np.column_stack([pts, np.zeros(len(pts))])
+        nrm = np.column_stack([nrm, np.zeros(len(nrm))])
+    return pts, nrm
+
+
+def surface_in_palm(surface, transform_object_to_palm) -> tuple[np.ndarray, np.ndarray]:
+    """Surface points and normals in the palm frame.
+
+    Args:
+        surface: a ``SurfaceModel`` or a ``(points (N, d), normals (N, d))`` pair, object frame.
+        transform_object_to_palm: palm pose (see the module docstring).
+
+    Returns:
+        ``(points_in_palm (N, 3) [m], normals_in_palm (N, 3) [-])``.
+    """
+    pts, nrm = _surface_arrays(surface)
+    T = as_transform(transform_object_to_palm)
+    R, t = T[:3, :3], T[:3, 3]
+    return pts @ R.T + t, nrm @ R.T
+
+
+# ---------------------------------------------------------------------------------------------
+# filter
+@dataclass(frozen=True, eq=False)
+class CandidateMask:
+    """Result of :func:`candidate_mask` for one palm pose."""
+
+    fingers: tuple[str, ...]
+    """Finger names, one per row."""
+    mask: np.ndarray
+    """``(F, N)`` bool: point ``i`` is a candidate for finger ``f``."""
+    seed_samples: np.ndarray
+    """``(F, N, S)`` int: workspace sample indices (nearest first) that pass both tests, for
+    IK seeds; ``-1`` pads rows with fewer than ``S``."""
+    n_candidates: np.ndarray
+    """``(F,)`` int: candidates per finger."""
+    tolerance: float
+    """Distance tolerance used [m]."""
+    time_s: float
+    """Wall time [s]."""
+
+
+def _check_positive(name, val, integer=False):
+    ok = isinstance(val, int | float | np.integer | np.floating) and not isinstance(val, bool)
+    if not ok or not np.isfinite(val) or val <= 0 or (integer and int(val) != val):
+        kind = "a positive integer" if integer else "a positive number"
+        raise InvalidParameterError(f"{name} must be {kind}, got {val!r}")
+
+
+def _finger_query(
+    ws: FingerWorkspace,
+    finger: Finger,
+    targets: np.ndarray,
+    normals: np.ndarray,
+    tolerance: float,
+    n_neighbours: int,
+    n_seeds: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Mask ``(N,)`` and seeds ``(N, S)`` of one finger (vectorized over the points)."""
+    n = len(targets)
+    mask = np.zeros(n, dtype=bool)
+    seeds = np.full((n, n_seeds), -1, dtype=np.int64)
+    lo = ws.tip_in_palm.min(axis=0) - tolerance
+    hi = ws.tip_in_palm.max(axis=0) + tolerance
+    inside = np.flatnonzero(np.all((targets >= lo) & (targets <= hi), axis=1))
+    if inside.size == 0:
+        return mask, seeds
+    k = min(n_neighbours, ws.n_samples)
+    dist, idx = ws.tree.query(targets[inside], k=k, distance_upper_bound=tolerance)
+    dist, idx = dist.reshape(len(inside), k), idx.reshape(len(inside), k)
+    valid = idx < ws.n_samples
+    safe = np.where(valid, idx, 0)
+    cos = -np.einsum("ijk,ik->ij", ws.pad_in_palm[safe], normals[inside])
+    ok = valid & (cos >= finger.cos_pad_half_angle - 1e-12)
+    mask[inside] = ok.any(axis=1)
+    # first n_seeds passing samples per row, nearest first (query results are sorted)
+    order = np.argsort(~ok, axis=1, kind="stable")[:, :n_seeds]
+    chosen = np.take_along_axis(np.where(ok, idx, -1), order, axis=1)
+    seeds[inside, : chosen.shape[1]] = chosen
+    return mask, seeds
+
+
+def candidate_mask(
+    hand: Hand,
+    workspace: HandWorkspace,
+    surface,
+    transform_object_to_palm,
+    tolerance: float | None = None,
+    n_neighbours: int = defaults.REACH_NEIGHBOURS,
+    n_seeds: int = defaults.IK_SEEDS,
+) -> CandidateMask:
+    """Reachability filter: which surface points each selected finger can touch.
+
+    Args:
+        hand: the hand.
+        workspace: its workspaces (from :func:`reach_icr.workspace.build_workspace`).
+        surface: ``SurfaceModel`` or ``(points (N, d), normals (N, d))``, object frame.
+        transform_object_to_palm: palm pose (module docstring).
+        tolerance: distance from a tip target to the nearest usable sample [m]; the hand's
+            ``reach_tolerance`` if ``None``.
+        n_neighbours: samples examined around each target for the pad test.
+        n_seeds: IK seeds kept per point.
+
+    Returns:
+        A frozen :class:`CandidateMask` (rows in the hand's finger order).
+    """
+    t0 = time.perf_counter()
+    tol = hand.reach_tolerance if tolerance is None else tolerance
+    _check_positive("tolerance", tol)
+    _check_positive("n_neighbours", n_neighbours, integer=True)
+    _check_positive("n_seeds", n_seeds, integer=True)
+    pts, nrm = surface_in_palm(surface, transform_object_to_palm)
+    masks, seeds = [], []
+    for f in hand.fingers:
+        m, s = _finger_query(
+            workspace.of(f), f, pts + f.tip_radius * nrm, nrm, tol, int(n_neighbours), n_seeds
+        )
+        masks.append(m)
+        seeds.append(s)
+    mask = np.array(masks).reshape(hand.n_fingers, len(pts))
+    seed_arr = np.array(seeds).reshape(hand.n_fingers, len(pts), int(n_seeds))
+    for a in (mask, seed_arr):
+        a.setflags(write=False)
+    counts = mask.sum(axis=1)
+    counts.setflags(write=False)
+    return CandidateMask(
+        fingers=hand.finger_names,
+        mask=mask,
+        seed_samples=seed_arr,
+        n_candidates=counts,
+        tolerance=float(tol),
+        time_s=time.perf_counter() - t0,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# IK
+@dataclass(frozen=True, eq=False)
+class IKSolution:
+    """Result of :func:`solve_tip_ik` for one target."""
+
+    q: np.ndarray
+    """``(k,)`` float [rad or m]: best finger configuration found (within limits)."""
+    success: bool
+    """Tip within ``ik_tolerance`` of the target and pad normal within the pad cone."""
+    position_error: float
+    """Distance from the tip point to the target [m]."""
+    pad_angle: float
+    """Angle between the pad normal and ``-n`` [rad] (0 when no normal was given)."""
+    n_calls: int
+    """Seeds tried (IK runs)."""
+    iterations: int
+    """DLS iterations over all seeds."""
+
+
+def _dls_step(J, J6, e, pad_w, anti_normal_w, lam2, align):
+    """One DLS step on the free joints: position first, pad alignment in its null space."""
+    k = J.shape[1]
+    eye3 = np.eye(3)
+    JJt = J @ J.T + lam2 * eye3
+    dq = J.T @ np.linalg.solve(JJt, e)
+    if align:
+        e2 = np.cross(pad_w, anti_normal_w)
+        J2 = (eye3 - np.outer(pad_w, pad_w)) @ J6[3:]
+        N = np.eye(k) - J.T @ np.linalg.solve(JJt, J)
+        A = J2 @ N
+        r2 = _PAD_GAIN * e2 - J2 @ dq
+        dq = dq + N @ (A.T @ np.linalg.solve(A @ A.T + _PAD_DAMPING * eye3, r2))
+    return dq
+
+
+#: Gain of the pad alignment task, and its damping [-].
+_PAD_GAIN = 0.5
+_PAD_DAMPING = 1e-2
+
+
+def _ik_run(
+    hand,
+    finger,
+    data,
+    target_w,
+    anti_normal_w,
+    q0,
+    tol,
+    max_iters,
+    damping,
+    max_step,
+    align_pad,
+    cos_half,
+):
+    import pinocchio as pin
+
+    model = hand.model
+    fid = finger.frame_id
+    idx = finger.q_indices
+    lo, hi = finger.lower, finger.upper
+    q_full = hand.rest_configuration.copy()
+    qf = np.clip(np.asarray(q0, dtype=float), lo, hi)
+    lam2 = damping * damping
+    # aim the pad a little inside its cone so the result is not on the cone's edge
+    cos_aim = np.cos(0.8 * np.arccos(np.clip(cos_half, -1.0, 1.0)))
+    it = 0
+    for it in range(1, max_iters + 1):  # noqa: B007
+        q_full[idx] = qf
+        pin.computeJointJacobians(model, data, q_full)
+        pin.updateFramePlacement(model, data, fid)
+        M = data.oMf[fid]
+        e = target_w - M.translation
+        err = float(np.linalg.norm(e))
+        pad_w = M.rotation @ finger.pad_direction
+        cos_pad = 1.0 if anti_normal_w is None else float(pad_w @ anti_normal_w)
+        if err < tol and cos_pad >= cos_half:
+            break
+        J6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:, idx]
+        align = align_pad and anti_normal_w is not None and cos_pad < cos_aim
+        free = np.ones(len(idx), dtype=bool)
+        for _ in range(2):  # active set: drop joints pushed against their limits
+            Jf = J6[:, free]
+            dq = np.zeros(len(idx))
+            dq[free] = _dls_step(Jf[:3], Jf, e, pad_w, anti_normal_w, lam2, align)
+            blocked = free & (((qf <= lo) & (dq < 0)) | ((qf >= hi) & (dq > 0)))
+            if not blocked.any():
+                break
+            free &= ~blocked
+            if not free.any():
+                break
+        step = np.max(np.abs(dq))
+        if step > max_step:
+            dq *= max_step / step
+        qf = np.clip(qf + dq, lo, hi)
+    q_full[idx] = qf
+    pin.framesForwardKinematics(model, data, q_full)
+    M = data.oMf[fid]
+    err = float(np.linalg.norm(target_w - M.translation))
+    cos_pad = (
+        1.0 if anti_normal_w is None else float((M.rotation @ finger.pad_direction) @ anti_normal_w)
+    )
+    return qf, err, cos_pad, it
+
+
+def solve_tip_ik(
+    hand: Hand,
+    finger: Finger | str,
+    target_in_palm,
+    seeds,
+    normal_in_palm=None,
+    ik_tolerance: float = defaults.IK_TOLERANCE,
+    max_iterations: int = defaults.IK_MAX_ITERATIONS,
+    damping: float = defaults.IK_DAMPING,
+    max_step: float = defaults.IK_MAX_STEP,
+    align_pad: bool = True,
+    data=None,
+) -> IKSolution:
+    """Damped-least-squares position IK of one finger's tip point.
+
+    Args:
+        hand: the hand.
+        finger: the finger (or its name).
+        target_in_palm: ``(3,)`` [m] target of the tip point, palm frame (``p + r n``).
+        seeds: ``(S, k)`` starting configurations, tried in order until one succeeds.
+        normal_in_palm: ``(3,)`` outward surface normal at the contact, palm frame; enables the
+            pad-cone test (and the pad alignment task). ``None``: position only.
+        ik_tolerance: accepted tip position error [m].
+        max_iterations: DLS iterations per seed.
+        damping: DLS damping ``lambda`` [m].
+        max_step: largest joint change per iteration [rad or m].
+        align_pad: run the null-space pad alignment task.
+        data: a ``pinocchio.Data`` of ``hand.model`` to reuse (optional).
+
+    Returns:
+        A frozen :class:`IKSolution` (the best seed's result when none succeeds).
+    """
+    f = hand.finger(finger) if isinstance(finger, str) else finger
+    data = hand.model.createData() if data is None else data
+    seeds = np.asarray(seeds, dtype=float).reshape(-1, f.n_joints)
+    if len(seeds) == 0:
+        raise InvalidParameterError("solve_tip_ik needs at least one seed")
+    Tpw = hand.palm_in_world
+    target_w = Tpw[:3, :3] @ np.asarray(target_in_palm, dtype=float).reshape(3) + Tpw[:3, 3]
+    anti_n = None
+    if normal_in_palm is not None:
+        nw = Tpw[:3, :3] @ np.asarray(normal_in_palm, dtype=float).reshape(3)
+        anti_n = -nw / np.linalg.norm(nw)
+    cos_half = f.cos_pad_half_angle - 1e-12 if anti_n is not None else -np.inf
+    best = None
+    total_it = 0
+    calls = 0
+    for s in seeds:
+        calls += 1
+        qf, err, cos_pad, it = _ik_run(
+            hand,
+            f,
+            data,
+            target_w,
+            anti_n,
+            s,
+            ik_tolerance,
+            max_iterations,
+            damping,
+            max_step,
+            align_pad,
+            cos_half,
+        )
+        total_it += it
+        ok = err < ik_tolerance and cos_pad >= cos_half
+        score = (not ok, err)
+        if best is None or score < best[0]:
+            best = (score, qf, err, cos_pad, ok)
+        if ok:
+            break
+    _, qf, err, cos_pad, ok = best
+    qf = qf.copy()
+    qf.setflags(write=False)
+    return IKSolution(
+        q=qf,
+        success=bool(ok),
+        position_error=err,
+        pad_angle=float(np.arccos(np.clip(cos_pad, -1.0, 1.0))) if anti_n is not None else 0.0,
+        n_calls=calls,
+        iterations=total_it,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class IKBatch:
+    """Result of :func:`confirm_points`: IK for a set of surface points and one finger."""
+
+    finger: str
+    """Finger name."""
+    indices: np.ndarray
+    """``(n,)`` int: surface point indices, as given."""
+    configurations: np.ndarray
+    """``(n, k)`` float [rad or m]: finger joint values per point (best effort where failed)."""
+    success: np.ndarray
+    """``(n,)`` bool: IK confirmed (tip at ``p + r n`` within tolerance, pad in its cone)."""
+    position_error: np.ndarray
+    """``(n,)`` float [m]: tip distance to its target."""
+    pad_angle: np.ndarray
+    """``(n,)`` float [rad]: angle between the pad normal and ``-n``."""
+    tip_targets_in_palm: np.ndarray
+    """``(n, 3)`` float [m]: tip targets ``p + r n`` in the palm frame."""
+    n_ik_calls: int
+    """IK runs (seeds tried) in total."""
+    time_s: float
+    """Wall time [s]."""
+
+
+def confirm_points(
+    hand: Hand,
+    workspace: HandWorkspace,
+    surface,
+    transform_object_to_palm,
+    finger: Finger | str,
+    indices,
+    candidates: CandidateMask | None = None,
+    n_seeds: int = defaults.IK_SEEDS,
+    ik_tolerance: float = defaults.IK_TOLERANCE,
+    max_iterations: int = defaults.IK_MAX_ITERATIONS,
+    damping: float = defaults.IK_DAMPING,
+    align_pad: bool = True,
+) -> IKBatch:
+    """Confirm surface points for one finger with IK, seeded from its workspace samples.
+
+    Args:
+        hand, workspace, surface, transform_object_to_palm: as for :func:`candidate_mask`.
+        finger: the finger (or its name); must be a selected finger.
+        indices: ``(n,)`` surface point indices.
+        candidates: the filter result for the same pose, to reuse its seeds (optional).
+        n_seeds: seeds tried per point (nearest samples passing the pad test first, then the
+            nearest samples by tip position).
+        ik_tolerance, max_iterations, damping, align_pad: see :func:`solve_tip_ik`.
+
+    Returns:
+        A frozen :class:`IKBatch`.
+    """
+    t0 = time.perf_counter()
+    f = hand.finger(finger) if isinstance(finger, str) else finger
+    ws = workspace.of(f)
+    _check_positive("n_seeds", n_seeds, integer=True)
+    idx = np.array(indices, dtype=np.int64).reshape(-1)
+    pts, nrm = surface_in_palm(surface, transform_object_to_palm)
+    if idx.size and (idx.min() < 0 or idx.max() >= len(pts)):
+        raise InvalidParameterError(f"point indices must lie in 0..{len(pts) - 1}")
+    targets = pts[idx] + f.tip_radius * nrm[idx]
+    normals = nrm[idx]
+    if candidates is not None and f.name in candidates.fingers:
+        row = candidates.fingers.index(f.name)
+        pad_seeds = candidates.seed_samples[row, idx, :n_seeds]
+    else:
+        _, pad_seeds = _finger_query(
+            ws, f, targets, normals, hand.reach_tolerance, defaults.REACH_NEIGHBOURS, n_seeds
+        )
+    k_near = min(n_seeds, ws.n_samples)
+    _, near = ws.tree.query(targets, k=k_near)
+    near = np.asarray(near).reshape(len(idx), k_near)
+    data = hand.model.createData()
+    n = len(idx)
+    q_out = np.zeros((n, f.n_joints))
+    ok = np.zeros(n, dtype=bool)
+    err = np.zeros(n)
+    ang = np.zeros(n)
+    calls = 0
+    for i in range(n):
+        order = [s for s in pad_seeds[i] if s >= 0]
+        order += [s for s in near[i] if s not in order]
+        sol = solve_tip_ik(
+            hand,
+            f,
+            targets[i],
+            ws.q[order[:n_seeds]],
+            normals[i],
+            ik_tolerance,
+            max_iterations,
+            damping,
+            defaults.IK_MAX_STEP,
+            align_pad,
+            data,
+        )
+        q_out[i], ok[i], err[i], ang[i] = sol.q, sol.success, sol.position_error, sol.pad_angle
+        calls += sol.n_calls
+    for a in (idx, q_out, ok, err, ang, targets):
+        a.setflags(write=False)
+    return IKBatch(
+        finger=f.name,
+        indices=idx,
+        configurations=q_out,
+        success=ok,
+        position_error=err,
+        pad_angle=ang,
+        tip_targets_in_palm=targets,
+        n_ik_calls=calls,
+        time_s=time.perf_counter() - t0,
+    )

@@ -1,0 +1,84 @@
+from itertools import combinations
+
+import numpy as np
+import pytest
+
+from reach_icr import closure, objects, regions
+from reach_icr.wrenches import primitive_wrenches
+
+
+def brute_force_quality(W):
+    """Independent Q for 3D wrench sets: enumerate every triple's plane, keep supporting ones."""
+    best = np.inf
+    for i, j, k in combinations(range(len(W)), 3):
+        n = np.cross(W[j] - W[i], W[k] - W[i])
+        if np.linalg.norm(n) < 1e-12:
+            continue
+        n /= np.linalg.norm(n)
+        s = (W - W[i]) @ n
+        if (s <= 1e-12).all():
+            best = min(best, W[i] @ n)
+        elif (s >= -1e-12).all():
+            best = min(best, -W[i] @ n)
+    return best
+
+
+def test_quality_matches_brute_force_facets_in_2d(rng):
+    ws = primitive_wrenches(objects.polar(), mu=0.45, n_edges=4)
+    checked = 0
+    for _ in range(60):
+        g = rng.choice(129, size=3, replace=False)
+        W = ws.of(g)
+        q = closure.grasp_quality(W)
+        assert q == pytest.approx(brute_force_quality(W), abs=1e-9)
+        checked += q > 0
+    assert checked > 5  # some of them were force closure
+
+
+def test_circle_two_fingers_known_answer():
+    # chord between the contacts must lie strictly inside both friction cones
+    obj = objects.circle(64)
+    mu = 0.45
+    ws = primitive_wrenches(obj, mu=mu, n_edges=6)
+    for j in range(1, 64):
+        chord_angle = abs(np.pi - 2 * np.pi * j / 64) / 2  # angle between chord and each normal
+        fc = closure.grasp_hull(ws.of([0, j])).force_closure
+        assert fc == (chord_angle < np.arctan(mu) - 1e-9), j
+
+
+def test_frictionless_contacts_on_a_circle_cannot_resist_torque():
+    ws = primitive_wrenches(objects.circle(60), mu=0.0)
+    h = closure.grasp_hull(ws.of([0, 15, 30, 45]))
+    assert not h.force_closure and "span only 2" in h.reason
+
+
+def test_two_fingers_on_a_sphere_are_never_force_closure(rng):
+    ws = primitive_wrenches(objects.sphere(), mu=1.0)
+    qs = [closure.grasp_quality(ws.of(rng.choice(642, 2, replace=False))) for _ in range(20)]
+    assert max(qs) <= 1e-9
+
+
+def test_degenerate_input_is_a_reason_not_a_crash():
+    h = closure.grasp_hull(np.ones((3, 6)))
+    assert not h.force_closure and h.quality == 0 and "cannot enclose" in h.reason
+    h = closure.grasp_hull(np.full((10, 3), np.nan))
+    assert not h.force_closure and "NaN" in h.reason
+
+
+@pytest.mark.parametrize("name,mu,n", [("ellipse", 0.45, 3), ("bottle", 0.6, 4), ("parallelepiped", 0.2, 3)])
+def test_hull_and_lp_force_closure_agree(name, mu, n, rng):
+    ws = primitive_wrenches(objects.get_object(name), mu=mu)
+    G = [rng.choice(ws.obj.n_points, n, replace=False) for _ in range(150)]
+    q = np.array([closure.grasp_quality(ws.of(g)) for g in G])
+    fc_lp, margin = closure.lp_force_closure(np.stack([ws.of(g) for g in G]))
+    clear = np.abs(q) > 1e-7
+    assert np.array_equal((q > 0)[clear], fc_lp[clear])
+    assert 0 < fc_lp.sum() < len(G)  # both outcomes were exercised
+
+
+def test_random_grasp_is_reproducible_and_force_closure():
+    ws = primitive_wrenches(objects.bottle(), mu=0.6)
+    a = regions.random_grasp(ws, 4, seed=7)
+    b = regions.random_grasp(ws, 4, seed=7)
+    assert np.array_equal(a, b)
+    assert closure.grasp_quality(ws.of(a)) > 0
