@@ -296,6 +296,9 @@ def _dls_step(J, J6, e, pad_w, anti_normal_w, lam2, align):
 #: Gain of the pad alignment task, and its damping [-].
 _PAD_GAIN = 0.5
 _PAD_DAMPING = 1e-2
+#: Position-only IK stops when the error fell by less than 0.1 % of the tolerance over this
+#: many iterations.
+_STALL_WINDOW = 8
 
 
 def _ik_run(
@@ -323,6 +326,7 @@ def _ik_run(
     lam2 = damping * damping
     # aim the pad a little inside its cone so the result is not on the cone's edge
     cos_aim = np.cos(0.8 * np.arccos(np.clip(cos_half, -1.0, 1.0)))
+    history: list[float] = []
     it = 0
     for it in range(1, max_iters + 1):  # noqa: B007
         q_full[idx] = qf
@@ -335,6 +339,13 @@ def _ik_run(
         cos_pad = 1.0 if anti_normal_w is None else float(pad_w @ anti_normal_w)
         if err < tol and cos_pad >= cos_half:
             break
+        if not align_pad or anti_normal_w is None:
+            # position only: stop when stalled (target out of reach, limits hit)
+            history.append(err)
+            if len(history) > _STALL_WINDOW and history[-_STALL_WINDOW - 1] - err < 1e-3 * tol:
+                break
+            if err < tol:
+                break
         J6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:, idx]
         align = align_pad and anti_normal_w is not None and cos_pad < cos_aim
         free = np.ones(len(idx), dtype=bool)
@@ -411,6 +422,8 @@ def solve_tip_ik(
     calls = 0
     for s in seeds:
         calls += 1
+        # phase 1: position only; phase 2 (when the pad misses its cone): turn the pad in the
+        # null space of the position task, from the phase-1 result
         qf, err, cos_pad, it = _ik_run(
             hand,
             f,
@@ -422,10 +435,28 @@ def solve_tip_ik(
             max_iterations,
             damping,
             max_step,
-            align_pad,
+            False,
             cos_half,
         )
         total_it += it
+        if align_pad and anti_n is not None and err < ik_tolerance and cos_pad < cos_half:
+            q2, err2, cos2, it2 = _ik_run(
+                hand,
+                f,
+                data,
+                target_w,
+                anti_n,
+                qf,
+                ik_tolerance,
+                max_iterations,
+                damping,
+                max_step,
+                True,
+                cos_half,
+            )
+            total_it += it2
+            if err2 < ik_tolerance and cos2 >= cos_half:
+                qf, err, cos_pad = q2, err2, cos2
         ok = err < ik_tolerance and cos_pad >= cos_half
         score = (not ok, err)
         if best is None or score < best[0]:
