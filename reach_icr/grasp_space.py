@@ -111,7 +111,7 @@ def _triples(p: int, m: int) -> np.ndarray:
     return arr
 
 
-def batched_quality(wrenches, n_fingers: int, chunk: int = 128,
+def batched_quality(wrenches, n_fingers: int, chunk: int = 32,
                     facet_tol: float = defaults.FACET_TOL) -> tuple[np.ndarray, np.ndarray]:
     """Quality ``Q`` of many 2D grasps at once, with the nearest facet's normal.
 
@@ -136,17 +136,21 @@ def batched_quality(wrenches, n_fingers: int, chunk: int = 128,
     nrm = np.full((B, 3), np.nan)
     for s in range(0, B, chunk):
         Wc = W[s : s + chunk]
-        P0 = Wc[:, tri[:, 0]]
-        e1 = Wc[:, tri[:, 1]] - P0
-        e2 = Wc[:, tri[:, 2]] - P0
-        n = np.cross(e1, e2)
-        nn = np.sqrt(np.einsum("btc,btc->bt", n, n))
+        Wt = Wc.transpose(0, 2, 1)  # (b, 3, k): reductions then run over long contiguous rows
+        P0 = Wt[:, :, tri[:, 0]]
+        e1 = Wt[:, :, tri[:, 1]] - P0
+        e2 = Wt[:, :, tri[:, 2]] - P0
+        nx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
+        ny = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
+        nz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+        n = np.stack([nx, ny, nz], axis=1)  # (b, 3, T)
+        nn = np.sqrt(nx * nx + ny * ny + nz * nz)
         ok = nn > 1e-12
-        n /= np.where(ok, nn, 1.0)[..., None]
-        d = np.einsum("btc,btc->bt", n, P0)
-        S = n @ Wc.transpose(0, 2, 1)  # (b, T, k)
-        hi = S.max(axis=2) - d
-        lo = S.min(axis=2) - d
+        n /= np.where(ok, nn, 1.0)[:, None, :]
+        d = (n * P0).sum(axis=1)  # (b, T)
+        S = Wc @ n  # (b, k, T)
+        hi = S.max(axis=1) - d
+        lo = S.min(axis=1) - d
         off_pos = np.where(ok & (hi <= facet_tol), d, np.inf)  # outward normal +n
         off_neg = np.where(ok & (lo >= -facet_tol), -d, np.inf)  # outward normal -n
         flip = off_neg < off_pos
@@ -157,7 +161,7 @@ def batched_quality(wrenches, n_fingers: int, chunk: int = 128,
         found = np.isfinite(best)
         sign = np.where(flip[rows, j], -1.0, 1.0)
         q[s : s + chunk] = np.where(found, best, 0.0)
-        nrm[s : s + chunk] = np.where(found[:, None], n[rows, j] * sign[:, None], np.nan)
+        nrm[s : s + chunk] = np.where(found[:, None], n[rows, :, j] * sign[:, None], np.nan)
     return q, nrm
 
 
@@ -178,7 +182,9 @@ def box_cells(intervals) -> np.ndarray:
 
 def _check_criterion(criterion: str) -> str:
     if criterion not in CRITERIA:
-        raise InvalidParameterError(f"unknown criterion '{criterion}': use one of {', '.join(CRITERIA)}")
+        raise InvalidParameterError(
+            f"unknown criterion '{criterion}': use one of {', '.join(CRITERIA)}"
+        )
     return criterion
 
 
@@ -200,8 +206,8 @@ class GraspSpace:
         rtol: relative slack on the threshold (``QUALITY_RTOL``).
     """
 
-    def __init__(self, wrench_set: WrenchSet, n_fingers: int, threshold: float, strict: bool = False,
-                 rtol: float = defaults.QUALITY_RTOL, chunk: int = 128):
+    def __init__(self, wrench_set: WrenchSet, n_fingers: int, threshold: float,
+                 strict: bool = False, rtol: float = defaults.QUALITY_RTOL, chunk: int = 32):
         if wrench_set.obj.dim != 2:
             raise InvalidParameterError(
                 f"the grasp space is built for 2D contours; '{wrench_set.obj.name}' is 3D"
@@ -267,7 +273,7 @@ class GraspSpace:
                 witnesses = u[effective]
             self.time_quality_s += time.perf_counter() - t0
             self.cells_evaluated += len(new)
-            memo.update(zip(ukeys.tolist(), ok.tolist()))
+            memo.update(zip(ukeys.tolist(), ok.tolist(), strict=True))
             valid[todo] = ok[inv]
         return valid, witnesses
 
@@ -290,10 +296,8 @@ class GraspSpace:
             fwd = cov[:, (s + ar) % N]  # fwd[:, 0] is the seed point
             bwd = cov[:, (s - ar) % N]
             full = fwd.all(axis=1)
-            beta = np.where(fwd[:, 1:].all(axis=1), N - 1, np.argmin(fwd[:, 1:], axis=1)) if N > 1 \
-                else np.zeros(len(cov), np.int64)
-            alpha = np.where(bwd[:, 1:].all(axis=1), N - 1, np.argmin(bwd[:, 1:], axis=1)) if N > 1 \
-                else np.zeros(len(cov), np.int64)
+            beta = np.where(fwd[:, 1:].all(axis=1), N - 1, np.argmin(fwd[:, 1:], axis=1))
+            alpha = np.where(bwd[:, 1:].all(axis=1), N - 1, np.argmin(bwd[:, 1:], axis=1))
             alpha = np.where(fwd[:, 0], alpha, -1)
             beta = np.where(fwd[:, 0], beta, -1)
             alpha = np.where(full, N - 1, alpha)
@@ -337,7 +341,8 @@ def _largest_box(cons: np.ndarray, bounds: np.ndarray, N: int, incumbent: int):
         if v <= best[0]:
             return
         # witnesses some axis already covers with the whole current interval drop out
-        covered = ((bd[None, :, 0] <= cons[active, :, 0]) & (bd[None, :, 1] <= cons[active, :, 1])).any(axis=1)
+        ca = cons[active]
+        covered = ((bd[None, :, 0] <= ca[:, :, 0]) & (bd[None, :, 1] <= ca[:, :, 1])).any(axis=1)
         active = active[~covered]
         if active.size == 0:
             best[0], best[1] = v, bd.copy()
@@ -417,7 +422,9 @@ def _prepare(wrench_set, grasp, alpha, criterion):
 
     obj = wrench_set.obj
     if obj.dim != 2:
-        raise InvalidParameterError(f"optimal ICRs are computed for 2D contours; '{obj.name}' is 3D")
+        raise InvalidParameterError(
+            f"optimal ICRs are computed for 2D contours; '{obj.name}' is 3D"
+        )
     g = obj.check_indices(grasp)
     _check_fingers(len(g))
     a = check_alpha(alpha)
@@ -459,13 +466,28 @@ def optimal_icr(
     g, a, q0, thr = _prepare(wrench_set, grasp, alpha, criterion)
     p, N = len(g), wrench_set.obj.n_points
     space = GraspSpace(wrench_set, p, thr, strict=(criterion == "fc"))
-    # 1. the p lines through the initial grasp
-    lines = []
+    # 1. the p lines through the initial grasp, outward from it in growing steps until an
+    #    invalid cell bounds each side (or the whole line is valid)
+    wit_all = []
     for i in range(p):
-        c = np.repeat(g[None, :], N, axis=0)
-        c[:, i] = np.arange(N)
-        lines.append(c)
-    _, wit = space.evaluate(np.concatenate(lines))
+        lo_done = hi_done = False
+        reach, step = 0, 8
+        while not (lo_done and hi_done) and reach < N - 1:
+            offs = np.arange(reach + 1, min(reach + step, N - 1) + 1)
+            parts = []
+            if not hi_done:
+                parts.append(offs)
+            if not lo_done:
+                parts.append(-offs)
+            o = np.concatenate(parts)
+            c = np.repeat(g[None, :], len(o), axis=0)
+            c[:, i] = (g[i] + o) % N
+            valid, wit = space.evaluate(c)
+            wit_all.append(wit)
+            hi_done = hi_done or bool((~valid[o > 0]).any())
+            lo_done = lo_done or bool((~valid[o < 0]).any())
+            reach, step = int(offs[-1]), step * 2
+    wit = np.concatenate(wit_all) if wit_all else np.zeros((0, 3))
     cons = space.runs(wit, g) if len(wit) else np.zeros((0, p, 2), np.int64)
     bounds = np.full((p, 2), N - 1, np.int64)
     best_vol, best_box = 1, np.zeros((p, 2), np.int64)  # the seed cell alone is valid
@@ -482,7 +504,7 @@ def optimal_icr(
         intervals = [cyclic_interval(g[i], box[i, 0], box[i, 1], N) for i in range(p)]
         cells = box_cells(intervals)
         # far cells first: they are the likely invalid ones
-        offs = [np.minimum((iv - s) % N, (s - iv) % N) for iv, s in zip(intervals, g)]
+        offs = [np.minimum((iv - s) % N, (s - iv) % N) for iv, s in zip(intervals, g, strict=True)]
         dist = sum(np.meshgrid(*offs, indexing="ij")).ravel() if p > 1 else offs[0]
         order = np.argsort(-dist, kind="stable")
         found = np.zeros((0, 3))
@@ -539,7 +561,9 @@ def evaluate_grasp_space(wrench_set: WrenchSet, n_fingers: int, threshold: float
     p = _check_fingers(n_fingers)
     N = wrench_set.obj.n_points
     if N**p > 5_000_000:
-        raise InvalidParameterError(f"{N}^{p} cells is too many to evaluate densely; use optimal_icr")
+        raise InvalidParameterError(
+            f"{N}^{p} cells is too many to evaluate densely; use optimal_icr"
+        )
     cells = np.indices((N,) * p).reshape(p, -1).T
     q, _ = batched_quality(wrench_set.wrenches[cells].reshape(len(cells), -1, 3), p)
     level = threshold if strict else threshold * (1 - defaults.QUALITY_RTOL) - 1e-12
@@ -551,7 +575,7 @@ def _largest_rectangle_histogram(heights: np.ndarray) -> tuple[int, int, int]:
     """Largest rectangle under a histogram with one stack scan: ``(area, left, right)``."""
     stack: list[int] = []
     best = (0, 0, -1)
-    h = list(heights) + [0]
+    h = [*list(heights), 0]
     for j, hj in enumerate(h):
         start = j
         while stack and h[stack[-1]] >= hj:

@@ -1,0 +1,223 @@
+"""Grasp space and optimal ICRs: against Qhull and against brute force over all boxes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from reach_icr import defaults
+from reach_icr.closure import grasp_quality
+from reach_icr.errors import (
+    GraspIndexError,
+    InvalidParameterError,
+    NotForceClosureError,
+    ReachICRError,
+)
+from reach_icr.grasp_space import (
+    batched_quality,
+    box_cells,
+    cyclic_interval,
+    largest_box_dense,
+    optimal_icr,
+)
+from reach_icr.objects import circle, ellipse, get_object, polar
+from reach_icr.regions import random_grasp
+from reach_icr.wrenches import primitive_wrenches
+
+
+def _ws(obj, mu=0.45):
+    return primitive_wrenches(obj, mu=mu, n_edges=6)
+
+
+def _qhull_valid(ws, cells, threshold, criterion):
+    q = np.array([grasp_quality(ws.of(c)) for c in cells])
+    if criterion == "fc":
+        return q > defaults.FACET_TOL
+    return q >= threshold * (1 - defaults.QUALITY_RTOL) - 1e-12
+
+
+def _intervals_containing(s, N):
+    """Every cyclic interval containing s, as index arrays (the full circle once)."""
+    out = [cyclic_interval(s, a, L - 1 - a, N) for L in range(1, N) for a in range(L)]
+    out.append(cyclic_interval(s, 0, N - 1, N))
+    return out
+
+
+def _brute_best(valid, seed):
+    """Largest all-valid box containing seed: enumerate the first p-1 axes' intervals, take
+    the longest run around the seed on the last axis."""
+    p, N = valid.ndim, valid.shape[0]
+    ivs = [_intervals_containing(int(s), N) for s in seed[:-1]]
+    best = 0
+
+    def last_axis_best(line):
+        s = int(seed[-1])
+        if not line[s]:
+            return 0
+        if line.all():
+            return N
+        n_fwd = next(j for j in range(1, N) if not line[(s + j) % N]) - 1
+        n_bwd = next(j for j in range(1, N) if not line[(s - j) % N]) - 1
+        return n_fwd + n_bwd + 1
+
+    def rec(axis, sub, vol):
+        nonlocal best
+        if axis == p - 1:
+            line = sub.reshape(-1, N).all(axis=0)
+            best = max(best, vol * last_axis_best(line))
+            return
+        for iv in ivs[axis]:
+            nxt = np.take(sub, iv, axis=0).all(axis=0)
+            if nxt[tuple(int(x) for x in seed[axis + 1 :])]:  # the seed cell must stay valid
+                rec(axis + 1, nxt, vol * len(iv))
+
+    rec(0, valid, 1)
+    return best
+
+
+def _dense_valid(ws, p, threshold, criterion):
+    N = ws.obj.n_points
+    cells = np.indices((N,) * p).reshape(p, -1).T
+    return _qhull_valid(ws, cells, threshold, criterion).reshape((N,) * p)
+
+
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name,p", [("ellipse", 2), ("ellipse", 3), ("polar", 3), ("polar", 4)])
+def test_batched_quality_matches_qhull(name, p):
+    ws = _ws(get_object(name))
+    rng = np.random.default_rng(p)
+    cells = rng.integers(0, ws.obj.n_points, size=(1500, p))  # repeated indices included
+    W = ws.wrenches[cells].reshape(len(cells), -1, 3)
+    q, nrm = batched_quality(W, p)
+    ref = np.array([grasp_quality(x) for x in W])
+    np.testing.assert_allclose(q, ref, atol=1e-9)
+    fc = ref > 1e-9
+    assert 0.02 < fc.mean() < 0.98
+    # the returned normal is the nearest facet's: the support there equals Q
+    h = np.einsum("bkc,bc->bk", W[fc], nrm[fc]).max(axis=1)
+    np.testing.assert_allclose(h, q[fc], atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(nrm[fc], axis=1), 1.0, atol=1e-12)
+
+
+def test_batched_quality_degenerate_is_zero():
+    ws = _ws(ellipse(24))
+    W = ws.wrenches[[[3, 3], [5, 5]]].reshape(2, -1, 3)  # one point twice: planar wrenches
+    q, _ = batched_quality(W, 2)
+    assert np.all(np.abs(q) < 1e-12)
+
+
+@pytest.mark.parametrize(
+    "obj,seed,criterion",
+    [
+        (ellipse(20), 0, "quality"),
+        (ellipse(20), 1, "fc"),
+        (circle(16), 2, "quality"),
+        (polar(24), 3, "quality"),
+        (polar(24), 4, "fc"),
+    ],
+)
+def test_two_fingers_brute_force(obj, seed, criterion):
+    ws = _ws(obj)
+    for k in range(3):
+        g = random_grasp(ws, 2, seed=10 * seed + k)
+        res = optimal_icr(ws, g, alpha=0.5, criterion=criterion)
+        valid = _dense_valid(ws, 2, res.threshold, criterion)
+        assert res.volume == _brute_best(valid, g)
+        cells = box_cells(res.regions)
+        assert valid[tuple(cells.T)].all()
+
+
+@pytest.mark.parametrize("obj", [ellipse(16), polar(15)], ids=["ellipse16", "polar15"])
+def test_three_fingers_brute_force(obj):
+    ws = _ws(obj)
+    valid_fc = _dense_valid(ws, 3, 0.0, "fc")
+    for k in range(2):
+        g = random_grasp(ws, 3, seed=k)
+        for criterion in ("quality", "fc"):
+            res = optimal_icr(ws, g, alpha=0.5, criterion=criterion)
+            valid = valid_fc if criterion == "fc" else _dense_valid(ws, 3, res.threshold, criterion)
+            assert res.volume == _brute_best(valid, g)
+            assert valid[tuple(box_cells(res.regions).T)].all()
+            assert res.cells_evaluated < obj.n_points**3 / 2
+
+
+def test_four_fingers_brute_force():
+    ws = _ws(ellipse(8))
+    g = random_grasp(ws, 4, seed=5)
+    res = optimal_icr(ws, g, alpha=0.3)
+    valid = _dense_valid(ws, 4, res.threshold, "quality")
+    assert res.volume == _brute_best(valid, g)
+    assert valid[tuple(box_cells(res.regions).T)].all()
+
+
+def test_box_valid_by_qhull_on_benchmark_object():
+    ws = _ws(ellipse(60))
+    g = random_grasp(ws, 3, seed=7)
+    res = optimal_icr(ws, g)
+    cells = box_cells(res.regions)
+    assert len(cells) == res.volume
+    assert _qhull_valid(ws, cells, res.threshold, "quality").all()
+    # it is maximal: growing any side by one point breaks it
+    N = ws.obj.n_points
+    for i, reg in enumerate(res.regions):
+        if len(reg) == N:
+            continue
+        for grown in ((reg[0] - 1) % N, (reg[-1] + 1) % N):
+            regs = list(res.regions)
+            regs[i] = np.r_[reg, grown]
+            assert not _qhull_valid(ws, box_cells(regs), res.threshold, "quality").all()
+    for i, reg in enumerate(res.regions):  # contiguous, in cyclic order, contains the seed
+        assert g[i] in reg
+        assert np.all(np.diff(reg) % N == 1)
+    d = res.to_dict()
+    keys = {"grasp", "quality", "criterion", "regions", "volume", "cells_evaluated", "timing_s"}
+    assert set(d) >= keys
+    assert "optimal" in d["timing_s"]
+
+
+def test_fc_box_contains_quality_box():
+    ws = _ws(polar(129))
+    g = random_grasp(ws, 2, seed=3)
+    a = optimal_icr(ws, g, alpha=0.5)
+    b = optimal_icr(ws, g, criterion="fc")
+    assert b.volume >= a.volume
+
+
+def test_cyclic_interval_wraps():
+    np.testing.assert_array_equal(cyclic_interval(1, 3, 2, 10), [8, 9, 0, 1, 2, 3])
+    np.testing.assert_array_equal(cyclic_interval(4, 6, 7, 10), np.arange(4, 14) % 10)
+
+
+def test_largest_box_dense_matches_brute():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        v = rng.random((7, 9)) < 0.7
+        area, ((r0, r1), (c0, c1)) = largest_box_dense(v)
+        best = max(
+            ((r1_ - r0_ + 1) * (c1_ - c0_ + 1))
+            for r0_ in range(7) for r1_ in range(r0_, 7)
+            for c0_ in range(9) for c1_ in range(c0_, 9)
+            if v[r0_ : r1_ + 1, c0_ : c1_ + 1].all()
+        ) if v.any() else 0
+        assert area == best
+        if area:
+            assert v[r0 : r1 + 1, c0 : c1 + 1].all() and (r1 - r0 + 1) * (c1 - c0 + 1) == area
+
+
+def test_errors():
+    ws = _ws(ellipse(30))
+    g = random_grasp(ws, 2, seed=0)
+    with pytest.raises(InvalidParameterError, match="criterion"):
+        optimal_icr(ws, g, criterion="best")
+    with pytest.raises(InvalidParameterError, match="alpha"):
+        optimal_icr(ws, g, alpha=0)
+    with pytest.raises(GraspIndexError):
+        optimal_icr(ws, [1, 1])
+    with pytest.raises(InvalidParameterError, match="2, 3 or 4"):
+        optimal_icr(ws, [0, 5, 10, 15, 20])
+    with pytest.raises(NotForceClosureError):
+        optimal_icr(ws, [0, 1])
+    ws3 = primitive_wrenches(get_object("sphere"), mu=0.5)
+    with pytest.raises(InvalidParameterError, match="2D"):
+        optimal_icr(ws3, [0, 100])
+    assert issubclass(InvalidParameterError, ReachICRError)
