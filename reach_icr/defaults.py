@@ -69,3 +69,13 @@ TIP_PENETRATION_TOL: float = 0.002
 ALWAYS_COLLIDING_FRACTION: float = 0.95
 #: Collision: random hand configurations used to find always-colliding pairs.
 ALWAYS_COLLIDING_SAMPLES: int = 64
+
+# --- grasp space and optimal ICRs (2D, reach_icr.grasp_space) ----------------------------------
+#: Validity criterion of a grasp-space cell: ``quality`` (Q >= alpha*Q0) or ``fc`` (Q > 0).
+GRASP_SPACE_CRITERION: str = "quality"
+#: Table I reproduction: friction and rays of the paper (Section IV).
+TABLE1_MU: float = 0.45
+TABLE1_EDGES: int = 6
+#: Table I reproduction: alpha. The paper gives none; 0.5 is the library default and the one
+#: the ICR modes use, so initial, extended and optimal regions carry the same guarantee.
+TABLE1_ALPHA: float = 0.5

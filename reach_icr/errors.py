@@ -95,3 +95,8 @@ class UnknownFingerError(ReachICRError, KeyError):
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0]) if self.args else ""
+
+
+# --- optional dependencies --------------------------------------------------------------------
+class MissingDependencyError(ReachICRError, ImportError):
+    """An optional dependency is not installed (matplotlib for pictures: the ``viz`` extra)."""

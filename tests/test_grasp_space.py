@@ -221,3 +221,25 @@ def test_errors():
     with pytest.raises(InvalidParameterError, match="2D"):
         optimal_icr(ws3, [0, 100])
     assert issubclass(InvalidParameterError, ReachICRError)
+
+
+def test_pictures_and_table1_smoke(tmp_path):
+    pytest.importorskip("matplotlib")
+    from reach_icr.bench.table1 import run_table1
+    from reach_icr.cli_optimal import write_pictures
+
+    ws = _ws(polar(40))
+    g = random_grasp(ws, 2, seed=1)
+    files = write_pictures(ws, optimal_icr(ws, g), tmp_path / "gs.png")
+    g3 = random_grasp(ws, 3, seed=1)
+    files += write_pictures(ws, optimal_icr(ws, g3), tmp_path / "c3.png")
+    for f in files:
+        assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    res, md = run_table1(trials=1, fingers=(2,), objects=("ellipse",), audit_samples=20,
+                         progress=None)
+    modes = res["rows"][0]["modes"]
+    assert modes["optimal"]["percent_of_optimal"] == 100.0
+    for name, mode in modes.items():  # the optimal box is the largest valid one
+        if name.startswith("initial") and mode["audit_quality_fraction"] == 1.0:
+            assert mode["mean_volume"] <= modes["optimal"]["mean_volume"]
+    assert "alpha = 0.5" in md and "| ellipse | 2 | optimal |" in md
