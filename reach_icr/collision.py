@@ -384,6 +384,26 @@ class CollisionChecker:
         self._time += time.perf_counter() - t0
         return not hit
 
+    def link_hits(self, finger_q: dict | None, transform_object_to_palm) -> dict[str, bool]:
+        """Per collision element: does it penetrate the object beyond its tolerance?
+
+        Args:
+            finger_q: ``{finger name: (k,) joint values}``; other fingers at rest.
+            transform_object_to_palm: palm pose.
+
+        Returns:
+            ``{"<link>#<element index>": hit}`` over every hand geometry (for diagnostics and
+            drawing; not counted as checks).
+        """
+        T = as_transform(transform_object_to_palm)
+        poses = self._poses_in_palm(self._q_full(finger_q), self.geometries)
+        out, seen = {}, {}
+        for g, P in zip(self.geometries, poses, strict=True):
+            k = seen.get(g.link, 0)
+            seen[g.link] = k + 1
+            out[f"{g.link}#{k}"] = self._against_object([g], [P], np.linalg.inv(T))
+        return out
+
     def finger_free_batch(self, finger: Finger | str, configurations, transform_object_to_palm):
         """:meth:`finger_free` for ``(n, k)`` configurations; returns ``(n,)`` bool."""
         q = np.asarray(configurations, dtype=float)
