@@ -276,76 +276,149 @@ def _vertex_margins(S: np.ndarray, fp: _FingerPlanes) -> np.ndarray:
     return np.minimum.reduceat(S[..., fp.v_cols], fp.v_starts, axis=-1)
 
 
-def _convex_undecided(S, fp, r, cand_b, cand_v):
-    """Decide (point, vertex) pairs that need a convex combination. Returns bool per pair."""
-    out = np.zeros(len(cand_b), bool)
-    m = S.shape[1]
-    # pairs of primitive wrenches in closed form
-    groups = {}
-    for idx, v in enumerate(cand_v):
-        groups.setdefault(int(v), []).append(idx)
-    pairs = np.array(list(combinations(range(m), 2)), np.int64)
-    lp_items = []
-    for v, idxs in groups.items():
-        idxs = np.asarray(idxs)
-        G = S[cand_b[idxs]][:, :, fp.v_lists[v]] - r  # (P, m, K_v)
-        g1, g2 = G[:, pairs[:, 0], :], G[:, pairs[:, 1], :]  # (P, npairs, K_v)
-        # theta*g1 + (1-theta)*g2 >= 0  <=>  theta*(g1-g2) >= -g2
-        d = g1 - g2
-        with np.errstate(divide="ignore", invalid="ignore"):
-            bound = -g2 / d
-        lo = np.where(d > 0, bound, -np.inf).max(axis=2)
-        hi = np.where(d < 0, bound, np.inf).min(axis=2)
-        flat_ok = np.where(d == 0, g2 >= 0, True).all(axis=2)
-        lo, hi = np.maximum(lo, 0.0), np.minimum(hi, 1.0)
-        ok = ((lo <= hi) & flat_ok).any(axis=1)
-        out[idxs[ok]] = True
-        for j in idxs[~ok]:
-            lp_items.append((j, G[np.searchsorted(idxs, j)]))
-    if not lp_items or m <= 2:
-        return out
-    # the rest: one block-diagonal LP, max s_b s.t. G_b^T lambda_b >= s_b, lambda_b in simplex
-    blocks_ub, blocks_eq, nvar = [], [], m + 1
-    for _, G in lp_items:
-        blocks_ub.append(np.hstack([-G.T, np.ones((G.shape[1], 1))]))
-        blocks_eq.append(np.r_[np.ones(m), 0.0][None, :])
-    A_ub = sp.block_diag(blocks_ub, format="csr")
-    A_eq = sp.block_diag(blocks_eq, format="csr")
-    B = len(lp_items)
+def _lp_feasible(Gs) -> np.ndarray:
+    """Exact fallback: one block-diagonal HiGHS LP, ``max s_b`` s.t. ``G_b^T lambda_b >= s_b``,
+    ``lambda_b`` in the simplex; a block is feasible when its re-checked ``lambda`` works."""
+    B = len(Gs)
+    m = Gs[0].shape[0]
+    nvar = m + 1
+    A_ub = sp.block_diag([np.hstack([-G.T, np.ones((G.shape[1], 1))]) for G in Gs], format="csr")
+    A_eq = sp.kron(sp.eye(B), sp.csr_matrix(np.r_[np.ones(m), 0.0][None, :]), format="csr")
     c = np.zeros(B * nvar)
     c[m::nvar] = -1.0
     bounds = np.tile(np.array([[0.0, 1.0]] * m + [[-1e3, 1.0]]), (B, 1))
     res = linprog(c, A_ub=A_ub, b_ub=np.zeros(A_ub.shape[0]), A_eq=A_eq, b_eq=np.ones(B),
                   bounds=bounds, method="highs")
+    out = np.zeros(B, bool)
     if res.status != 0:
         return out
     x = res.x.reshape(B, nvar)
-    for (j, G), row in zip(lp_items, x):
+    for j, (G, row) in enumerate(zip(Gs, x)):
         lam = np.clip(row[:m], 0.0, None)
         lam = lam / lam.sum()
-        if float((lam @ G).min()) >= -1e-12:  # re-check the certificate itself
-            out[j] = True
+        out[j] = float((lam @ G).min()) >= -1e-12  # re-check the certificate itself
     return out
 
 
-def _include(test: str, W: np.ndarray, fp: _FingerPlanes, r: float) -> np.ndarray:
-    """Inclusion test of a batch of points with primitive wrenches ``W (B, m, w)``."""
+def _pair_certificates(S, fp, r, cand_b, cand_v):
+    """Closed-form check of (point, vertex) pairs with combinations of two wrenches.
+
+    Returns ``(ok (P,) bool, G list)``: ``G[j]`` is the ``(m, K_v)`` margin matrix of pair
+    ``j`` (``a_k . w_j - r``), kept for the LP of the pairs still undecided.
+    """
+    m = S.shape[1]
+    lens = np.array([len(fp.v_lists[v]) for v in cand_v])
+    Kmax = int(lens.max())
+    cols = np.zeros((len(cand_v), Kmax), np.int64)
+    valid = np.arange(Kmax)[None, :] < lens[:, None]
+    for v in np.unique(cand_v):
+        lv = fp.v_lists[v]
+        cols[cand_v == v, : len(lv)] = lv
+    G = np.take_along_axis(S[cand_b], cols[:, None, :], axis=2) - r
+    G = np.where(valid[:, None, :], G, 1.0)  # padding every wrench satisfies
+    ok = np.zeros(len(cand_b), bool)
+    if m >= 2:
+        pairs = np.array(list(combinations(range(m), 2)), np.int64)
+        g1, g2 = G[:, pairs[:, 0], :], G[:, pairs[:, 1], :]
+        d = g1 - g2  # theta*g1 + (1-theta)*g2 >= 0  <=>  theta*d >= -g2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = -g2 / d
+        lo = np.maximum(np.where(d > 0, bound, -np.inf).max(axis=2), 0.0)
+        hi = np.minimum(np.where(d < 0, bound, np.inf).min(axis=2), 1.0)
+        flat_ok = np.where(d == 0, g2 >= 0, True).all(axis=2)
+        ok = ((lo <= hi) & flat_ok).any(axis=1)
+    return ok, G, valid
+
+
+def _dual_pair_reject(G: np.ndarray, top: int = 16) -> np.ndarray:
+    """Exact rejection certificates from pairs of facets (Ville's theorem of the alternative).
+
+    No convex combination of the wrenches satisfies every facet of a block ``G (m, K)`` iff
+    some ``y >= 0`` gives ``G y < 0`` for every wrench. This tries ``y`` supported on two of the
+    ``top`` most violated facets, in closed form.
+
+    Args:
+        G: ``(P, m, K)`` margin matrices (padding columns must be non-negative).
+
+    Returns:
+        ``(P,)`` bool: a certificate of infeasibility was found.
+    """
+    P, m, K = G.shape
+    t = min(top, K)
+    worst = np.argsort(G.max(axis=1), axis=1)[:, :t]  # facets most violated by every wrench
+    H = np.take_along_axis(G, worst[:, None, :], axis=2)  # (P, m, t)
+    pairs = np.array(list(combinations(range(t), 2)), np.int64) if t >= 2 else np.zeros((0, 2), int)
+    out = (H.max(axis=1) < 0).any(axis=1)
+    if not len(pairs):
+        return out
+    for s in range(0, P, 128):
+        h = H[s : s + 128]
+        g1, g2 = h[:, :, pairs[:, 0]], h[:, :, pairs[:, 1]]  # (p, m, npairs)
+        d = g1 - g2  # theta*g1 + (1-theta)*g2 < 0  <=>  theta*d < -g2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = -g2 / d
+        hi = np.minimum(np.where(d > 0, bound, np.inf).min(axis=1), 1.0)
+        lo = np.maximum(np.where(d < 0, bound, -np.inf).max(axis=1), 0.0)
+        flat_ok = np.where(d == 0, g2 < 0, True).all(axis=1)
+        mid = 0.5 * (lo + hi)
+        # re-check strict negativity at the interval's midpoint: an explicit certificate
+        val = mid[:, None, :] * g1 + (1 - mid[:, None, :]) * g2
+        cert = (lo < hi) & flat_ok & (val.max(axis=1) < 0)
+        out[s : s + 128] |= cert.any(axis=1)
+    return out
+
+
+def _include(test: str, W: np.ndarray, fp: _FingerPlanes, r: float):
+    """Inclusion test of a batch of points with primitive wrenches ``W (B, m, w)``.
+
+    Returns:
+        ``(accepted (B,) bool, pending)``. ``pending`` is ``None`` except for ``convex``, where
+        it is ``(point_positions (P,), margin matrices list)`` of the (point, vertex) pairs
+        that need an LP; their points are neither accepted nor rejected yet.
+    """
     if len(W) == 0:
-        return np.zeros(0, bool)
+        return np.zeros(0, bool), None
     S = W @ fp.normals.T  # (B, m, K)
     if test == "paper":
-        return (S >= r).any(axis=1).all(axis=1)
+        return (S >= r).any(axis=1).all(axis=1), None
     per_vertex = (_vertex_margins(S, fp) >= r).any(axis=1)  # (B, V)
     if test == "vertex" or per_vertex.all():
-        return per_vertex.all(axis=1)
+        return per_vertex.all(axis=1), None
     # convex: a facet of F_v that no primitive wrench reaches rules vertex v out at once
     reachable = _vertex_margins(S.max(axis=1), fp) >= r  # (B, V)
-    undecided = ~per_vertex & reachable
-    if undecided.any():
-        bi, vi = np.nonzero(undecided)
-        per_vertex = per_vertex.copy()
-        per_vertex[bi, vi] = _convex_undecided(S, fp, r, bi, vi)
-    return per_vertex.all(axis=1)
+    alive = (per_vertex | reachable).all(axis=1)  # points not yet ruled out
+    undecided = ~per_vertex & alive[:, None]
+    if not undecided.any():
+        return per_vertex.all(axis=1), None
+    bi, vi = np.nonzero(undecided)
+    ok, G, valid = _pair_certificates(S, fp, r, bi, vi)
+    per_vertex = per_vertex.copy()
+    per_vertex[bi[ok], vi[ok]] = True
+    still = ~ok
+    if still.any():  # cheap exact rejections before any LP
+        rej = np.zeros(len(bi), bool)
+        rej[still] = _dual_pair_reject(G[still])
+        dead = np.unique(bi[rej])
+        alive[dead] = False
+        still &= ~rej & alive[bi]
+    accepted = per_vertex.all(axis=1) & alive
+    if not still.any():
+        return accepted, None
+    # a point with a pair that neither closed form decides waits for the LP
+    return accepted, (bi[still], [G[j][:, valid[j]] for j in np.flatnonzero(still)])
+
+
+def _component(indptr, indices, seed: int, allowed: np.ndarray) -> np.ndarray:
+    """Boolean mask of the connected component of ``seed`` within the ``allowed`` points."""
+    comp = np.zeros(len(allowed), bool)
+    comp[seed] = True
+    frontier = np.array([seed])
+    while frontier.size:
+        nb = gather_neighbors(indptr, indices, frontier)
+        nb = np.unique(nb[allowed[nb] & ~comp[nb]])
+        comp[nb] = True
+        frontier = nb
+    return comp
 
 
 # ---------------------------------------------------------------------------------------------
@@ -440,22 +513,43 @@ def compute_icr(
     t1 = time.perf_counter()
     regions, tests_run = [], 0
     W = wrench_set.wrenches
+    ip, ix = obj.neighbor_indptr, obj.neighbor_indices
+    grown, lp_points, lp_blocks = [], [], []
     for i in range(n):
         marked = np.zeros(N, bool)
         accepted = np.zeros(N, bool)
+        pending = np.zeros(N, bool)
         frontier = g[i : i + 1]
         marked[frontier] = True
         while frontier.size:
             if mask is not None:
                 frontier = frontier[mask[i, frontier]]
-            ok = _include(test, W[frontier], planes[i], r)
+            ok, wait = _include(test, W[frontier], planes[i], r)
             tests_run += len(frontier)
-            acc = frontier[ok]
-            accepted[acc] = True
-            nb = gather_neighbors(obj.neighbor_indptr, obj.neighbor_indices, acc)
+            accepted[frontier[ok]] = True
+            passable = ok
+            if wait is not None:
+                pos, blocks = wait
+                pts = frontier[pos]
+                pending[pts] = True
+                lp_points.append(np.full(len(pts), i * N) + pts)
+                lp_blocks.extend(blocks)
+                passable = ok.copy()
+                passable[pos] = True
+            nb = gather_neighbors(ip, ix, frontier[passable])
             nb = nb[~marked[nb]]
             marked[nb] = True
             frontier = np.unique(nb)
+        grown.append((accepted, pending))
+    if lp_blocks:  # convex test: every undecided (point, vertex) pair of the grasp in one LP
+        keys = np.concatenate(lp_points)
+        feasible = _lp_feasible(lp_blocks)
+        failed = np.unique(keys[~feasible])
+    for i, (accepted, pending) in enumerate(grown):
+        if pending.any():
+            ok = accepted | pending
+            ok[failed[(failed >= i * N) & (failed < (i + 1) * N)] - i * N] = False
+            accepted = _component(ip, ix, int(g[i]), ok)
         regions.append(np.flatnonzero(accepted))
     t2 = time.perf_counter()
     return ICRResult(
