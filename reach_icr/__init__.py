@@ -22,6 +22,7 @@ from .errors import (
     ReachICRWarning,
     UnknownObjectError,
 )
+from .grasp_space import OptimalICR, optimal_icr
 from .objects import SurfaceModel, get_object, load_mesh
 from .regions import Audit, ICRResult, audit_regions, compute_icr, random_grasp
 from .wrenches import WrenchSet, primitive_wrenches
@@ -38,6 +39,7 @@ __all__ = [
     "NonFiniteInputError",
     "NotForceClosureError",
     "NotWatertightError",
+    "OptimalICR",
     "ReachICRError",
     "ReachICRWarning",
     "SurfaceModel",
@@ -51,6 +53,7 @@ __all__ = [
     "grasp_quality",
     "load_mesh",
     "lp_force_closure",
+    "optimal_icr",
     "primitive_wrenches",
     "random_grasp",
 ]

@@ -118,7 +118,8 @@ def cmd_object(args) -> int:
         "center": obj.center,
         "rho": obj.rho,
     }
-    line = f"{obj.name}: {obj.dim}D, {obj.n_points} points, rho = {obj.rho:.4g}, centre = {np.round(obj.center, 6).tolist()}"
+    centre = np.round(obj.center, 6).tolist()
+    line = f"{obj.name}: {obj.dim}D, {obj.n_points} points, rho = {obj.rho:.4g}, centre = {centre}"
     if args.wrenches:
         ws = load_wrenches(args)
         out["wrenches"] = ws.wrenches
@@ -181,10 +182,10 @@ def _audit_line(label, a) -> str:
 
 def cmd_bench(args) -> int:
     name = args.bench
-    if name == "icr":
-        from .bench.icr import run
+    if name in ("icr", "soundness", "plan", "db"):
+        import importlib
 
-        return run(args)
+        return importlib.import_module(f".bench.{name}", __package__).run(args)
     if name == "table1":
         from .bench.table1 import cli_table1
 

@@ -509,7 +509,7 @@ def _arclength_resample(poly: np.ndarray, n: int) -> np.ndarray:
     return np.column_stack([np.interp(q, s, poly[:, 0]), np.interp(q, s, poly[:, 1])])
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def bottle() -> SurfaceModel:
     """Bottle, 0.25 m tall (body, cosine shoulder, neck, flat caps); 6842 points."""
     R, rn = 0.035, 0.0125
@@ -525,7 +525,7 @@ def bottle() -> SurfaceModel:
     return _revolve(prof, 72, "bottle")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def cylinder(radius: float = 0.03, height: float = 0.12) -> SurfaceModel:
     """Cylinder with flat caps; 1442 points."""
     prof = np.vstack(
@@ -538,7 +538,7 @@ def cylinder(radius: float = 0.03, height: float = 0.12) -> SurfaceModel:
     return _revolve(prof, 48, "cylinder")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def sphere(radius: float = 0.05, subdivisions: int = 3) -> SurfaceModel:
     """Icosphere (642 points at 3 subdivisions) with exact radial normals."""
     import trimesh
@@ -547,7 +547,7 @@ def sphere(radius: float = 0.05, subdivisions: int = 3) -> SurfaceModel:
     return _mesh_model(np.asarray(m.vertices), np.asarray(m.faces), "sphere")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def parallelepiped(size=(0.2, 0.1, 0.06), divisions=(42, 21, 13)) -> SurfaceModel:
     """Box with the given sides [m], its faces gridded; 3404 points by default."""
     nx, ny, nz = divisions

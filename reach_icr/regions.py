@@ -343,7 +343,7 @@ def _dual_pair_reject(G: np.ndarray, top: int = 16) -> np.ndarray:
     Returns:
         ``(P,)`` bool: a certificate of infeasibility was found.
     """
-    P, m, K = G.shape
+    P, _, K = G.shape
     t = min(top, K)
     worst = np.argsort(G.max(axis=1), axis=1)[:, :t]  # facets most violated by every wrench
     H = np.take_along_axis(G, worst[:, None, :], axis=2)  # (P, m, t)

@@ -70,7 +70,7 @@ def test_hull_and_lp_force_closure_agree(name, mu, n, rng):
     ws = primitive_wrenches(objects.get_object(name), mu=mu)
     G = [rng.choice(ws.obj.n_points, n, replace=False) for _ in range(150)]
     q = np.array([closure.grasp_quality(ws.of(g)) for g in G])
-    fc_lp, margin = closure.lp_force_closure(np.stack([ws.of(g) for g in G]))
+    fc_lp, _ = closure.lp_force_closure(np.stack([ws.of(g) for g in G]))
     clear = np.abs(q) > 1e-7
     assert np.array_equal((q > 0)[clear], fc_lp[clear])
     assert 0 < fc_lp.sum() < len(G)  # both outcomes were exercised

@@ -53,7 +53,9 @@ def test_frictionless_is_one_normal_ray_and_normal_ray_option():
     assert np.allclose(ws.forces[:, -1], -obj.normals)
 
 
-@pytest.mark.parametrize("bad", [dict(mu=-1), dict(mu=float("nan")), dict(n_edges=0), dict(n_layers=1.5), dict(n_edges=2)])
+@pytest.mark.parametrize(
+    "bad", [dict(mu=-1), dict(mu=float("nan")), dict(n_edges=0), dict(n_layers=1.5), dict(n_edges=2)]
+)
 def test_bad_cone_parameters(bad):
     with pytest.raises(errors.InvalidParameterError):
         primitive_wrenches(objects.sphere(), **bad)

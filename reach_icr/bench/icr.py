@@ -75,7 +75,8 @@ def bench_icr(trials=50, seed=0, alpha=0.5, edges=6, layers=1, normal_ray=False,
 
 
 def format_rows(rows) -> str:
-    head = "| case | N | test | median [ms] | p90 [ms] | peer median [ms] | ratio to peer | mean volume | audit FC | audit Q |"
+    head = ("| case | N | test | median [ms] | p90 [ms] | peer median [ms] | ratio to peer | mean volume "
+            "| audit FC | audit Q |")
     out = [head, "|---" * 10 + "|"]
     for r in rows:
         aud = (f"{r['audit_fc']:.1%}", f"{r['audit_quality']:.1%}") if r["audit_fc"] is not None else ("-", "-")
