@@ -253,9 +253,24 @@ class ICRResult:
 @dataclass(frozen=True, eq=False)
 class _FingerPlanes:
     normals: np.ndarray  # (K, w) facets touching the finger
-    v_cols: np.ndarray  # concatenated column indices (into normals) of each vertex's facets
-    v_starts: np.ndarray  # (V,) reduceat offsets into v_cols
     v_lists: tuple  # per vertex: column indices
+    v_masks: np.ndarray  # (V, words) uint64: bit k set when column k is incident to the vertex
+
+
+def _pack(bits: np.ndarray) -> np.ndarray:
+    """Pack a boolean last axis into little-endian uint64 words."""
+    k = bits.shape[-1]
+    words = max(1, -(-k // 64))
+    pad = words * 64 - k
+    if pad:
+        bits = np.concatenate([bits, np.zeros((*bits.shape[:-1], pad), bool)], axis=-1)
+    return np.packbits(bits, axis=-1, bitorder="little").view(np.uint64)
+
+
+def _covers(bits: np.ndarray, fp: _FingerPlanes) -> np.ndarray:
+    """``bits (..., K)`` bool -> ``(..., V)``: every facet of vertex ``v`` has its bit set."""
+    packed = _pack(bits)[..., None, :]  # (..., 1, words)
+    return ((packed & fp.v_masks) == fp.v_masks).all(axis=-1)
 
 
 def _finger_planes(hull: GraspHull, finger: int) -> _FingerPlanes:
@@ -265,15 +280,10 @@ def _finger_planes(hull: GraspHull, finger: int) -> _FingerPlanes:
     col_of[touching] = np.arange(len(touching))
     verts = hull.vertices[own[hull.vertices]]
     lists = tuple(col_of[np.flatnonzero(hull.incidence[:, v])] for v in verts)
-    lens = np.array([len(x) for x in lists], np.int64)
-    starts = np.concatenate([[0], np.cumsum(lens)[:-1]]).astype(np.int64)
-    cols = np.concatenate(lists) if lists else np.zeros(0, np.int64)
-    return _FingerPlanes(hull.normals[touching], cols, starts, lists)
-
-
-def _vertex_margins(S: np.ndarray, fp: _FingerPlanes) -> np.ndarray:
-    """``min_{k in F_v} S[..., k]`` per vertex: ``(..., V)``."""
-    return np.minimum.reduceat(S[..., fp.v_cols], fp.v_starts, axis=-1)
+    member = np.zeros((len(lists), len(touching)), bool)
+    for j, lv in enumerate(lists):
+        member[j, lv] = True
+    return _FingerPlanes(hull.normals[touching], lists, _pack(member))
 
 
 def _lp_feasible(Gs) -> np.ndarray:
@@ -381,11 +391,12 @@ def _include(test: str, W: np.ndarray, fp: _FingerPlanes, r: float):
     S = W @ fp.normals.T  # (B, m, K)
     if test == "paper":
         return (S >= r).any(axis=1).all(axis=1), None
-    per_vertex = (_vertex_margins(S, fp) >= r).any(axis=1)  # (B, V)
+    beyond = S >= r
+    per_vertex = _covers(beyond, fp).any(axis=1)  # (B, V): one wrench beyond all of F_v
     if test == "vertex" or per_vertex.all():
         return per_vertex.all(axis=1), None
     # convex: a facet of F_v that no primitive wrench reaches rules vertex v out at once
-    reachable = _vertex_margins(S.max(axis=1), fp) >= r  # (B, V)
+    reachable = _covers(beyond.any(axis=1), fp)  # (B, V)
     alive = (per_vertex | reachable).all(axis=1)  # points not yet ruled out
     undecided = ~per_vertex & alive[:, None]
     if not undecided.any():
