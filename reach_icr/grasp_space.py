@@ -61,6 +61,7 @@ from dataclasses import dataclass, field
 from itertools import combinations
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from . import defaults
 from .closure import grasp_quality
@@ -81,6 +82,14 @@ __all__ = [
 
 #: Validity criteria of a grasp-space cell.
 CRITERIA: tuple[str, ...] = ("quality", "fc")
+#: Box check: settle a direction cone by evaluating its cells when at most this many can fail.
+CONE_CELL_LIMIT: int = 16
+#: Box check: cone refinement levels before the remaining cones are settled by their cells.
+CONE_MAX_DEPTH: int = 20
+#: Quality of cells with at least this many fingers is computed with Qhull, one call per cell.
+QHULL_FROM_FINGERS: int = 4
+#: Optimal search: initial witness directions (icosahedron vertices refined this many times).
+SEED_DIRECTION_LEVELS: int = 3
 
 
 # ---------------------------------------------------------------------------------------------
@@ -165,6 +174,44 @@ def batched_quality(wrenches, n_fingers: int, chunk: int = 32,
     return q, nrm
 
 
+def _qhull_quality(W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`batched_quality`'s result computed with one Qhull call per grasp."""
+    B = len(W)
+    q = np.zeros(B)
+    nrm = np.full((B, 3), np.nan)
+    for b in range(B):
+        try:
+            eq = ConvexHull(W[b]).equations
+        except QhullError:
+            continue  # degenerate (lower-dimensional) set: Q = 0, no facet
+        j = int(np.argmax(eq[:, -1]))
+        q[b] = -eq[j, -1]
+        nrm[b] = eq[j, :3]
+    return q, nrm
+
+
+def quality_and_normal(wrenches, n_fingers: int, chunk: int = 32) -> tuple[np.ndarray, np.ndarray]:
+    """Quality and nearest-facet normal of many 2D grasps, by the faster method for ``p``.
+
+    :func:`batched_quality` for ``p <= QHULL_FROM_FINGERS - 1`` (its candidate facet triples
+    grow as ``p^3 m^3``); one Qhull call per grasp above (about 0.1 ms each).
+
+    Args:
+        wrenches: ``(B, p * m, 3)`` float.
+        n_fingers: ``p``.
+        chunk: grasps per vectorized block of :func:`batched_quality`.
+
+    Returns:
+        ``(Q (B,) float, normal (B, 3) float)`` as :func:`batched_quality`.
+    """
+    W = np.asarray(wrenches, dtype=float)
+    if int(n_fingers) >= QHULL_FROM_FINGERS:
+        if W.ndim != 3 or W.shape[2] != 3:
+            raise InvalidParameterError(f"quality_and_normal needs (B, p*m, 3) wrenches, got {W.shape}")
+        return _qhull_quality(W)
+    return batched_quality(W, n_fingers, chunk=chunk)
+
+
 # ---------------------------------------------------------------------------------------------
 # intervals and boxes
 def cyclic_interval(start: int, before: int, after: int, n: int) -> np.ndarray:
@@ -219,7 +266,11 @@ class GraspSpace:
         self.strict = bool(strict)
         self.level = self.threshold if strict else self.threshold * (1 - rtol) - 1e-12
         self.chunk = int(chunk)
+        # certify with the unslackened threshold: certified cells clear ``level`` by far more
+        # than round-off
+        self.cert_level = self.threshold + defaults.FACET_TOL if strict else self.threshold
         self._memo: dict[int, bool] = {}
+        self._witness: dict[int, np.ndarray] = {}
         self.cells_evaluated = 0
         self.time_quality_s = 0.0
 
@@ -233,20 +284,28 @@ class GraspSpace:
             key = key * self.N + srt[:, i]
         return key
 
-    def evaluate(self, cells) -> tuple[np.ndarray, np.ndarray]:
-        """Validity of cells ``(B, p)`` and, for new invalid ones, their witness directions.
+    def evaluate(self, cells, need_witness: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Validity of cells ``(B, p)`` and witness directions of the invalid ones.
+
+        Args:
+            cells: ``(B, p)`` int.
+            need_witness: also return the witnesses of invalid cells evaluated before (else
+                only those of newly found invalid cells).
 
         Returns:
-            ``(valid (B,) bool, witnesses (K, 3) float)``: unit directions that no finger of some
-            newly found invalid cell covers.
+            ``(valid (B,) bool, witnesses (K, 3) float)``: unit directions that no finger of
+            an invalid cell covers.
         """
         cells = np.asarray(cells, np.int64).reshape(-1, self.p)
         keys = self._keys(cells)
         memo = self._memo
         known = np.fromiter((kk in memo for kk in keys.tolist()), bool, len(keys))
         valid = np.zeros(len(cells), bool)
+        old_bad = []
         if known.any():
             valid[known] = [memo[kk] for kk in keys[known].tolist()]
+            if need_witness:
+                old_bad = [self._witness[kk] for kk in keys[known & ~valid].tolist()]
         witnesses = np.zeros((0, 3))
         todo = np.flatnonzero(~known)
         if todo.size:
@@ -254,7 +313,7 @@ class GraspSpace:
             new = cells[todo[first]]
             t0 = time.perf_counter()
             W = self.ws.wrenches[new].reshape(len(new), -1, 3)
-            q, nrm = batched_quality(W, self.p, chunk=self.chunk)
+            q, nrm = quality_and_normal(W, self.p, chunk=self.chunk)
             ok = q > self.level if self.strict else q >= self.level
             bad = np.flatnonzero(~ok)
             if bad.size:
@@ -271,10 +330,13 @@ class GraspSpace:
                 effective = ~self._covers(np.minimum(h, h2))
                 ok[bad[~effective]] = True  # a borderline cell at round-off counts as valid
                 witnesses = u[effective]
+                self._witness.update(zip(ukeys[bad[effective]].tolist(), witnesses, strict=True))
             self.time_quality_s += time.perf_counter() - t0
             self.cells_evaluated += len(new)
             memo.update(zip(ukeys.tolist(), ok.tolist(), strict=True))
             valid[todo] = ok[inv]
+        if old_bad:
+            witnesses = np.concatenate([witnesses, np.array(old_bad)])
         return valid, witnesses
 
     def support(self, u: np.ndarray) -> np.ndarray:
@@ -304,6 +366,176 @@ class GraspSpace:
             beta = np.where(full, N - 1, beta)
             out[:, i, 0], out[:, i, 1] = alpha, beta
         return out
+
+
+# ---------------------------------------------------------------------------------------------
+# box certification in direction space
+_PHI = (1.0 + 5.0**0.5) / 2.0
+
+
+@functools.lru_cache(maxsize=1)
+def _icosahedron() -> np.ndarray:
+    """The 20 faces of the icosahedron as unit generator triples ``(20, 3, 3)``: their cones
+    cover every direction of wrench space."""
+    v = np.array([[-1, _PHI, 0], [1, _PHI, 0], [-1, -_PHI, 0], [1, -_PHI, 0],
+                  [0, -1, _PHI], [0, 1, _PHI], [0, -1, -_PHI], [0, 1, -_PHI],
+                  [_PHI, 0, -1], [_PHI, 0, 1], [-_PHI, 0, -1], [-_PHI, 0, 1]], float)
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    f = [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
+         [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
+         [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]]
+    out = v[np.array(f)]
+    out.setflags(write=False)
+    return out
+
+
+def _subdivide(G: np.ndarray) -> np.ndarray:
+    """Split each cone ``(T, 3, 3)`` in four at its normalized edge midpoints: ``(4T, 3, 3)``.
+
+    The children's cones cover the parent's (the midpoints lie in it)."""
+    a, b, c = G[:, 0], G[:, 1], G[:, 2]
+
+    def mid(x, y):
+        s = x + y
+        return s / np.linalg.norm(s, axis=1, keepdims=True)
+
+    ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+    return np.concatenate([np.stack(t, axis=1)
+                           for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+
+
+@functools.lru_cache(maxsize=8)
+def _sphere_directions(levels: int) -> np.ndarray:
+    """Unit directions: the vertices of the icosahedron subdivided ``levels`` times."""
+    G = _icosahedron()
+    for _ in range(levels):
+        G = _subdivide(G)
+    d = np.unique(np.round(G.reshape(-1, 3), 12), axis=0)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    d.setflags(write=False)
+    return d
+
+
+def cone_lower_bounds(wrenches: np.ndarray, generators: np.ndarray, block: int = 512) -> np.ndarray:
+    """Certified lower bounds of the support functions of points over direction cones.
+
+    For a cone spanned by unit generators ``g_1, g_2, g_3`` and a point with primitive wrenches
+    ``w_j``, ``L = max_j min_k g_k . w_j``. When ``L >= 0``, every ``u = sum_k l_k g_k`` of the
+    cone (``l_k >= 0``) has ``h(u) >= u . w_j = sum_k l_k g_k . w_j >= L sum_k l_k >= L |u|``.
+
+    Args:
+        wrenches: ``(P, m, 3)`` primitive wrenches of ``P`` points.
+        generators: ``(T, 3, 3)`` unit generators of ``T`` cones.
+        block: cones per vectorized block.
+
+    Returns:
+        ``(P, T)`` float: ``L`` per point and cone.
+    """
+    P, m, _ = wrenches.shape
+    out = np.empty((P, len(generators)))
+    flat = wrenches.reshape(P * m, 3)
+    for s in range(0, len(generators), block):
+        g = generators[s : s + block]
+        d = flat @ g.reshape(-1, 3).T  # (P*m, t*3)
+        out[:, s : s + block] = d.reshape(P, m, -1, 3).min(axis=3).max(axis=1)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class BoxCheck:
+    """Validity of a grasp-space box decided in direction space (:func:`check_box`)."""
+
+    valid: bool | None
+    """``True``: every cell is valid; ``False``: some cell is not; ``None``: undecided (only
+    without exact evaluation)."""
+    witnesses: np.ndarray
+    """``(K, 3)`` float: unit directions that the box leaves uncovered (empty when valid)."""
+    cones: int
+    """Direction cones tested."""
+    cells: int
+    """Cells whose validity this check looked up or computed exactly."""
+    certified: bool
+    """``True`` when the cones alone proved the box valid (no cell was needed)."""
+
+
+def check_box(space: GraspSpace, intervals, exact: bool = True,
+              cell_limit: int = CONE_CELL_LIMIT,
+              max_depth: int = CONE_MAX_DEPTH) -> BoxCheck:
+    """Decide whether every cell of a box is valid, without visiting the cells one by one.
+
+    A box ``R_1 x ... x R_p`` is valid iff every unit direction ``u`` has an axis ``i`` whose
+    whole interval covers it (``h_x(u) >= r`` for every ``x`` in ``R_i``); otherwise picking an
+    uncovering point on every axis gives an invalid cell. Direction space is covered by the 20
+    icosahedral cones, refined four-fold where needed. A cone is
+
+    * *certified* when some axis has :func:`cone_lower_bounds` ``>= r`` at all its points (every
+      cell then reaches ``r`` on the cone: ``shared/design/soundness.md``, with the cone in place
+      of a vertex's normal cone);
+    * *rejected* when at its central direction every axis has a point with ``h < r``: that cell
+      is evaluated exactly and, being invalid, settles the box;
+    * *settled exactly* when the cells that could fail on it (the product of each axis' points
+      not certified on the cone) are at most ``cell_limit``, or at depth ``max_depth``: they are
+      evaluated (memoized) like any cell.
+
+    The answer is therefore exactly the per-cell criterion of ``space``.
+
+    Args:
+        space: the grasp space (threshold, criterion, memo).
+        intervals: ``p`` index arrays (the box's sides).
+        exact: evaluate cells where the cones do not decide; with ``False`` only the cones and
+            the rejected cones' single cells are used, and ``valid`` may be ``None``.
+        cell_limit: settle a cone exactly when at most this many cells could fail on it.
+        max_depth: refinement levels before settling exactly regardless.
+
+    Returns:
+        A :class:`BoxCheck`.
+    """
+    ivs = [np.asarray(iv, np.int64) for iv in intervals]
+    union, inv = np.unique(np.concatenate(ivs), return_inverse=True)
+    pos = np.split(inv, np.cumsum([len(iv) for iv in ivs])[:-1])
+    Wu = space.ws.wrenches[union]
+    G = _icosahedron()
+    cones = cells_seen = 0
+    used_cells = False
+    for depth in range(max_depth + 1):
+        cones += len(G)
+        low = cone_lower_bounds(Wu, G) < space.cert_level  # (P, T)
+        cnt = np.stack([low[ps].sum(axis=0) for ps in pos])  # (p, T)
+        keep = (cnt > 0).all(axis=0)
+        G, low, cnt = G[keep], low[:, keep], cnt[:, keep]
+        if not len(G):
+            return BoxCheck(True, np.zeros((0, 3)), cones, cells_seen, not used_cells)
+        centre = G.sum(axis=1)
+        centre /= np.linalg.norm(centre, axis=1, keepdims=True)
+        H = (Wu @ centre.T).max(axis=1)  # (P, T): support at the cone's centre
+        mins = np.stack([H[ps].min(axis=0) for ps in pos])
+        bad = np.flatnonzero(mins.max(axis=0) < space.level)
+        if bad.size:
+            arg = np.stack([ps[H[ps][:, bad].argmin(axis=0)] for ps in pos], axis=1)
+            ok, wit = space.evaluate(union[arg], need_witness=True)
+            cells_seen += len(arg)
+            used_cells = True
+            if not ok.all():
+                wit = np.concatenate([wit, centre[bad[~ok]]])
+                return BoxCheck(False, wit, cones, cells_seen, False)
+        last = depth == max_depth
+        size = np.prod(cnt.astype(float), axis=0)
+        settle = np.ones(len(G), bool) if last else size <= cell_limit
+        if settle.any() and exact:
+            todo = [box_cells([union[ps[low[ps, t]]] for ps in pos]) for t in np.flatnonzero(settle)]
+            todo = np.unique(np.concatenate(todo), axis=0)
+            ok, wit = space.evaluate(todo, need_witness=True)
+            cells_seen += len(todo)
+            used_cells = True
+            if not ok.all():
+                return BoxCheck(False, wit, cones, cells_seen, False)
+            G = G[~settle]
+        elif last:
+            return BoxCheck(None, np.zeros((0, 3)), cones, cells_seen, False)
+        if not len(G):
+            return BoxCheck(True, np.zeros((0, 3)), cones, cells_seen, not used_cells)
+        G = _subdivide(G)
+    return BoxCheck(None, np.zeros((0, 3)), cones, cells_seen, False)  # pragma: no cover
 
 
 def _side(a: int, b: int, N: int) -> int:
@@ -394,6 +626,8 @@ class OptimalICR:
     """Seconds: ``optimal`` (all), ``quality`` (batched quality), ``search`` (box search)."""
     iterations: int = 0
     """Search rounds (box proposals)."""
+    cones_tested: int = 0
+    """Direction cones tested while checking proposed boxes (:func:`check_box`)."""
 
     @property
     def sizes(self) -> tuple:
@@ -413,6 +647,7 @@ class OptimalICR:
             "volume": self.volume,
             "cells_evaluated": self.cells_evaluated,
             "iterations": self.iterations,
+            "cones_tested": self.cones_tested,
             "timing_s": dict(self.timing_s),
         }
 
@@ -444,7 +679,7 @@ def optimal_icr(
     grasp,
     alpha: float = defaults.ALPHA,
     criterion: str = "quality",
-    batch: int = 2048,
+    seed_levels: int = SEED_DIRECTION_LEVELS,
 ) -> OptimalICR:
     """Optimal ICRs of a 2D contour: the largest valid grasp-space box around ``grasp``.
 
@@ -453,7 +688,8 @@ def optimal_icr(
         grasp: ``p`` distinct point indices, ``p`` in {2, 3, 4}.
         alpha: quality fraction of the ``quality`` criterion, in (0, 1].
         criterion: ``quality`` (``Q >= alpha*Q0``, default) or ``fc`` (``Q > 0``).
-        batch: cells evaluated per round while checking a proposed box.
+        seed_levels: the first witness directions are the vertices of the icosahedron
+            subdivided this many times (642 for 3).
 
     Returns:
         An :class:`OptimalICR`.
@@ -466,57 +702,32 @@ def optimal_icr(
     g, a, q0, thr = _prepare(wrench_set, grasp, alpha, criterion)
     p, N = len(g), wrench_set.obj.n_points
     space = GraspSpace(wrench_set, p, thr, strict=(criterion == "fc"))
-    # 1. the p lines through the initial grasp, outward from it in growing steps until an
-    #    invalid cell bounds each side (or the whole line is valid)
-    wit_all = []
-    for i in range(p):
-        lo_done = hi_done = False
-        reach, step = 0, 8
-        while not (lo_done and hi_done) and reach < N - 1:
-            offs = np.arange(reach + 1, min(reach + step, N - 1) + 1)
-            parts = []
-            if not hi_done:
-                parts.append(offs)
-            if not lo_done:
-                parts.append(-offs)
-            o = np.concatenate(parts)
-            c = np.repeat(g[None, :], len(o), axis=0)
-            c[:, i] = (g[i] + o) % N
-            valid, wit = space.evaluate(c)
-            wit_all.append(wit)
-            hi_done = hi_done or bool((~valid[o > 0]).any())
-            lo_done = lo_done or bool((~valid[o < 0]).any())
-            reach, step = int(offs[-1]), step * 2
-    wit = np.concatenate(wit_all) if wit_all else np.zeros((0, 3))
-    cons = space.runs(wit, g) if len(wit) else np.zeros((0, p, 2), np.int64)
+    # 1. witness constraints from a fixed sample of directions (any direction bounds every
+    #    valid box: some axis' whole interval must cover it)
+    cons = space.runs(_sphere_directions(seed_levels), g)
     bounds = np.full((p, 2), N - 1, np.int64)
     best_vol, best_box = 1, np.zeros((p, 2), np.int64)  # the seed cell alone is valid
-    iterations = 0
-    t_search = 0.0
+    iterations = cones = 0
+    t_search = t_check = 0.0
     while True:
         iterations += 1
         ts = time.perf_counter()
         cons = _prune_dominated(cons)
+        # 2. the largest box meeting every constraint found so far (an upper bound)
         vol, box = _largest_box(cons, bounds, N, best_vol)
         t_search += time.perf_counter() - ts
         if box is None:
             break
+        # 3. decide it exactly in direction space; an invalid one yields new witnesses
+        ts = time.perf_counter()
         intervals = [cyclic_interval(g[i], box[i, 0], box[i, 1], N) for i in range(p)]
-        cells = box_cells(intervals)
-        # far cells first: they are the likely invalid ones
-        offs = [np.minimum((iv - s) % N, (s - iv) % N) for iv, s in zip(intervals, g, strict=True)]
-        dist = sum(np.meshgrid(*offs, indexing="ij")).ravel() if p > 1 else offs[0]
-        order = np.argsort(-dist, kind="stable")
-        found = np.zeros((0, 3))
-        for s in range(0, len(order), batch):
-            _, wit = space.evaluate(cells[order[s : s + batch]])
-            if len(wit):
-                found = wit
-                break
-        if len(found) == 0:
+        chk = check_box(space, intervals)
+        t_check += time.perf_counter() - ts
+        cones += chk.cones
+        if chk.valid:
             best_vol, best_box = vol, box
             break
-        cons = np.concatenate([cons, space.runs(found, g)])
+        cons = np.concatenate([cons, space.runs(chk.witnesses, g)])
     intervals = tuple(cyclic_interval(g[i], best_box[i, 0], best_box[i, 1], N) for i in range(p))
     sides = np.array([len(iv) for iv in intervals], np.int64)
     t1 = time.perf_counter()
@@ -524,8 +735,9 @@ def optimal_icr(
         grasp=g, quality=float(q0), criterion=criterion, alpha=a, regions=intervals, sides=sides,
         volume=int(np.prod(sides, dtype=object)), cells_evaluated=space.cells_evaluated,
         threshold=float(thr) if criterion == "quality" else 0.0,
-        timing_s={"optimal": t1 - t0, "quality": space.time_quality_s, "search": t_search},
-        iterations=iterations,
+        timing_s={"optimal": t1 - t0, "quality": space.time_quality_s, "search": t_search,
+                  "check": t_check},
+        iterations=iterations, cones_tested=cones,
     )
 
 
