@@ -100,3 +100,8 @@ class UnknownFingerError(ReachICRError, KeyError):
 # --- optional dependencies --------------------------------------------------------------------
 class MissingDependencyError(ReachICRError, ImportError):
     """An optional dependency is not installed (matplotlib for pictures: the ``viz`` extra)."""
+
+
+# --- planning (reach_icr.planner) -------------------------------------------------------------
+class ObjectTooLargeError(ReachICRError, ValueError):
+    """The object's thinnest part is far wider than the hand's fingertips can span."""

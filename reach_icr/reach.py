@@ -487,7 +487,8 @@ class IKBatch:
     configurations: np.ndarray
     """``(n, k)`` float [rad or m]: finger joint values per point (best effort where failed)."""
     success: np.ndarray
-    """``(n,)`` bool: IK confirmed (tip at ``p + r n`` within tolerance, pad in its cone)."""
+    """``(n,)`` bool: IK confirmed (tip at ``p + r n`` within tolerance, pad in its cone; and
+    clear of the object when a collision checker was given)."""
     position_error: np.ndarray
     """``(n,)`` float [m]: tip distance to its target."""
     pad_angle: np.ndarray
@@ -498,6 +499,8 @@ class IKBatch:
     """IK runs (seeds tried) in total."""
     time_s: float
     """Wall time [s]."""
+    n_collision_rejections: int = 0
+    """IK solutions rejected by the collision ``checker`` (0 without one)."""
 
 
 def confirm_points(
@@ -513,6 +516,8 @@ def confirm_points(
     max_iterations: int = defaults.IK_MAX_ITERATIONS,
     damping: float = defaults.IK_DAMPING,
     align_pad: bool = True,
+    checker=None,
+    extra_seeds=None,
 ) -> IKBatch:
     """Confirm surface points for one finger with IK, seeded from its workspace samples.
 
@@ -524,6 +529,12 @@ def confirm_points(
         n_seeds: seeds tried per point (nearest samples passing the pad test first, then the
             nearest samples by tip position).
         ik_tolerance, max_iterations, damping, align_pad: see :func:`solve_tip_ik`.
+        checker: a :class:`~reach_icr.collision.CollisionChecker` of the hand and this object
+            (optional). With it, a point is confirmed only by an IK solution whose finger is
+            clear of the object (:meth:`~reach_icr.collision.CollisionChecker.finger_free`); an
+            IK solution that collides moves on to the next seed.
+        extra_seeds: optional ``(n, S2, k)`` configurations tried first for each point (e.g. a
+            confirmed neighbour's solution); NaN rows are ignored.
 
     Returns:
         A frozen :class:`IKBatch`.
@@ -555,24 +566,50 @@ def confirm_points(
     err = np.zeros(n)
     ang = np.zeros(n)
     calls = 0
+    rejected = 0
+    extra = None
+    if extra_seeds is not None:
+        extra = np.asarray(extra_seeds, dtype=float).reshape(n, -1, f.n_joints)
+    T = as_transform(transform_object_to_palm) if checker is not None else None
     for i in range(n):
         order = [s for s in pad_seeds[i] if s >= 0]
         order += [s for s in near[i] if s not in order]
-        sol = solve_tip_ik(
-            hand,
-            f,
-            targets[i],
-            ws.q[order[:n_seeds]],
-            normals[i],
-            ik_tolerance,
-            max_iterations,
-            damping,
-            defaults.IK_MAX_STEP,
-            align_pad,
-            data,
-        )
-        q_out[i], ok[i], err[i], ang[i] = sol.q, sol.success, sol.position_error, sol.pad_angle
-        calls += sol.n_calls
+        seeds_i = ws.q[order[:n_seeds]]
+        if extra is not None:
+            ex = extra[i][np.all(np.isfinite(extra[i]), axis=1)]
+            seeds_i = np.vstack([ex, seeds_i])
+        if checker is None:
+            sol = solve_tip_ik(
+                hand,
+                f,
+                targets[i],
+                seeds_i,
+                normals[i],
+                ik_tolerance,
+                max_iterations,
+                damping,
+                defaults.IK_MAX_STEP,
+                align_pad,
+                data,
+            )
+            q_out[i], ok[i], err[i], ang[i] = sol.q, sol.success, sol.position_error, sol.pad_angle
+            calls += sol.n_calls
+            continue
+        first = None
+        for s in seeds_i:  # one seed at a time: a colliding solution moves on to the next seed
+            sol = solve_tip_ik(
+                hand, f, targets[i], s[None, :], normals[i], ik_tolerance, max_iterations,
+                damping, defaults.IK_MAX_STEP, align_pad, data,
+            )
+            calls += sol.n_calls
+            first = sol if first is None else first
+            if sol.success:
+                if checker.finger_free(f, sol.q, T):
+                    first = sol
+                    ok[i] = True
+                    break
+                rejected += 1
+        q_out[i], err[i], ang[i] = first.q, first.position_error, first.pad_angle
     for a in (idx, q_out, ok, err, ang, targets):
         a.setflags(write=False)
     return IKBatch(
@@ -585,4 +622,5 @@ def confirm_points(
         tip_targets_in_palm=targets,
         n_ik_calls=calls,
         time_s=time.perf_counter() - t0,
+        n_collision_rejections=rejected,
     )
