@@ -271,6 +271,11 @@ class GraspSpace:
         self.cert_level = self.threshold + defaults.FACET_TOL if strict else self.threshold
         self._memo: dict[int, bool] = {}
         self._witness: dict[int, np.ndarray] = {}
+        # direction cones of check_box: (depth, id) -> row of the lower bounds / centre supports
+        self._cone_rows: dict[int, int] = {}
+        self._cone_lb = np.zeros((0, self.N))
+        self._cone_h = np.zeros((0, self.N))
+        self._cone_n = 0
         self.cells_evaluated = 0
         self.time_quality_s = 0.0
 
@@ -338,6 +343,40 @@ class GraspSpace:
         if old_bad:
             witnesses = np.concatenate([witnesses, np.array(old_bad)])
         return valid, witnesses
+
+    def cone_data(self, depth: int, ids: np.ndarray, generators: np.ndarray):
+        """Memoized per-point data of direction cones (see :func:`check_box`).
+
+        Args:
+            depth: refinement level of the cones.
+            ids: ``(T,)`` int: their ids at that level (children of ``c`` are ``4c + k``).
+            generators: ``(T, 3, 3)`` unit generators.
+
+        Returns:
+            ``(lower (T, N), centre (T, N))``: :func:`cone_lower_bounds` of every point, and
+            every point's support at the cone's normalized centre direction.
+        """
+        keys = (ids * 64 + int(depth)).tolist()
+        rows = np.fromiter((self._cone_rows.get(k, -1) for k in keys), np.int64, len(keys))
+        miss = np.flatnonzero(rows < 0)
+        if miss.size:
+            G = generators[miss]
+            centre = G.sum(axis=1)
+            centre /= np.linalg.norm(centre, axis=1, keepdims=True)
+            lb = cone_lower_bounds(self.ws.wrenches, G).T
+            h = (self.ws.wrenches @ centre.T).max(axis=1).T
+            n0, n1 = self._cone_n, self._cone_n + len(miss)
+            if n1 > len(self._cone_lb):
+                cap = max(2 * len(self._cone_lb), n1, 256)
+                self._cone_lb = np.resize(self._cone_lb, (cap, self.N))
+                self._cone_h = np.resize(self._cone_h, (cap, self.N))
+            self._cone_lb[n0:n1], self._cone_h[n0:n1] = lb, h
+            new_rows = np.arange(n0, n1)
+            self._cone_rows.update(zip([keys[j] for j in miss.tolist()], new_rows.tolist(),
+                                       strict=True))
+            rows[miss] = new_rows
+            self._cone_n = n1
+        return self._cone_lb[rows], self._cone_h[rows]
 
     def support(self, u: np.ndarray) -> np.ndarray:
         """``h_x(u)`` of every point for directions ``u (K, 3)``: ``(K, N)``."""
@@ -436,8 +475,10 @@ def cone_lower_bounds(wrenches: np.ndarray, generators: np.ndarray, block: int =
     flat = wrenches.reshape(P * m, 3)
     for s in range(0, len(generators), block):
         g = generators[s : s + block]
-        d = flat @ g.reshape(-1, 3).T  # (P*m, t*3)
-        out[:, s : s + block] = d.reshape(P, m, -1, 3).min(axis=3).max(axis=1)
+        t = len(g)
+        d = (flat @ g.transpose(1, 0, 2).reshape(-1, 3).T).reshape(P, m, 3, t)
+        lo = np.minimum(np.minimum(d[:, :, 0], d[:, :, 1]), d[:, :, 2])  # (P, m, t)
+        out[:, s : s + t] = lo.max(axis=1)
     return out
 
 
@@ -493,49 +534,50 @@ def check_box(space: GraspSpace, intervals, exact: bool = True,
     ivs = [np.asarray(iv, np.int64) for iv in intervals]
     union, inv = np.unique(np.concatenate(ivs), return_inverse=True)
     pos = np.split(inv, np.cumsum([len(iv) for iv in ivs])[:-1])
-    Wu = space.ws.wrenches[union]
     G = _icosahedron()
+    ids = np.arange(len(G), dtype=np.int64)
     cones = cells_seen = 0
     used_cells = False
+    empty = np.zeros((0, 3))
     for depth in range(max_depth + 1):
         cones += len(G)
-        low = cone_lower_bounds(Wu, G) < space.cert_level  # (P, T)
-        cnt = np.stack([low[ps].sum(axis=0) for ps in pos])  # (p, T)
-        keep = (cnt > 0).all(axis=0)
-        G, low, cnt = G[keep], low[:, keep], cnt[:, keep]
-        if not len(G):
-            return BoxCheck(True, np.zeros((0, 3)), cones, cells_seen, not used_cells)
-        centre = G.sum(axis=1)
-        centre /= np.linalg.norm(centre, axis=1, keepdims=True)
-        H = (Wu @ centre.T).max(axis=1)  # (P, T): support at the cone's centre
-        mins = np.stack([H[ps].min(axis=0) for ps in pos])
-        bad = np.flatnonzero(mins.max(axis=0) < space.level)
-        if bad.size:
-            arg = np.stack([ps[H[ps][:, bad].argmin(axis=0)] for ps in pos], axis=1)
+        lb_all, h_all = space.cone_data(depth, ids, G)  # (T, N) each
+        low = lb_all[:, union] < space.cert_level  # (T, P)
+        cnt = np.stack([low[:, ps].sum(axis=1) for ps in pos], axis=1)  # (T, p)
+        keep = (cnt > 0).all(axis=1)
+        if not keep.any():
+            return BoxCheck(True, empty, cones, cells_seen, not used_cells)
+        G, ids, low, cnt, H = G[keep], ids[keep], low[keep], cnt[keep], h_all[keep][:, union]
+        mins = np.stack([H[:, ps].min(axis=1) for ps in pos], axis=1)  # (T, p)
+        bad = np.flatnonzero(mins.max(axis=1) < space.level)
+        if bad.size:  # the cone's centre is a direction no axis covers: its worst cell fails
+            arg = np.stack([ps[H[bad][:, ps].argmin(axis=1)] for ps in pos], axis=1)
             ok, wit = space.evaluate(union[arg], need_witness=True)
             cells_seen += len(arg)
             used_cells = True
             if not ok.all():
-                wit = np.concatenate([wit, centre[bad[~ok]]])
-                return BoxCheck(False, wit, cones, cells_seen, False)
+                centre = G[bad[~ok]].sum(axis=1)
+                centre /= np.linalg.norm(centre, axis=1, keepdims=True)
+                return BoxCheck(False, np.concatenate([wit, centre]), cones, cells_seen, False)
         last = depth == max_depth
-        size = np.prod(cnt.astype(float), axis=0)
+        size = np.prod(cnt.astype(float), axis=1)
         settle = np.ones(len(G), bool) if last else size <= cell_limit
         if settle.any() and exact:
-            todo = [box_cells([union[ps[low[ps, t]]] for ps in pos]) for t in np.flatnonzero(settle)]
+            todo = [box_cells([union[ps[low[t, ps]]] for ps in pos]) for t in np.flatnonzero(settle)]
             todo = np.unique(np.concatenate(todo), axis=0)
             ok, wit = space.evaluate(todo, need_witness=True)
             cells_seen += len(todo)
             used_cells = True
             if not ok.all():
                 return BoxCheck(False, wit, cones, cells_seen, False)
-            G = G[~settle]
+            G, ids = G[~settle], ids[~settle]
         elif last:
-            return BoxCheck(None, np.zeros((0, 3)), cones, cells_seen, False)
+            return BoxCheck(None, empty, cones, cells_seen, False)
         if not len(G):
-            return BoxCheck(True, np.zeros((0, 3)), cones, cells_seen, not used_cells)
+            return BoxCheck(True, empty, cones, cells_seen, not used_cells)
         G = _subdivide(G)
-    return BoxCheck(None, np.zeros((0, 3)), cones, cells_seen, False)  # pragma: no cover
+        ids = np.concatenate([ids * 4 + k for k in range(4)])  # _subdivide's child order
+    return BoxCheck(None, empty, cones, cells_seen, False)  # pragma: no cover
 
 
 def _side(a: int, b: int, N: int) -> int:
@@ -554,48 +596,47 @@ def _largest_box(cons: np.ndarray, bounds: np.ndarray, N: int, incumbent: int):
     Returns:
         ``(volume, (p, 2) box)`` or ``(incumbent, None)`` when nothing beats it.
     """
-    p = bounds.shape[0]
-    best = [incumbent, None]
+    best = [int(incumbent), None]
     seen = set()
+    ca_all = np.ascontiguousarray(cons[:, :, 0])  # (K, p)
+    cb_all = np.ascontiguousarray(cons[:, :, 1])
 
-    def vol(bd):
-        v = 1
-        for i in range(p):
-            v *= _side(int(bd[i, 0]), int(bd[i, 1]), N)
-        return v
-
-    def rec(bd, active):
-        key = bd.tobytes()
-        if key in seen:
+    def rec(a, b, v, active):
+        na = np.minimum(a, ca_all[active])
+        nb = np.minimum(b, cb_all[active])
+        # witnesses some axis already covers with its whole current interval drop out
+        covered = ((na == a) & (nb == b)).any(axis=1)
+        if covered.all():
+            best[0], best[1] = v, np.stack([a, b], axis=1)
             return
-        seen.add(key)
-        v = vol(bd)
-        if v <= best[0]:
+        keep = ~covered
+        active, na, nb = active[keep], na[keep], nb[keep]
+        side_now = np.minimum(a + b + 1, N)
+        side_new = np.where((na >= 0) & (nb >= 0), np.minimum(na + nb + 1, N), 0)
+        child = (v // side_now) * side_new  # (K, p) exact volumes of the covering branches
+        # branch on the witness whose best covering branch keeps the least volume; every box
+        # under this node lies in one of its branches, so that volume bounds them all
+        top = child.max(axis=1)
+        j = int(np.argmin(top))
+        if top[j] <= best[0]:
             return
-        # witnesses some axis already covers with the whole current interval drop out
-        ca = cons[active]
-        covered = ((bd[None, :, 0] <= ca[:, :, 0]) & (bd[None, :, 1] <= ca[:, :, 1])).any(axis=1)
-        active = active[~covered]
-        if active.size == 0:
-            best[0], best[1] = v, bd.copy()
-            return
-        # branch on the witness whose best covering branch loses the most volume
-        newa = np.minimum(bd[None, :, 0], cons[active, :, 0])
-        newb = np.minimum(bd[None, :, 1], cons[active, :, 1])
-        feas = (newa >= 0) & (newb >= 0)
-        side_now = np.minimum(bd[:, 0] + bd[:, 1] + 1, N)
-        side_new = np.minimum(newa + newb + 1, N)
-        ratio = np.where(feas, side_new / side_now[None, :], 0.0)  # (K, p)
-        j = int(np.argmin(ratio.max(axis=1)))
-        order = np.argsort(-ratio[j])
-        for i in order:
-            if not feas[j, i]:
+        for i in np.argsort(-child[j], kind="stable").tolist():
+            cv = int(child[j, i])
+            if cv <= best[0]:
+                break
+            a2, b2 = a.copy(), b.copy()
+            a2[i], b2[i] = na[j, i], nb[j, i]
+            key = a2.tobytes() + b2.tobytes()
+            if key in seen:
                 continue
-            nb = bd.copy()
-            nb[i, 0], nb[i, 1] = newa[j, i], newb[j, i]
-            rec(nb, active)
+            seen.add(key)
+            rec(a2, b2, cv, active)
 
-    rec(bounds.astype(np.int64).copy(), np.arange(len(cons)))
+    a0 = bounds[:, 0].astype(np.int64).copy()
+    b0 = bounds[:, 1].astype(np.int64).copy()
+    v0 = int(np.prod(np.minimum(a0 + b0 + 1, N), dtype=np.int64))
+    if v0 > best[0]:
+        rec(a0, b0, v0, np.arange(len(cons)))
     return best[0], best[1]
 
 
