@@ -599,6 +599,7 @@ def search_grasps(
     rings: int = defaults.PLAN_LOCAL_RINGS,
     max_steps: int = defaults.PLAN_LOCAL_STEPS,
     directions: np.ndarray | None = None,
+    starts_from=None,
 ) -> list[tuple[float, np.ndarray]]:
     """Force-closure grasps with one point per finger from ``mask``, best ``Q`` first.
 
@@ -612,6 +613,8 @@ def search_grasps(
         rings: a local move goes to a candidate within this many neighbour-graph rings.
         max_steps: local-search moves at most per start.
         directions: ``(D, w)`` unit directions to use instead of drawing them.
+        starts_from: optional ``n`` index arrays (points known to be attainable per finger):
+            half of the random grasps are drawn from them, when every one is non-empty.
 
     Returns:
         ``[(Q, grasp (n,) int)]`` for the distinct force-closure end points, by exact ``Q``
@@ -634,6 +637,14 @@ def search_grasps(
         row[f, c] = np.arange(len(c))
     rng = np.random.default_rng(seed)
     draws = np.column_stack([rng.integers(0, len(c), size=samples) for c in cands])  # rows
+    if starts_from is not None and all(len(x) for x in starts_from):
+        half = samples // 2
+        for f in range(n):
+            ok = np.asarray(starts_from[f], np.int64)
+            ok = ok[mask[f, ok]]
+            if len(ok) == 0:
+                break
+            draws[:half, f] = row[f, ok[rng.integers(0, len(ok), size=half)]]
     pts = np.column_stack([cands[f][draws[:, f]] for f in range(n)])
     distinct = np.array([len(set(p)) == n for p in pts.tolist()])
     draws, pts = draws[distinct], pts[distinct]
@@ -735,23 +746,65 @@ class _Ctx:
         return b
 
 
-def _initial_grasp(ctx, T, cm, grasps):
-    """First grasp (best Q first) whose contacts are IK-confirmed, object- and finger-free."""
+def _initial_grasp(ctx, T, cm, seed, known=None):
+    """Search, then confirm: the best grasp whose contacts are IK-confirmed, clear of the
+    object, and free of finger-finger contact.
+
+    A contact that fails IK or collides is removed from the finger's mask and the search is
+    repeated on the smaller mask (at most ``grasp_tries`` grasps are tried in all).
+
+    Returns:
+        ``(grasp (n,), configurations list, mask (n, N))`` or ``None``; the mask is the
+        candidate mask less the contacts found unattainable.
+    """
     hand = ctx.hand
-    for q0, g in grasps[: ctx.p["grasp_tries"]]:
-        qs = []
-        for f, p in zip(hand.fingers, g, strict=True):
-            b = ctx.confirm(T, f, [int(p)], cm)
-            if not b.success[0]:
-                break
-            qs.append(b.configurations[0])
-        else:
-            t0 = time.perf_counter()
-            ok = ctx.cc.fingers_free({f.name: q for f, q in zip(hand.fingers, qs, strict=True)})
-            ctx.timing["collision"] += time.perf_counter() - t0
-            ctx.pair_checks += 1
-            if ok:
-                return q0, g, qs
+    mask = np.array(cm.mask, dtype=bool)
+    known = dict(known or {})
+    for (fi, p), q in known.items():
+        if q is None:
+            mask[fi, p] = False
+    good = [np.array(sorted(p for (fi, p), q in known.items() if fi == f and q is not None), np.int64)
+            for f in range(hand.n_fingers)]
+    tried = 0
+    tried_keys = set()
+    for _round in range(ctx.p["grasp_tries"]):
+        t0 = time.perf_counter()
+        grasps = search_grasps(ctx.wset, mask, seed=seed + _round, restarts=ctx.p["restarts"],
+                               directions=ctx.directions, starts_from=good)
+        ctx.timing["initial_grasp"] += time.perf_counter() - t0
+        grasps = [g for g in grasps if tuple(g[1].tolist()) not in tried_keys]
+        if not grasps:
+            return None
+        progress = False
+        for _q, g in grasps:
+            if tried >= ctx.p["grasp_tries"]:
+                return None
+            if any(not mask[f, p] for f, p in enumerate(g)):
+                continue
+            tried += 1
+            tried_keys.add(tuple(g.tolist()))
+            qs = []
+            for fi, (f, p) in enumerate(zip(hand.fingers, g, strict=True)):
+                key = (fi, int(p))
+                if key not in known:
+                    b = ctx.confirm(T, f, [int(p)], cm)
+                    known[key] = b.configurations[0] if b.success[0] else None
+                if known[key] is None:
+                    mask[fi, int(p)] = False
+                    progress = True
+                    break
+                qs.append(known[key])
+            else:
+                t0 = time.perf_counter()
+                ok = ctx.cc.fingers_free({f.name: q for f, q in zip(hand.fingers, qs, strict=True)})
+                ctx.timing["collision"] += time.perf_counter() - t0
+                ctx.pair_checks += 1
+                if ok:
+                    return g, qs, mask
+            if progress:
+                break  # the mask changed: search again
+        if not mask.any(axis=1).all():
+            return None
     return None
 
 
@@ -843,9 +896,11 @@ def plan(
     standoffs=None,
     rolls=defaults.PLAN_ROLLS,
     pose_budget: int = defaults.PLAN_POSE_BUDGET,
+    probe_poses: int = defaults.PLAN_PROBE_POSES,
+    probe_points: int = defaults.PLAN_PROBE_POINTS,
     restarts: int = defaults.PLAN_RESTARTS,
     grasp_tries: int = defaults.PLAN_GRASP_TRIES,
-    ik_seeds: int = defaults.IK_SEEDS,
+    ik_seeds: int = defaults.PLAN_IK_SEEDS,
     finger_pair_budget: int = defaults.PLAN_FINGER_PAIR_BUDGET,
     workspace_samples: int = defaults.WORKSPACE_SAMPLES,
     use_cache: bool = True,
@@ -873,7 +928,10 @@ def plan(
         directions: approach directions: a count (Fibonacci sphere) or an ``(n, 3)`` array.
         standoffs: stand-offs [m]; ``None`` for the hand-scaled defaults.
         rolls: roll angles: a count (evenly spaced) or an array [rad].
-        pose_budget: poses given the initial-grasp search at most (best bound first).
+        pose_budget: poses given the initial-grasp search at most (best estimate first).
+        probe_poses: poses (best coarse candidate count first) given the full filter and the
+            attainability probe.
+        probe_points: candidates per finger confirmed (IK + collision) by the probe.
         restarts: local-search starts per pose.
         grasp_tries: force-closure grasps per pose tried for IK/collision confirmation.
         ik_seeds: workspace seeds per point for IK.
@@ -912,7 +970,8 @@ def plan(
     if test not in defaults.TESTS:
         raise InvalidParameterError(f"unknown inclusion test '{test}': use one of {', '.join(defaults.TESTS)}")
     check_alpha(alpha)
-    for name, val, lo in (("top", top, 1), ("pose_budget", pose_budget, 1), ("restarts", restarts, 1),
+    for name, val, lo in (("top", top, 1), ("pose_budget", pose_budget, 1),
+                          ("probe_poses", probe_poses, 1), ("probe_points", probe_points, 1), ("restarts", restarts, 1),
                           ("grasp_tries", grasp_tries, 1), ("ik_seeds", ik_seeds, 1),
                           ("finger_pair_budget", finger_pair_budget, 0)):
         if isinstance(val, bool) or not isinstance(val, int | np.integer) or val < lo:
@@ -964,14 +1023,30 @@ def plan(
     counts = {"poses": len(poses), "poses_clear": 0, "poses_reachable": 0, "poses_searched": 0,
               "poses_grasped": 0, "poses_confirmed": 0, "poses_skipped": 0, "candidates": 0}
 
-    # -- stage 1: clearance and reachability filter ----------------------------------------
+    # -- stage 1: clearance and a coarse reachability filter (every few points) --------------
     t0 = time.perf_counter()
-    reach = []  # (bound0, pose, T, cm)
+    c0 = cc.counts.time_s
+    stride = max(1, obj.n_points // defaults.PLAN_COARSE_POINTS)
+    coarse_surface = (obj.points[::stride], obj.normals[::stride])
+    coarse = []  # (estimate, pose, T)
     for pose in poses:
         T = _inverse(np.asarray(pose.palm_in_object))
         if not cc.static_free(T):
             continue
         counts["poses_clear"] += 1
+        cmc = candidate_mask(hand, ws, coarse_surface, T, n_neighbours=defaults.PLAN_COARSE_NEIGHBOURS,
+                             n_seeds=1)
+        if stride == 1 and np.any(cmc.n_candidates == 0):
+            continue
+        est = (float(cmc.n_candidates.min()) if score == "min_region"
+               else float(np.prod(cmc.n_candidates.astype(float))))
+        coarse.append((est, pose, T))
+    coarse.sort(key=lambda t: (-t[0], t[1].index))
+    # full filter on the most promising poses, until the search budget is filled
+    reach = []  # (bound0, pose, T, cm)
+    for _est, pose, T in coarse:
+        if len(reach) >= probe_poses:
+            break
         cm = candidate_mask(hand, ws, obj, T, n_seeds=ik_seeds)
         if np.any(cm.n_candidates == 0):
             continue
@@ -984,9 +1059,11 @@ def plan(
         else:
             b0 = float(np.prod(cm.n_candidates.astype(float)))
         reach.append((b0, pose, T, cm))
-    ctx.timing["filter"] += time.perf_counter() - t0
-    say(f"{len(poses)} palm poses: {counts['poses_clear']} clear of the object, "
-        f"{counts['poses_reachable']} with candidates for every finger")
+    dc = cc.counts.time_s - c0
+    ctx.timing["collision"] += dc
+    ctx.timing["filter"] += time.perf_counter() - t0 - dc
+    say(f"{len(poses)} palm poses: {counts['poses_clear']} clear of the object; full filter on "
+        f"{len(reach)} with candidates for every finger")
 
     def finish(results, reason=""):
         ctx.timing["total"] = time.perf_counter() - t_start
@@ -1010,27 +1087,38 @@ def plan(
         say(why)
         return finish([], why)
 
-    # -- stage 2: initial grasp and ICR, best bound first -----------------------------------
-    reach.sort(key=lambda t: (-t[0], t[1].index))
-    U = _search_directions(wset.wrench_dim, defaults.PLAN_SEARCH_DIRECTIONS, seed)
-    searched = []  # (bound1, pose, T, cm, icr, q_init)
-    for b0, pose, T, cm in reach[:pose_budget]:
+    # -- stage 2: probe attainability (IK + collision on a few candidates per finger) --------
+    probed = []  # (estimate, b0, pose, T, cm, known)
+    for b0, pose, T, cm in reach:
+        known, est = {}, []
+        for fi, f in enumerate(hand.fingers):
+            idx = np.flatnonzero(cm.mask[fi])
+            idx = idx[np.linspace(0, len(idx) - 1, min(len(idx), probe_points)).round().astype(int)]
+            idx = np.unique(idx)
+            b = ctx.confirm(T, f, idx, cm)
+            for p, ok, q in zip(idx.tolist(), b.success, b.configurations, strict=True):
+                known[(fi, p)] = np.asarray(q) if ok else None
+            est.append(len(np.flatnonzero(cm.mask[fi])) * float(b.success.mean()))
+        e = float(min(est)) if score == "min_region" else float(np.prod(est))
+        probed.append((e, b0, pose, T, cm, known))
+    probed.sort(key=lambda t: (-t[0], t[2].index))
+    say("attainability probe: best estimates " + ", ".join(f"pose {t[2].index}: {t[0]:.3g}" for t in probed[:4]))
+
+    # -- stage 3: initial grasp and ICR, best estimate first --------------------------------
+    ctx.directions = _search_directions(wset.wrench_dim, defaults.PLAN_SEARCH_DIRECTIONS, seed)
+    searched = []  # (bound1, pose, T, cm, mask, icr, q_init)
+    for _e, b0, pose, T, cm, known in probed[:pose_budget]:
+        if _e <= 0:
+            continue
         counts["poses_searched"] += 1
-        t0 = time.perf_counter()
-        grasps = search_grasps(wset, cm.mask, seed=seed + pose.index, restarts=restarts, directions=U)
-        ctx.timing["initial_grasp"] += time.perf_counter() - t0
-        if not grasps:
-            say(f"pose {pose.index}: no force-closure grasp from the reachable sets")
-            continue
-        found = _initial_grasp(ctx, T, cm, grasps)
+        found = _initial_grasp(ctx, T, cm, seed + pose.index, known)
         if found is None:
-            say(f"pose {pose.index}: {min(len(grasps), grasp_tries)} force-closure grasps, none "
-                "attainable (IK/collision)")
+            say(f"pose {pose.index}: no attainable force-closure grasp from the reachable sets")
             continue
-        _q0, g, q_init = found
+        g, q_init, mask = found
         counts["poses_grasped"] += 1
         t0 = time.perf_counter()
-        icr = compute_icr(wset, g, alpha=alpha, test=test, candidate_mask=cm.mask)
+        icr = compute_icr(wset, g, alpha=alpha, test=test, candidate_mask=mask)
         ctx.timing["icr"] += time.perf_counter() - t0
         if score == "quality":
             b1 = icr.quality
@@ -1041,13 +1129,12 @@ def plan(
         else:
             b1 = b0
         say(f"pose {pose.index}: grasp {g.tolist()} Q0 = {icr.quality:.4g}, ICR sizes {list(icr.sizes)}")
-        searched.append((b1, pose, T, cm, icr, q_init))
+        searched.append((b1, pose, T, cm, mask, icr, q_init))
     if not searched:
-        why = ("no confirmed force-closure grasp: "
-               f"{counts['poses_searched']} of {counts['poses_reachable']} reachable palm poses searched, "
-               + ("none gives a force-closure grasp from its reachable sets"
-                  if counts["poses_grasped"] == 0 else "none attainable")
-               + "; raise mu, try more approach directions, or another finger subset")
+        why = (f"no force-closure grasp that the hand can attain (IK, collision-free) at the "
+               f"{counts['poses_searched']} most promising of {counts['poses_clear']} collision-free palm "
+               "poses; raise mu, try more approach directions (--directions) or stand-offs, another "
+               "finger subset, or a larger pose budget")
         say(why)
         return finish([], why)
 
@@ -1055,7 +1142,7 @@ def plan(
     searched.sort(key=lambda t: (-t[0], t[1].index))
     rng = np.random.default_rng(seed)
     best: list[tuple[float, int, PlannedGrasp]] = []  # min-heap of (score, -index, result)
-    for b1, pose, T, cm, icr, q_init in searched:
+    for b1, pose, T, cm, mask, icr, q_init in searched:
         if len(best) >= top and b1 <= best[0][0]:
             counts["poses_skipped"] += 1
             continue
@@ -1064,10 +1151,10 @@ def plan(
             from .extension import extend_icr
 
             t0 = time.perf_counter()
-            ext = extend_icr(icr, method=extend, candidate_mask=cm.mask)
+            ext = extend_icr(icr, method=extend, candidate_mask=mask)
             ctx.timing["extension"] += time.perf_counter() - t0
             regions = ext.regions
-        icr_volume = int(np.prod([len(r) for r in regions], dtype=object))
+        icr_volume = math.prod(len(r) for r in regions)
         fres, confirmed_regions, confs = [], [], []
         for f, region, start, qs in zip(hand.fingers, regions, icr.grasp, q_init, strict=True):
             idx, qq = _confirm_region(ctx, T, cm, f, region, int(start), qs)
