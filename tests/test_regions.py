@@ -210,3 +210,20 @@ def test_audit_finds_counterexamples_of_an_unsound_region_set():
     q = [closure.grasp_quality(ws.of(list(g))) for g, _ in a.counterexamples]
     assert np.allclose(q, [c[1] for c in a.counterexamples])
     assert max(q) < 0.01
+
+
+def test_a_finger_owning_no_hull_vertex_is_free_and_still_sound():
+    # on the box, some 4-finger grasps have a finger whose wrenches are all inside the hull of the
+    # others: the normal-cone proof then puts no constraint on it, so its region is the whole
+    # (connected) surface, and placements stay sound
+    ws = primitive_wrenches(objects.parallelepiped(), mu=0.2)
+    for seed in range(60):
+        res = regions.compute_icr(ws, regions.random_grasp(ws, 4, seed=seed), test="vertex")
+        owned = np.bincount(res.hull.owner[res.hull.vertices], minlength=4)
+        if owned.min() == 0:
+            free = int(np.argmin(owned))
+            assert res.sizes[free] == ws.obj.n_points
+            a = res.audit(samples=200, seed=seed)
+            assert a.quality_fraction == 1.0
+            return
+    pytest.skip("no grasp with a redundant finger among the seeds tried")
