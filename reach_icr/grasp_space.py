@@ -56,6 +56,7 @@ smallest offset. It agrees with Qhull to round-off.
 from __future__ import annotations
 
 import functools
+import heapq
 import time
 from dataclasses import dataclass, field
 from itertools import combinations
@@ -86,10 +87,15 @@ CRITERIA: tuple[str, ...] = ("quality", "fc")
 CONE_CELL_LIMIT: int = 16
 #: Box check: cone refinement levels before the remaining cones are settled by their cells.
 CONE_MAX_DEPTH: int = 20
+#: Box check: boxes of at most this many cells (per finger count) are checked cell by cell.
+DIRECT_CELLS: dict = {2: 256, 3: 64, 4: 16}
 #: Quality of cells with at least this many fingers is computed with Qhull, one call per cell.
 QHULL_FROM_FINGERS: int = 4
-#: Optimal search: initial witness directions (icosahedron vertices refined this many times).
-SEED_DIRECTION_LEVELS: int = 3
+#: Optimal search, per finger count: initial witness directions (icosahedron vertices refined
+#: this many times; -1 for none).
+SEED_DIRECTION_LEVELS: dict = {2: -1, 3: 3, 4: 3}
+#: Optimal search, per finger count: also evaluate the lines through the grasp for witnesses.
+SEED_LINES: dict = {2: True, 3: False, 4: False}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -380,7 +386,9 @@ class GraspSpace:
 
     def support(self, u: np.ndarray) -> np.ndarray:
         """``h_x(u)`` of every point for directions ``u (K, 3)``: ``(K, N)``."""
-        return np.einsum("nmc,kc->knm", self.ws.wrenches, np.atleast_2d(u)).max(axis=2)
+        U = np.atleast_2d(np.asarray(u, float))
+        N, m, _ = self.ws.wrenches.shape
+        return (self.ws.wrenches.reshape(N * m, 3) @ U.T).reshape(N, m, -1).max(axis=1).T
 
     def runs(self, u: np.ndarray, seed: np.ndarray) -> np.ndarray:
         """Per witness and axis, how far the covering run around the seed reaches.
@@ -501,7 +509,7 @@ class BoxCheck:
 
 def check_box(space: GraspSpace, intervals, exact: bool = True,
               cell_limit: int = CONE_CELL_LIMIT,
-              max_depth: int = CONE_MAX_DEPTH) -> BoxCheck:
+              max_depth: int = CONE_MAX_DEPTH, direct_limit: int = 0) -> BoxCheck:
     """Decide whether every cell of a box is valid, without visiting the cells one by one.
 
     A box ``R_1 x ... x R_p`` is valid iff every unit direction ``u`` has an axis ``i`` whose
@@ -527,11 +535,17 @@ def check_box(space: GraspSpace, intervals, exact: bool = True,
             the rejected cones' single cells are used, and ``valid`` may be ``None``.
         cell_limit: settle a cone exactly when at most this many cells could fail on it.
         max_depth: refinement levels before settling exactly regardless.
+        direct_limit: boxes of at most this many cells are decided by evaluating every cell
+            (with ``exact``), which is faster for small boxes.
 
     Returns:
         A :class:`BoxCheck`.
     """
     ivs = [np.asarray(iv, np.int64) for iv in intervals]
+    if exact and np.prod([len(iv) for iv in ivs]) <= direct_limit:
+        cells = box_cells(ivs)
+        ok, wit = space.evaluate(cells, need_witness=True)
+        return BoxCheck(bool(ok.all()), wit, 0, len(cells), False)
     union, inv = np.unique(np.concatenate(ivs), return_inverse=True)
     pos = np.split(inv, np.cumsum([len(iv) for iv in ivs])[:-1])
     G = _icosahedron()
@@ -580,64 +594,102 @@ def check_box(space: GraspSpace, intervals, exact: bool = True,
     return BoxCheck(None, empty, cones, cells_seen, False)  # pragma: no cover
 
 
-def _side(a: int, b: int, N: int) -> int:
-    return min(a + b + 1, N)
+def _line_witnesses(space: GraspSpace, g: np.ndarray) -> np.ndarray:
+    """Witnesses of the invalid cells on the ``p`` lines through the grasp: outward from it in
+    growing steps until an invalid cell bounds each side (or the whole line is valid)."""
+    p, N = space.p, space.N
+    out = [np.zeros((0, 3))]
+    for i in range(p):
+        lo_done = hi_done = False
+        reach, step = 0, 8
+        while not (lo_done and hi_done) and reach < N - 1:
+            offs = np.arange(reach + 1, min(reach + step, N - 1) + 1)
+            parts = []
+            if not hi_done:
+                parts.append(offs)
+            if not lo_done:
+                parts.append(-offs)
+            o = np.concatenate(parts)
+            c = np.repeat(g[None, :], len(o), axis=0)
+            c[:, i] = (g[i] + o) % N
+            valid, wit = space.evaluate(c)
+            out.append(wit)
+            hi_done = hi_done or bool((~valid[o > 0]).any())
+            lo_done = lo_done or bool((~valid[o < 0]).any())
+            reach, step = int(offs[-1]), step * 2
+    return np.concatenate(out)
 
 
-def _largest_box(cons: np.ndarray, bounds: np.ndarray, N: int, incumbent: int):
-    """Largest ``(a, b)`` box meeting every witness constraint, by branch and bound.
+class _BoxSearch:
+    """Best-first branch and bound for the largest box meeting every witness constraint,
+    kept open across rounds so that new constraints refine the same search tree.
+
+    A node is an upper corner ``(a, b)`` (``a_i, b_i`` reaches before and after the seed) and
+    stands for every box inside it; its volume bounds them. Expanding a node that violates a
+    constraint replaces it by one child per axis that could cover the constraint (that axis'
+    reaches cut to the constraint's run): every box of the node that meets the constraint lies
+    in a child, and one that does not is never valid, so the open nodes always cover every
+    candidate box, whatever constraints are added later. The largest open node that meets every
+    constraint is therefore the largest box meeting them.
 
     Args:
-        cons: ``(K, p, 2)`` run reaches per witness (see :meth:`GraspSpace.runs`).
         bounds: ``(p, 2)`` starting upper bounds on ``(a_i, b_i)``.
         N: points per axis.
-        incumbent: volume to beat (strictly).
-
-    Returns:
-        ``(volume, (p, 2) box)`` or ``(incumbent, None)`` when nothing beats it.
+        cons: ``(K, p, 2)`` constraints (see :meth:`GraspSpace.runs`).
     """
-    best = [int(incumbent), None]
-    seen = set()
-    ca_all = np.ascontiguousarray(cons[:, :, 0])  # (K, p)
-    cb_all = np.ascontiguousarray(cons[:, :, 1])
 
-    def rec(a, b, v, active):
-        na = np.minimum(a, ca_all[active])
-        nb = np.minimum(b, cb_all[active])
-        # witnesses some axis already covers with its whole current interval drop out
-        covered = ((na == a) & (nb == b)).any(axis=1)
-        if covered.all():
-            best[0], best[1] = v, np.stack([a, b], axis=1)
-            return
-        keep = ~covered
-        active, na, nb = active[keep], na[keep], nb[keep]
-        side_now = np.minimum(a + b + 1, N)
-        side_new = np.where((na >= 0) & (nb >= 0), np.minimum(na + nb + 1, N), 0)
-        child = (v // side_now) * side_new  # (K, p) exact volumes of the covering branches
-        # branch on the witness whose best covering branch keeps the least volume; every box
-        # under this node lies in one of its branches, so that volume bounds them all
-        top = child.max(axis=1)
-        j = int(np.argmin(top))
-        if top[j] <= best[0]:
-            return
-        for i in np.argsort(-child[j], kind="stable").tolist():
-            cv = int(child[j, i])
-            if cv <= best[0]:
-                break
-            a2, b2 = a.copy(), b.copy()
-            a2[i], b2[i] = na[j, i], nb[j, i]
-            key = a2.tobytes() + b2.tobytes()
-            if key in seen:
-                continue
-            seen.add(key)
-            rec(a2, b2, cv, active)
+    def __init__(self, bounds: np.ndarray, N: int, cons: np.ndarray):
+        self.N = int(N)
+        self.cons = _prune_dominated(np.asarray(cons, np.int64))
+        a0 = bounds[:, 0].astype(np.int64).copy()
+        b0 = bounds[:, 1].astype(np.int64).copy()
+        v0 = int(np.prod(np.minimum(a0 + b0 + 1, N), dtype=np.int64))
+        self._heap = [(-v0, 0, a0, b0)]
+        self._seen = {a0.tobytes() + b0.tobytes()}
+        self._count = 1
+        self.nodes = 0
 
-    a0 = bounds[:, 0].astype(np.int64).copy()
-    b0 = bounds[:, 1].astype(np.int64).copy()
-    v0 = int(np.prod(np.minimum(a0 + b0 + 1, N), dtype=np.int64))
-    if v0 > best[0]:
-        rec(a0, b0, v0, np.arange(len(cons)))
-    return best[0], best[1]
+    def add(self, new: np.ndarray) -> None:
+        """Add constraints ``(K, p, 2)``."""
+        self.cons = _add_constraints(self.cons, np.asarray(new, np.int64))
+
+    def propose(self, incumbent: int):
+        """The largest box meeting every constraint with volume above ``incumbent``.
+
+        Returns:
+            ``(volume, (p, 2) box)`` or ``(incumbent, None)``.
+        """
+        heap, N = self._heap, self.N
+        ca_all = np.ascontiguousarray(self.cons[:, :, 0])
+        cb_all = np.ascontiguousarray(self.cons[:, :, 1])
+        while heap and -heap[0][0] > incumbent:
+            entry = heapq.heappop(heap)
+            v, a, b = -entry[0], entry[2], entry[3]
+            self.nodes += 1
+            na = np.minimum(a, ca_all)
+            nb = np.minimum(b, cb_all)
+            # constraints some axis already covers with its whole current interval are met
+            covered = ((na == a) & (nb == b)).any(axis=1)
+            if covered.all():
+                heapq.heappush(heap, entry)  # new constraints may still cut it
+                return v, np.stack([a, b], axis=1)
+            keep = ~covered
+            na, nb = na[keep], nb[keep]
+            side_now = np.minimum(a + b + 1, N)
+            side_new = np.where((na >= 0) & (nb >= 0), np.minimum(na + nb + 1, N), 0)
+            child = (v // side_now) * side_new  # (K, p) exact volumes of the covering branches
+            # branch on the constraint whose best branch keeps the least volume
+            j = int(np.argmin(child.max(axis=1)))
+            for i in np.flatnonzero(child[j] > incumbent).tolist():
+                a2, b2 = a.copy(), b.copy()
+                a2[i], b2[i] = na[j, i], nb[j, i]
+                key = a2.tobytes() + b2.tobytes()
+                if key in self._seen:
+                    continue
+                self._seen.add(key)
+                self._count += 1
+                heapq.heappush(heap, (-int(child[j, i]), self._count, a2, b2))
+        return incumbent, None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -720,7 +772,8 @@ def optimal_icr(
     grasp,
     alpha: float = defaults.ALPHA,
     criterion: str = "quality",
-    seed_levels: int = SEED_DIRECTION_LEVELS,
+    seed_levels: int | None = None,
+    lines: bool | None = None,
 ) -> OptimalICR:
     """Optimal ICRs of a 2D contour: the largest valid grasp-space box around ``grasp``.
 
@@ -730,7 +783,10 @@ def optimal_icr(
         alpha: quality fraction of the ``quality`` criterion, in (0, 1].
         criterion: ``quality`` (``Q >= alpha*Q0``, default) or ``fc`` (``Q > 0``).
         seed_levels: the first witness directions are the vertices of the icosahedron
-            subdivided this many times (642 for 3).
+            subdivided this many times (12, 42, 162, 642 for 0 to 3; -1 for none; default
+            ``SEED_DIRECTION_LEVELS[p]``).
+        lines: also start from the witnesses of the invalid cells on the ``p`` lines through
+            the grasp (default ``SEED_LINES[p]``).
 
     Returns:
         An :class:`OptimalICR`.
@@ -742,33 +798,40 @@ def optimal_icr(
     t0 = time.perf_counter()
     g, a, q0, thr = _prepare(wrench_set, grasp, alpha, criterion)
     p, N = len(g), wrench_set.obj.n_points
+    seed_levels = SEED_DIRECTION_LEVELS[p] if seed_levels is None else int(seed_levels)
+    lines = SEED_LINES[p] if lines is None else bool(lines)
     space = GraspSpace(wrench_set, p, thr, strict=(criterion == "fc"))
     # 1. witness constraints from a fixed sample of directions (any direction bounds every
     #    valid box: some axis' whole interval must cover it)
-    cons = space.runs(_sphere_directions(seed_levels), g)
-    bounds = np.full((p, 2), N - 1, np.int64)
+    dirs = [_sphere_directions(seed_levels)] if seed_levels >= 0 else []
+    if lines:
+        dirs.append(_line_witnesses(space, g))
+    dirs = np.concatenate(dirs) if dirs else np.zeros((0, 3))
+    cons = space.runs(dirs, g) if len(dirs) else np.zeros((0, p, 2), np.int64)
+    search = _BoxSearch(np.full((p, 2), N - 1, np.int64), N, cons)
     best_vol, best_box = 1, np.zeros((p, 2), np.int64)  # the seed cell alone is valid
     iterations = cones = 0
     t_search = t_check = 0.0
     while True:
         iterations += 1
         ts = time.perf_counter()
-        cons = _prune_dominated(cons)
         # 2. the largest box meeting every constraint found so far (an upper bound)
-        vol, box = _largest_box(cons, bounds, N, best_vol)
+        vol, box = search.propose(best_vol)
         t_search += time.perf_counter() - ts
         if box is None:
             break
         # 3. decide it exactly in direction space; an invalid one yields new witnesses
         ts = time.perf_counter()
         intervals = [cyclic_interval(g[i], box[i, 0], box[i, 1], N) for i in range(p)]
-        chk = check_box(space, intervals)
+        chk = check_box(space, intervals, direct_limit=DIRECT_CELLS[p])
         t_check += time.perf_counter() - ts
         cones += chk.cones
         if chk.valid:
             best_vol, best_box = vol, box
             break
-        cons = np.concatenate([cons, space.runs(chk.witnesses, g)])
+        ts = time.perf_counter()
+        search.add(space.runs(chk.witnesses, g))
+        t_search += time.perf_counter() - ts
     intervals = tuple(cyclic_interval(g[i], best_box[i, 0], best_box[i, 1], N) for i in range(p))
     sides = np.array([len(iv) for iv in intervals], np.int64)
     t1 = time.perf_counter()
@@ -782,18 +845,45 @@ def optimal_icr(
     )
 
 
+def _dominated(flat_a: np.ndarray, flat_b: np.ndarray) -> np.ndarray:
+    """``(len(a),)`` bool: row of ``a`` is implied by some row of ``b`` (``<=`` everywhere)."""
+    out = np.zeros(len(flat_a), bool)
+    for s in range(0, len(flat_a), 256):
+        blk = flat_a[s : s + 256]
+        out[s : s + 256] = (flat_b[None, :, :] <= blk[:, None, :]).all(axis=2).any(axis=1)
+    return out
+
+
 def _prune_dominated(cons: np.ndarray) -> np.ndarray:
     """Drop witness constraints implied by a stricter one (smaller reach on every axis)."""
     if len(cons) <= 1:
         return cons
     flat = cons.reshape(len(cons), -1)
-    flat, idx = np.unique(flat, axis=0, return_index=True)
+    _, idx = np.unique(flat, axis=0, return_index=True)
     cons = cons[np.sort(idx)]
     flat = cons.reshape(len(cons), -1)
-    # j dominates i when flat[j] <= flat[i] everywhere and j != i
-    le = (flat[None, :, :] <= flat[:, None, :]).all(axis=2)  # le[i, j]: j <= i
-    np.fill_diagonal(le, False)
-    return cons[~le.any(axis=1)]
+    # j dominates i when flat[j] <= flat[i] everywhere and j != i (rows are distinct now)
+    keep = np.ones(len(cons), bool)
+    for s in range(0, len(cons), 256):
+        blk = flat[s : s + 256]
+        le = (flat[None, :, :] <= blk[:, None, :]).all(axis=2)  # le[i, j]: j <= i
+        le[np.arange(len(blk)), s + np.arange(len(blk))] = False
+        keep[s : s + 256] = ~le.any(axis=1)
+    return cons[keep]
+
+
+def _add_constraints(cons: np.ndarray, new: np.ndarray) -> np.ndarray:
+    """``cons`` (already pruned) with the ``new`` constraints that it does not imply added and
+    the old ones the new imply dropped."""
+    new = _prune_dominated(new)
+    if not len(cons) or not len(new):
+        return new if not len(cons) else cons
+    fo, fn = cons.reshape(len(cons), -1), new.reshape(len(new), -1)
+    new = new[~_dominated(fn, fo)]
+    if not len(new):
+        return cons
+    cons = cons[~_dominated(fo, new.reshape(len(new), -1))]
+    return np.concatenate([cons, new])
 
 
 # ---------------------------------------------------------------------------------------------
