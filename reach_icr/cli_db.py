@@ -1,0 +1,150 @@
+"""``reach-icr db``: build, query and summarize offline grasp databases.
+
+- ``reach-icr db build --hand HAND[,HAND...] --objects PATH... --out grasps.db [--workers N]
+  [--scheduler tcp://host:port] [--retry] [--wait] [--top K] [planner options]``
+- ``reach-icr db query grasps.db --object NAME_OR_HASH [--hand HAND] [--top K] [--params HASH]
+  --json PATH``: the stored run in the JSON shape of ``reach-icr plan``.
+- ``reach-icr db stats grasps.db [--json PATH]``: runs per status and per hand, run-time
+  percentiles, failure reasons.
+
+Planner options left out take :func:`reach_icr.planner.plan`'s own defaults; ``--plan-option
+KEY=VALUE`` passes any other keyword of ``plan`` (VALUE is read as JSON when it parses, else as a
+string).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+_PLAN_FLAGS = (
+    # flag, plan() keyword, type, help
+    ("--fingers", "fingers", str, "comma-separated finger subset (default: all)"),
+    ("--object-scale", "object_scale", float, "scale applied to every mesh"),
+    ("--mu", "mu", float, "friction coefficient"),
+    ("--edges", "edges", int, "friction cone edges"),
+    ("--layers", "layers", int, "friction cone layers"),
+    ("--alpha", "alpha", float, "quality fraction of the regions"),
+    ("--test", "test", str, "ICR inclusion test"),
+    ("--extend", "extend", str, "extend the regions: paper or certified"),
+    ("--top", "top", int, "results (palm poses) kept per run"),
+    ("--seed", "seed", int, "planner seed"),
+    ("--score", "score", str, "pose score: volume, min_region or quality"),
+)
+
+
+def add_parser(subparsers) -> None:
+    """Register ``db`` with its ``build``, ``query`` and ``stats`` subcommands."""
+    from .cli import _Parser
+
+    p = subparsers.add_parser("db", help="offline grasp databases: build, query, stats")
+    dsub = p.add_subparsers(dest="db_command", required=True, parser_class=_Parser)
+
+    b = dsub.add_parser("build", help="plan objects x hands into a SQLite grasp database")
+    b.add_argument("--hand", required=True, help="hand name(s) or description file(s), comma-separated")
+    b.add_argument("--objects", required=True, nargs="+", metavar="PATH",
+                   help="mesh files, folders (searched recursively) or text files listing meshes")
+    b.add_argument("--out", required=True, metavar="DB", help="database file (created if missing)")
+    b.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    b.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on a Dask distributed cluster (tcp://host:port); needs reach-icr[dask]")
+    b.add_argument("--retry", action="store_true", help="recompute failed runs too")
+    b.add_argument("--wait", action="store_true",
+                   help="wait for another build of the same file instead of refusing")
+    b.add_argument("--quiet", action="store_true", help="no progress bar")
+    for flag, _, typ, hlp in _PLAN_FLAGS:
+        b.add_argument(flag, type=typ, default=None, help=hlp + " (default: the planner's)")
+    b.add_argument("--plan-option", action="append", default=[], metavar="KEY=VALUE",
+                   help="any other keyword of reach_icr.planner.plan (repeatable)")
+    b.add_argument("--json", metavar="PATH", help="write the build report as JSON")
+    b.set_defaults(func=run_build)
+
+    q = dsub.add_parser("query", help="stored results of one object, as reach-icr plan JSON")
+    q.add_argument("database", help="database file")
+    q.add_argument("--object", required=True, help="object name or content hash (prefix)")
+    q.add_argument("--hand", help="hand name (needed when the object has several)")
+    q.add_argument("--top", type=int, default=None, help="best K results only")
+    q.add_argument("--params", metavar="HASH", help="parameter hash (prefix), when there are several")
+    q.add_argument("--json", metavar="PATH", help="write the results as JSON ('-' for stdout)")
+    q.set_defaults(func=run_query)
+
+    s = dsub.add_parser("stats", help="runs per status and hand, run-time percentiles")
+    s.add_argument("database", help="database file")
+    s.add_argument("--json", metavar="PATH", help="write the statistics as JSON")
+    s.set_defaults(func=run_stats)
+
+
+def plan_options(args) -> dict:
+    """``plan()`` keywords from parsed ``db build`` options (only those given)."""
+    from .errors import InvalidParameterError
+
+    out = {kw: getattr(args, kw) for _, kw, _, _ in _PLAN_FLAGS if getattr(args, kw) is not None}
+    for item in args.plan_option:
+        key, sep, value = item.partition("=")
+        key = key.strip().replace("-", "_")
+        if not sep or not key:
+            raise InvalidParameterError(f"--plan-option must be KEY=VALUE, got '{item}'")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
+def run_build(args) -> int:
+    """Handler of ``reach-icr db build``."""
+    from .cli import write_json
+    from .database import build
+
+    rep = build(
+        args.objects, args.hand, args.out, workers=args.workers, scheduler=args.scheduler,
+        retry=args.retry, wait=args.wait, progress=None if args.quiet else sys.stderr,
+        **plan_options(args),
+    )
+    where = f"Dask at {rep.scheduler}" if rep.scheduler else f"{rep.workers} local workers"
+    print(
+        f"{rep.path}: {rep.n_jobs} runs, {rep.n_skipped} already stored, {rep.n_done} done, "
+        f"{rep.n_failed} failed now, {rep.elapsed_s:.1f} s on {where} "
+        f"({rep.runs_per_minute:.1f} runs/min)"
+    )
+    for name, hand, why in rep.failures[:10]:
+        print(f"  failed: {name} / {hand}: {why}")
+    if len(rep.failures) > 10:
+        print(f"  ... and {len(rep.failures) - 10} more (reach-icr db stats {rep.path})")
+    if args.json:
+        write_json(args.json, rep.to_dict())
+    return 0
+
+
+def run_query(args) -> int:
+    """Handler of ``reach-icr db query``; exits 3 for a stored failed run (like ``plan``)."""
+    from .cli import EXIT_NOT_FOUND, write_json
+    from .database import open_database
+
+    with open_database(args.database) as db:
+        stored = db.query(args.object, hand=args.hand, top=args.top, param_hash=args.params)
+    run = stored.run
+    if run.status == "done":
+        best = stored.results[0] if stored.results else {}
+        msg = (f"{run.object.name} / {run.hand.name}: {len(stored.results)} results"
+               + (f", best volume {best.get('volume')}, Q0 {best.get('quality', float('nan')):.4g}"
+                  if best else ""))
+    else:
+        msg = f"{run.object.name} / {run.hand.name}: failed: {run.error}"
+    print(msg, file=sys.stderr if args.json == "-" else sys.stdout)
+    if args.json:
+        write_json(args.json, stored.to_dict())
+    return 0 if run.status == "done" else EXIT_NOT_FOUND
+
+
+def run_stats(args) -> int:
+    """Handler of ``reach-icr db stats``."""
+    from .cli import write_json
+    from .database import open_database
+
+    with open_database(args.database) as db:
+        st = db.stats()
+    print(st.format())
+    if args.json:
+        write_json(args.json, st.to_dict())
+    return 0
