@@ -71,14 +71,18 @@ from .wrenches import WrenchSet
 
 __all__ = [
     "CRITERIA",
+    "BoxCheck",
     "GraspSpace",
     "OptimalICR",
     "batched_quality",
     "box_cells",
+    "check_box",
+    "cone_lower_bounds",
     "cyclic_interval",
     "evaluate_grasp_space",
     "largest_box_dense",
     "optimal_icr",
+    "quality_and_normal",
 ]
 
 #: Validity criteria of a grasp-space cell.
@@ -505,6 +509,8 @@ class BoxCheck:
     """Cells whose validity this check looked up or computed exactly."""
     certified: bool
     """``True`` when the cones alone proved the box valid (no cell was needed)."""
+    failing: np.ndarray | None = None
+    """``(p,)`` int: an invalid cell of the box when ``valid`` is ``False``."""
 
 
 def check_box(space: GraspSpace, intervals, exact: bool = True,
@@ -545,7 +551,8 @@ def check_box(space: GraspSpace, intervals, exact: bool = True,
     if exact and np.prod([len(iv) for iv in ivs]) <= direct_limit:
         cells = box_cells(ivs)
         ok, wit = space.evaluate(cells, need_witness=True)
-        return BoxCheck(bool(ok.all()), wit, 0, len(cells), False)
+        bad = None if ok.all() else cells[np.argmin(ok)]
+        return BoxCheck(bool(ok.all()), wit, 0, len(cells), False, bad)
     union, inv = np.unique(np.concatenate(ivs), return_inverse=True)
     pos = np.split(inv, np.cumsum([len(iv) for iv in ivs])[:-1])
     G = _icosahedron()
@@ -572,7 +579,8 @@ def check_box(space: GraspSpace, intervals, exact: bool = True,
             if not ok.all():
                 centre = G[bad[~ok]].sum(axis=1)
                 centre /= np.linalg.norm(centre, axis=1, keepdims=True)
-                return BoxCheck(False, np.concatenate([wit, centre]), cones, cells_seen, False)
+                return BoxCheck(False, np.concatenate([wit, centre]), cones, cells_seen, False,
+                                union[arg[np.argmin(ok)]])
         last = depth == max_depth
         size = np.prod(cnt.astype(float), axis=1)
         settle = np.ones(len(G), bool) if last else size <= cell_limit
@@ -583,7 +591,7 @@ def check_box(space: GraspSpace, intervals, exact: bool = True,
             cells_seen += len(todo)
             used_cells = True
             if not ok.all():
-                return BoxCheck(False, wit, cones, cells_seen, False)
+                return BoxCheck(False, wit, cones, cells_seen, False, todo[np.argmin(ok)])
             G, ids = G[~settle], ids[~settle]
         elif last:
             return BoxCheck(None, empty, cones, cells_seen, False)

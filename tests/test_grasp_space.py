@@ -14,11 +14,15 @@ from reach_icr.errors import (
     ReachICRError,
 )
 from reach_icr.grasp_space import (
+    GraspSpace,
     batched_quality,
     box_cells,
+    check_box,
+    cone_lower_bounds,
     cyclic_interval,
     largest_box_dense,
     optimal_icr,
+    quality_and_normal,
 )
 from reach_icr.objects import circle, ellipse, get_object, polar
 from reach_icr.regions import random_grasp
@@ -243,3 +247,126 @@ def test_pictures_and_table1_smoke(tmp_path):
         if name.startswith("initial") and mode["audit_quality_fraction"] == 1.0:
             assert mode["mean_volume"] <= modes["optimal"]["mean_volume"]
     assert "alpha = 0.5" in md and "| ellipse | 2 | optimal |" in md
+
+
+# ---------------------------------------------------------------------------------------------
+# box checks in direction space
+def _space(ws, p, g, alpha, criterion):
+    q0 = grasp_quality(ws.of(g))
+    thr = alpha * q0 if criterion == "quality" else defaults.FACET_TOL
+    return GraspSpace(ws, p, thr, strict=(criterion == "fc")), thr
+
+
+def _random_box(rng, g, N, max_side):
+    return [cyclic_interval(s, rng.integers(0, max_side), rng.integers(0, max_side), N) for s in g]
+
+
+def test_cone_lower_bounds_hold_inside_the_cone():
+    ws = _ws(polar(40))
+    rng = np.random.default_rng(0)
+    G = rng.normal(size=(30, 3, 3))
+    G /= np.linalg.norm(G, axis=2, keepdims=True)
+    L = cone_lower_bounds(ws.wrenches, G)  # (N, T)
+    lam = rng.random((200, 3))  # directions of each cone
+    for t in range(len(G)):
+        u = lam @ G[t]
+        h = (np.einsum("nmc,kc->nkm", ws.wrenches, u)).max(axis=2)  # (N, 200)
+        bound = np.where(L[:, t, None] >= 0, L[:, t, None] * np.linalg.norm(u, axis=1), -np.inf)
+        assert np.all(h >= bound - 1e-12)
+
+
+@pytest.mark.parametrize("p,criterion", [(2, "quality"), (3, "quality"), (3, "fc"), (4, "quality"),
+                                         (4, "fc")])
+def test_check_box_agrees_with_qhull_on_every_cell(p, criterion):
+    ws = _ws(polar(36))
+    N = ws.obj.n_points
+    rng = np.random.default_rng(10 + p)
+    outcomes = set()
+    for k in range(12 if p < 4 else 8):
+        g = random_grasp(ws, p, seed=100 * p + k)
+        space, thr = _space(ws, p, g, 0.5, criterion)
+        box = _random_box(rng, g, N, 1 + k % (5 if p < 4 else 3))
+        res = check_box(space, box)  # direct_limit=0: always through the cones
+        cells = box_cells(box)
+        valid = _qhull_valid(ws, cells, thr, criterion)
+        assert res.valid == bool(valid.all())
+        outcomes.add(res.valid)
+        if not res.valid:
+            assert not _qhull_valid(ws, res.failing[None], thr, criterion)[0]
+            assert any((res.failing[i] == box[i]).any() for i in range(p))
+            # every witness is a direction some cell of the box leaves uncovered
+            h = np.einsum("nmc,kc->knm", ws.wrenches, res.witnesses).max(axis=2)  # (K, N)
+            for i in range(len(res.witnesses)):
+                assert all((h[i, iv] < space.cert_level).any() for iv in box)
+        else:  # cells the check never looked at were certified by the cones
+            assert res.cells < len(cells) or len(cells) <= 16
+    assert outcomes == {True, False}
+
+
+@pytest.mark.parametrize("criterion", ["quality", "fc"])
+def test_certified_boxes_are_valid_by_qhull(criterion):
+    """Boxes proved valid by the cones alone (no exact cell): Qhull agrees on every cell."""
+    ws = _ws(ellipse(40))
+    N = ws.obj.n_points
+    rng = np.random.default_rng(3)
+    certified = 0
+    for k in range(40):
+        p = 2 + k % 3
+        g = random_grasp(ws, p, seed=500 + k)
+        space, thr = _space(ws, p, g, 0.5, criterion)
+        box = _random_box(rng, g, N, 4 if p < 4 else 3)
+        res = check_box(space, box, exact=False)
+        if res.valid:
+            assert res.certified and res.cells == 0
+            assert _qhull_valid(ws, box_cells(box), thr, criterion).all()
+            certified += 1
+        elif res.valid is False:
+            assert not _qhull_valid(ws, res.failing[None], thr, criterion)[0]
+    assert certified >= 5
+
+
+def test_quality_and_normal_qhull_path():
+    ws = _ws(polar(60))
+    rng = np.random.default_rng(4)
+    cells = rng.integers(0, ws.obj.n_points, size=(300, 4))
+    W = ws.wrenches[cells].reshape(len(cells), -1, 3)
+    q, nrm = quality_and_normal(W, 4)
+    qb, _ = batched_quality(W, 4)
+    np.testing.assert_allclose(q, qb, atol=1e-9)
+    fc = q > 1e-9
+    h = np.einsum("bkc,bc->bk", W[fc], nrm[fc]).max(axis=1)
+    np.testing.assert_allclose(h, q[fc], atol=1e-9)
+
+
+def test_four_fingers_fc_brute_force():
+    ws = _ws(polar(8))
+    g = random_grasp(ws, 4, seed=2)
+    res = optimal_icr(ws, g, criterion="fc")
+    valid = _dense_valid(ws, 4, 0.0, "fc")
+    assert res.volume == _brute_best(valid, g)
+    assert valid[tuple(box_cells(res.regions).T)].all()
+
+
+def test_four_fingers_benchmark_box_is_valid_and_maximal():
+    """Ellipse(60), 4 fingers: every cell of the optimal box is valid (a Qhull sample here, all
+    cells through check_box, which agrees with Qhull above), and growing any side breaks it."""
+    ws = _ws(ellipse(60))
+    N = ws.obj.n_points
+    g = random_grasp(ws, 4, seed=40028)
+    res = optimal_icr(ws, g)
+    cells = box_cells(res.regions)
+    assert len(cells) == res.volume > 1000
+    sample = cells[np.random.default_rng(0).choice(len(cells), 600, replace=False)]
+    assert _qhull_valid(ws, sample, res.threshold, "quality").all()
+    space, _ = _space(ws, 4, g, 0.5, "quality")
+    assert check_box(space, res.regions).valid
+    for i, reg in enumerate(res.regions):
+        if len(reg) == N:
+            continue
+        for grown in ((reg[0] - 1) % N, (reg[-1] + 1) % N):
+            regs = list(res.regions)
+            regs[i] = np.r_[reg, grown]
+            chk = check_box(space, regs)
+            assert chk.valid is False
+            assert not _qhull_valid(ws, chk.failing[None], res.threshold, "quality")[0]
+            assert all(np.isin(chk.failing[j], regs[j]) for j in range(4))
