@@ -30,27 +30,36 @@ Method
 ------
 A cell is valid iff every unit direction ``u`` of wrench space is *covered*: some finger's point
 ``x_i`` has support ``h_x(u) = max_j u . w_xj >= r`` (that is the ball of radius ``r`` lying in the
-hull). An invalid cell has a *witness* ``u`` (the normal of its nearest facet) that no finger
-covers. A witness ``u`` turns into a constraint on boxes: the box must have an axis ``i`` whose
-whole interval covers ``u``, i.e. ``a_i <= alpha_i(u)`` and ``b_i <= beta_i(u)``, where
-``[s_i - alpha_i(u), s_i + beta_i(u)]`` is the run of points around ``s_i`` covering ``u``. Every
-valid box meets every witness constraint, so the largest box meeting the constraints found so far
-is an upper bound. The search alternates:
+hull). Swapping the quantifiers, a *box* ``R_1 x ... x R_p`` is valid iff every ``u`` has an axis
+whose whole interval covers it (else one uncovering point per axis is an invalid cell). So each
+direction ``u`` is a constraint on boxes: some axis ``i`` must have ``a_i <= alpha_i(u)`` and
+``b_i <= beta_i(u)``, where ``[s_i - alpha_i(u), s_i + beta_i(u)]`` is the run of points around
+``s_i`` covering ``u``. The search alternates:
 
-1. evaluate the ``p`` lines through the initial grasp (their invalid cells give the runs);
-2. find the largest box meeting every witness constraint, exactly, by branch and bound: take a
-   violated witness, branch on the axis that covers it (the reduction of the paper's method to one
-   dimension fewer per branch), bound by the volume of the shrunken run box;
-3. evaluate the box's cells not evaluated yet, far ones first, in batches (memoized, permutation
-   invariant); if one is invalid, add its witness and go to 2; otherwise the box is optimal.
+1. constraints from a fixed sample of directions (and, for ``p = 2``, from the invalid cells of
+   the ``p`` lines through the initial grasp);
+2. the largest box meeting every constraint found so far, exactly, by a best-first branch and
+   bound kept open across rounds (:class:`_BoxSearch`; branching on the axis that covers a
+   violated constraint is the reduction of the paper's method to one dimension fewer);
+3. the box is decided by :func:`check_box` without visiting its cells one by one: direction
+   space is covered by icosahedral cones, refined where needed; a cone is certified when one
+   axis' points all have a certified lower bound ``>= r`` on it (the vertex test of
+   ``shared/design/soundness.md`` with the cone in place of a hull vertex's normal cone),
+   rejected when its centre is uncovered (then the worst cell there is evaluated exactly), and
+   otherwise settled by evaluating exactly the few cells that could fail on it. If invalid, the
+   uncovered directions are new constraints (go to 2); otherwise the box is optimal.
 
-For ``p = 2`` the same search is used; :func:`largest_box_dense` implements the paper's
-histogram-and-stack largest rectangle on a fully evaluated grasp space (tests, pictures).
+The answer is exactly the per-cell criterion: certification only replaces evaluations where it
+proves ``Q >= r`` (with the unslackened threshold, far above round-off), and every invalid cell
+behind a rejection is evaluated exactly. For ``p = 2`` the same search is used;
+:func:`largest_box_dense` implements the paper's histogram-and-stack largest rectangle on a
+fully evaluated grasp space (tests, pictures).
 
 Quality is evaluated in batches by :func:`batched_quality`: candidate facet planes from wrench
 triples (pairs from one contact restricted to its fan's edges, since the wrenches of a 2D contact
 lie in one plane through the origin), kept when every wrench lies on one side; ``Q`` is the
-smallest offset. It agrees with Qhull to round-off.
+smallest offset. It agrees with Qhull to round-off. Its triples grow as ``p^3 m^3``, so from
+``QHULL_FROM_FINGERS`` fingers :func:`quality_and_normal` calls Qhull per cell instead.
 """
 
 from __future__ import annotations
