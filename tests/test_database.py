@@ -427,3 +427,16 @@ def test_missing_dask_is_a_clear_error(meshes, tmp_path, monkeypatch):
 def test_module_has_no_pickle():
     src = Path(dbm.__file__).read_text()
     assert "import pickle" not in src and "pickle.loads" not in src
+
+
+def test_benchmark_shapes_are_varied_and_loadable(tmp_path):
+    from reach_icr.bench.db import KINDS, generate_shapes
+    from reach_icr.objects import load_mesh
+
+    paths = generate_shapes(tmp_path, 21, seed=3)
+    assert len(paths) == 21 and {p.name.split("-", 1)[1].split(".")[0] for p in paths} == set(KINDS)
+    models = [load_mesh(p) for p in paths]
+    assert all(m.n_points >= 20 for m in models)
+    sizes = [float(np.ptp(m.points, axis=0).max()) for m in models]
+    assert 0.02 < min(sizes) and max(sizes) < 0.12  # hand-sized [m]
+    assert len({round(s, 7) for s in sizes}) == 21  # no two alike

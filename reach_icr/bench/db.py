@@ -1,0 +1,189 @@
+"""``reach-icr bench db``: grasp-database build throughput and the single writer's limit.
+
+Generates ``--count`` (default 24, at least 20) varied shapes (boxes, cylinders, capsules,
+spheres, ellipsoids, cones, prisms; 3-7 cm, STL/OBJ/PLY), builds a database of them with 1 and
+with 2 local workers (fresh files, warm workspace cache), and reports objects per minute of each
+and the scaling ratio. Both databases must hold the same content. Then it replays the stored runs
+through the writer alone, into a fresh file, to measure its transactions per second: the ceiling
+of any cluster feeding one writer.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("db", help="grasp-database build: objects/min with 1 and 2 workers, "
+                                         "writer transactions/s")
+    p.add_argument("--count", type=int, default=24, help="generated objects (>= 20, default 24)")
+    p.add_argument("--hand", default="allegro", help="hand (default allegro)")
+    p.add_argument("--workers", default="1,2", help="worker counts to compare (default 1,2)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the shape generator")
+    p.add_argument("--writer-runs", type=int, default=2000, help="transactions in the writer test")
+    p.add_argument("--keep", metavar="DIR", help="keep the meshes and databases in DIR")
+    p.add_argument("--json", metavar="PATH")
+    p.set_defaults(func=run)
+
+
+def generate_shapes(folder: Path, count: int = 24, seed: int = 0) -> list[Path]:
+    """Write ``count`` varied, hand-sized meshes into ``folder``; returns their paths."""
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    suffixes = (".stl", ".obj", ".ply")
+    paths = []
+    for i in range(count):
+        kind = KINDS[i % len(KINDS)]
+        size = float(rng.uniform(0.04, 0.07))  # [m]
+        mesh = _shape(kind, size, rng)
+        path = folder / f"{i:03d}-{kind}{suffixes[i % len(suffixes)]}"
+        mesh.export(path)
+        paths.append(path)
+    return paths
+
+
+KINDS = ("box", "cylinder", "capsule", "sphere", "ellipsoid", "cone", "prism")
+
+
+def _shape(kind: str, s: float, rng):
+    """One mesh of the given kind and overall size ``s`` [m], proportions drawn from ``rng``."""
+    import trimesh
+
+    u = rng.uniform
+    if kind == "box":
+        return trimesh.creation.box(extents=s * u(0.6, 1.0, 3)).subdivide().subdivide()
+    if kind == "cylinder":
+        m = trimesh.creation.cylinder(radius=s * u(0.3, 0.45), height=s * u(1.0, 1.6),
+                                      sections=int(rng.integers(16, 33)))
+        return m.subdivide()
+    if kind == "capsule":
+        return trimesh.creation.capsule(height=s * u(0.6, 1.2), radius=s * u(0.25, 0.4), count=[16, 16])
+    if kind == "sphere":
+        return trimesh.creation.icosphere(subdivisions=2, radius=s * u(0.35, 0.5))
+    if kind == "ellipsoid":
+        return _ellipsoid(s * u(0.3, 0.6, 3))
+    if kind == "cone":
+        return trimesh.creation.cone(radius=s * u(0.35, 0.5), height=s * u(0.8, 1.4), sections=24).subdivide()
+    return _prism(int(rng.integers(3, 8)), s * u(0.35, 0.5), s * u(0.8, 1.4))
+
+
+def _ellipsoid(radii):
+    import trimesh
+
+    m = trimesh.creation.icosphere(subdivisions=2)
+    m.vertices = m.vertices * np.asarray(radii)
+    return m
+
+
+def _prism(n: int, radius: float, height: float):
+    import trimesh
+    from shapely.geometry import Polygon
+
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    poly = Polygon(np.c_[radius * np.cos(t), radius * np.sin(t)])
+    m = trimesh.creation.extrude_polygon(poly, height)
+    return m.subdivide().subdivide()
+
+
+def writer_throughput(source_db: Path, target: Path, n: int) -> dict:
+    """Replay the stored done runs of ``source_db`` ``n`` times into ``target`` through the
+    single writer, under fresh run ids; transactions per second and bytes per run."""
+    from .. import database as dbm
+
+    with dbm.open_database(source_db) as db:
+        stored = list(db.iter_plans())
+        hand_rows = {r[0]: r for r in db._con.execute("SELECT * FROM hands")}
+    if not stored:
+        return {}
+    con = dbm._connect(target)
+    dbm._init_schema(con, target)
+    w = dbm._Writer(con, "bench")
+    t0 = time.perf_counter()
+    for i in range(n):
+        s = stored[i % len(stored)]
+        obj = dbm._sha256_text(f"bench object {i}")
+        run_id = dbm._sha256_text(f"{obj}:{s.run.hand.hand_key}:{s.run.param_hash}")
+        job = {"run_id": run_id, "object_hash": obj, "name": f"o{i}", "path": f"o{i}.stl",
+               "hand_key": s.run.hand.hand_key, "hand_name": s.run.hand.name,
+               "param_hash": s.run.param_hash, "parameters_json": dbm._dumps(s.run.parameters)}
+        w.write(job, hand_rows[s.run.hand.hand_key], {"status": "done", "output": s.data, "n_points": 1})
+    el = time.perf_counter() - t0
+    con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    con.close()
+    size = target.stat().st_size
+    mean_results = float(np.mean([len(s.results) for s in stored]))
+    mean_points = float(np.mean([sum(len(f["region"]) for f in r["fingers"]) for s in stored for r in s.results]))
+    return {"transactions": n, "seconds": el, "transactions_per_s": n / el, "bytes_per_run": size / n,
+            "mean_results_per_run": mean_results, "mean_region_points_per_result": mean_points}
+
+
+def bench_db(count=24, hand="allegro", workers=(1, 2), seed=0, writer_runs=2000, keep=None,
+             progress=sys.stderr) -> dict:
+    """Run the benchmark (see the module docstring); returns the figures."""
+    from ..database import build, content_rows
+    from ..errors import InvalidParameterError
+
+    if count < 20:
+        raise InvalidParameterError(f"--count must be >= 20 (the benchmark's minimum), got {count}")
+    with tempfile.TemporaryDirectory(prefix="reach-icr-bench-db-") as tmp:
+        base = Path(keep) if keep else Path(tmp)
+        base.mkdir(parents=True, exist_ok=True)
+        paths = generate_shapes(base / "meshes", count, seed)
+        # warm the workspace cache (and the OS file cache) with one object
+        build([paths[0]], hand, base / "warmup.db", workers=1)
+        rows = []
+        dbs = {}
+        for w in workers:
+            out = base / f"grasps-{w}w.db"
+            for suffix in ("", "-wal", "-shm"):
+                Path(str(out) + suffix).unlink(missing_ok=True)
+            rep = build(paths, hand, out, workers=w, progress=progress)
+            dbs[w] = out
+            rows.append({"workers": w, "objects": len(paths), "seconds": rep.elapsed_s,
+                         "objects_per_minute": len(paths) / rep.elapsed_s * 60,
+                         "done": rep.n_done, "failed": rep.n_failed})
+        same = len({repr(content_rows(p)) for p in dbs.values()}) == 1
+        base_rate = rows[0]["objects_per_minute"]
+        for r in rows:
+            r["ratio"] = r["objects_per_minute"] / base_rate
+        wt = writer_throughput(dbs[workers[-1]], base / "writer.db", writer_runs)
+        return {"hand": hand, "count": count, "rows": rows, "identical_content": same, "writer": wt}
+
+
+def format_result(res: dict) -> str:
+    out = [f"grasp database build, hand {res['hand']}, {res['count']} generated objects",
+           "| workers | seconds | objects/min | ratio | done | failed |", "|---|---|---|---|---|---|"]
+    for r in res["rows"]:
+        out.append(f"| {r['workers']} | {r['seconds']:.1f} | {r['objects_per_minute']:.1f} | "
+                   f"{r['ratio']:.2f} | {r['done']} | {r['failed']} |")
+    out.append(f"databases identical across worker counts (timings aside): {res['identical_content']}")
+    w = res["writer"]
+    if w:
+        out.append(
+            f"single writer: {w['transactions_per_s']:.0f} transactions/s ({w['transactions']} runs, "
+            f"{w['mean_results_per_run']:.1f} results/run, {w['mean_region_points_per_result']:.0f} region "
+            f"points/result, {w['bytes_per_run'] / 1024:.1f} KiB/run on disk)"
+        )
+    return "\n".join(out)
+
+
+def run(args) -> int:
+    """Handler of ``reach-icr bench db``."""
+    from ..errors import InvalidParameterError
+
+    try:
+        workers = tuple(int(x) for x in str(args.workers).split(",") if x.strip())
+    except ValueError:
+        raise InvalidParameterError(f"--workers must be comma-separated counts, got '{args.workers}'") from None
+    res = bench_db(args.count, args.hand, workers, args.seed, args.writer_runs, args.keep)
+    print(format_result(res))
+    if args.json:
+        from ..cli import write_json
+
+        write_json(args.json, res)
+    return 0
