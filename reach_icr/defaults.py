@@ -157,3 +157,47 @@ PLAN_IK_SEEDS: int = 6
 #: the probe, and candidates per finger confirmed by IK + collision there.
 PLAN_PROBE_POSES: int = 12
 PLAN_PROBE_POINTS: int = 6
+
+# --- planning: palm-pose search (reach_icr.planner) ------------------------------------------
+#: Poses returned by a plan (top K).
+PLAN_TOP: int = 3
+#: Approach directions (Fibonacci sphere; evenly spaced in the plane for a planar hand).
+PLAN_DIRECTIONS: int = 12
+#: Roll angles about the approach direction, evenly spaced in [0, 2 pi) (1 for planar hands).
+PLAN_ROLLS: int = 4
+#: Default stand-offs, as fractions of the fingertip workspace depth along the approach.
+PLAN_STANDOFF_FRACTIONS: tuple[float, ...] = (0.3, 0.5)
+#: Pose scores known to the planner; the default.
+PLAN_SCORES: tuple[str, ...] = ("volume", "min_region", "quality")
+PLAN_SCORE: str = "volume"
+#: Poses given the initial-grasp search at most (largest candidate-count bound first).
+PLAN_POSE_BUDGET: int = 8
+#: Initial grasp: local-search starts per pose (best of PLAN_RANDOM_SAMPLES random grasps).
+PLAN_RESTARTS: int = 8
+#: Initial grasp: random grasps drawn per pose to pick the starts.
+PLAN_RANDOM_SAMPLES: int = 512
+#: Initial grasp: unit directions of the support-function approximation of Q.
+PLAN_SEARCH_DIRECTIONS: int = 1024
+#: Initial grasp: a local move goes to a candidate within this many neighbour-graph rings.
+PLAN_LOCAL_RINGS: int = 2
+#: Initial grasp: local-search moves at most per start.
+PLAN_LOCAL_STEPS: int = 60
+#: Initial grasp: force-closure grasps per pose tried for IK/collision confirmation.
+PLAN_GRASP_TRIES: int = 12
+#: Sampled finger-finger/finger-palm checks per confirmed pose.
+PLAN_FINGER_PAIR_BUDGET: int = 32
+#: Size check: the object is too large when its thinnest part plus two tip radii exceeds
+#: this factor times the largest fingertip span (generous: borderline objects are searched).
+PLAN_SIZE_FACTOR: float = 1.5
+#: Size check: surface points whose inward rays estimate the thinnest part.
+PLAN_THICKNESS_SOURCES: int = 300
+#: Coarse pass of the pose ranking: about this many surface points (evenly strided).
+PLAN_COARSE_POINTS: int = 1000
+#: Coarse pass: workspace samples examined per tip target.
+PLAN_COARSE_NEIGHBOURS: int = 8
+#: IK seeds per region point in planning (a colliding solution moves to the next seed).
+PLAN_IK_SEEDS: int = 6
+#: Attainability probe: poses (best coarse candidate count first) given the full filter and
+#: the probe, and candidates per finger confirmed by IK + collision there.
+PLAN_PROBE_POSES: int = 12
+PLAN_PROBE_POINTS: int = 6

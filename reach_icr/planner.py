@@ -287,7 +287,8 @@ class PlanResult:
     """:class:`PlannedGrasp` entries ordered by rank (empty when nothing was found)."""
     timing_s: dict = field(default_factory=dict)
     """Seconds per stage: ``workspace``, ``filter``, ``initial_grasp``, ``icr``, ``ik``,
-    ``collision``, ``extension``, and ``total``."""
+    ``collision``, ``extension``, ``setup`` (size check, wrenches) and ``total`` (wall time of
+    :func:`plan`, including loading the hand and the object)."""
     counts: dict = field(default_factory=dict)
     """``poses`` (generated), ``poses_clear`` (palm clear of the object), ``poses_reachable``
     (every finger has a candidate), ``poses_searched``, ``poses_grasped`` (a confirmed initial
@@ -1002,9 +1003,11 @@ def plan(
     ws = build_workspace(hand, n_samples=workspace_samples, use_cache=use_cache, cache_dir=cache_dir)
     t_ws = time.perf_counter() - t0
     say(f"workspace of {hand.n_fingers} fingers ({hand.name}) in {t_ws:.2f} s")
+    t0 = time.perf_counter()
     if check_size:
         check_object_size(obj, hand, ws)
     wset = primitive_wrenches(obj, mu=mu, n_edges=edges, n_layers=layers, normal_ray=normal_ray)
+    t_setup = time.perf_counter() - t0
     params = {
         "mu": float(mu), "edges": int(edges), "layers": int(layers), "normal_ray": bool(normal_ray),
         "alpha": float(alpha), "test": test, "extend": extend, "score": score, "top": int(top),
@@ -1016,6 +1019,7 @@ def plan(
     cc = CollisionChecker(hand, obj, seed=seed)
     ctx = _Ctx(hand, ws, obj, wset, cc, params)
     ctx.timing["workspace"] = t_ws
+    ctx.timing["setup"] = t_setup
     ctx.timing["collision"] += time.perf_counter() - t0
 
     poses = _poses(hand, ws, obj, directions, standoffs, rolls)
