@@ -18,18 +18,21 @@ from .errors import (
     NonFiniteInputError,
     NotForceClosureError,
     NotWatertightError,
+    ObjectTooLargeError,
     ReachICRError,
     ReachICRWarning,
     UnknownObjectError,
 )
 from .grasp_space import OptimalICR, optimal_icr
 from .objects import SurfaceModel, get_object, load_mesh
+from .planner import FingerResult, PlannedGrasp, PlanResult, plan
 from .regions import Audit, ICRResult, audit_regions, compute_icr, random_grasp
 from .wrenches import WrenchSet, primitive_wrenches
 
 __all__ = [
     "Audit",
     "DegenerateMeshError",
+    "FingerResult",
     "GraspHull",
     "GraspIndexError",
     "ICRResult",
@@ -39,7 +42,10 @@ __all__ = [
     "NonFiniteInputError",
     "NotForceClosureError",
     "NotWatertightError",
+    "ObjectTooLargeError",
     "OptimalICR",
+    "PlanResult",
+    "PlannedGrasp",
     "ReachICRError",
     "ReachICRWarning",
     "SurfaceModel",
@@ -54,6 +60,7 @@ __all__ = [
     "load_mesh",
     "lp_force_closure",
     "optimal_icr",
+    "plan",
     "primitive_wrenches",
     "random_grasp",
 ]
