@@ -1042,6 +1042,12 @@ def build(
 ) -> BuildReport:
     """Plan every (object, hand) pair into a grasp database; resumable.
 
+    Each distinct (object content, hand, parameters) run is computed once by a worker and
+    written by this process in one transaction; runs already in ``out`` are skipped (failed ones
+    recomputed with ``retry``). The local pool starts its workers with the ``forkserver`` method
+    (``spawn`` where there is none): like any such multiprocessing code, a script calling
+    ``build`` must guard its entry point with ``if __name__ == "__main__":``.
+
     Args:
         objects: mesh files, folders and list files (see :func:`collect_mesh_paths`).
         hands: a hand name or description path, a comma-separated string of them, or a list.

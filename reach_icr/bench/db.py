@@ -90,6 +90,19 @@ def _prism(n: int, radius: float, height: float):
     return m.subdivide().subdivide()
 
 
+def _busy(path: Path) -> tuple[float, float]:
+    """Mean run time on a worker [s], and the mean number of workers busy over the build."""
+    import sqlite3
+
+    con = sqlite3.connect(path)
+    try:
+        d = [r[0] for r in con.execute("SELECT duration_s FROM runs")]
+        t0, t1 = con.execute("SELECT MIN(started_at), MAX(finished_at) FROM runs").fetchone()
+    finally:
+        con.close()
+    return float(np.mean(d)), float(sum(d) / (t1 - t0)) if t1 > t0 else 0.0
+
+
 def writer_throughput(source_db: Path, target: Path, n: int) -> dict:
     """Replay the stored done runs of ``source_db`` ``n`` times into ``target`` through the
     single writer, under fresh run ids; transactions per second and bytes per run."""
@@ -144,9 +157,11 @@ def bench_db(count=24, hand="allegro", workers=(1, 2), seed=0, writer_runs=2000,
                 Path(str(out) + suffix).unlink(missing_ok=True)
             rep = build(paths, hand, out, workers=w, progress=progress)
             dbs[w] = out
+            busy = _busy(out)
             rows.append({"workers": w, "objects": len(paths), "seconds": rep.elapsed_s,
                          "objects_per_minute": len(paths) / rep.elapsed_s * 60,
-                         "done": rep.n_done, "failed": rep.n_failed})
+                         "done": rep.n_done, "failed": rep.n_failed,
+                         "mean_run_s": busy[0], "busy_workers": busy[1]})
         same = len({repr(content_rows(p)) for p in dbs.values()}) == 1
         base_rate = rows[0]["objects_per_minute"]
         for r in rows:
@@ -157,10 +172,14 @@ def bench_db(count=24, hand="allegro", workers=(1, 2), seed=0, writer_runs=2000,
 
 def format_result(res: dict) -> str:
     out = [f"grasp database build, hand {res['hand']}, {res['count']} generated objects",
-           "| workers | seconds | objects/min | ratio | done | failed |", "|---|---|---|---|---|---|"]
+           "| workers | seconds | objects/min | ratio | done | failed | mean run [s] | busy workers |",
+           "|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         out.append(f"| {r['workers']} | {r['seconds']:.1f} | {r['objects_per_minute']:.1f} | "
-                   f"{r['ratio']:.2f} | {r['done']} | {r['failed']} |")
+                   f"{r['ratio']:.2f} | {r['done']} | {r['failed']} | {r['mean_run_s']:.2f} | "
+                   f"{r['busy_workers']:.2f} |")
+    out.append("(busy workers: summed run times / build wall time; a mean run time that grows with "
+               "the worker count means the cores are shared with other work)")
     out.append(f"databases identical across worker counts (timings aside): {res['identical_content']}")
     w = res["writer"]
     if w:
