@@ -1,0 +1,964 @@
+"""Extending independent contact regions: the seed paper's Algorithms 3-5, and a certified method.
+
+Both methods start from an :class:`~reach_icr.regions.ICRResult` and return regions that contain
+the initial ones (``R_i subset R_i+``). Notation: ``W`` the primitive wrenches of the initial
+grasp, ``CH(W)`` their hull with facets ``a_k . x <= b_k`` (``a_k`` unit), ``Q0 = min b_k``,
+``r = alpha * Q0``; ``W_p`` the ``m`` primitive wrenches of surface point ``p``; ``CC(X)`` the
+convex cone of ``X`` (apex at the origin); ``h_p(u) = max_j u . w_pj`` the support function.
+
+Method ``paper`` (Section III of Dang, Vu, Roa, Borst; *not certified*)
+======================================================================
+
+Algorithm 3 (``M_i``), the order, ``E_i``, ``comb(f)``, ``D_i``, Eq. 4 and breadth-first growth
+follow the text. Convex cones are computed with Qhull as the hull of the points together with the
+origin, keeping the facets through the origin (``_cone``); a cone is classified explicitly as
+*empty*, *full* (the origin is interior to the hull, so the cone is the whole space or the whole
+span), *degenerate* (the points span a subspace: the cone is computed in that subspace, and
+membership means "in the span and inside there") or *proper*. Before two regions' sets are
+combined, each set is reduced to the generators of its own cone (the points on its facets through
+the origin, or the hull vertices of a full cone), and the cones of the ``comb`` sets are cached by
+the set of regions they combine, so a cone shared by several facets is built once.
+
+Interpretations, each with its reason:
+
+1. **``M_i`` (Eq. 1).** A primitive wrench of a region point enters ``M_i`` when it lies beyond
+   *all* shifted planes of finger ``i`` at once (``a_k . w >= r`` for every facet ``k`` touching a
+   wrench of finger ``i``), as Eq. 1 and Algorithm 3 state. In 6D wrench space no wrench passes
+   that test on the 3D benchmarks (finger ``i`` touches hundreds of facets with widely spread
+   normals), so ``M_i`` would be empty and ``E_j`` would ignore finger ``i`` altogether. Fallbacks,
+   recorded per finger in ``details['m_level']``: level 1 is Eq. 1 literally; level 2, used only
+   when level 1 is empty, takes the wrenches beyond all planes of *one hull vertex* owned by
+   finger ``i`` (the per-vertex search zones, the nearest reading that is non-empty for every
+   point accepted by a sound initial test); level 3, when that is empty too, takes every
+   primitive wrench of the region (the overestimate the paper warns about, but never empty).
+2. **``M_i`` is recomputed after region ``i`` is extended** (Eq. 1 applied to the region as it
+   stands). Algorithm 4 builds ``M`` once, before the loop; but then the smallest-first order
+   would not matter, and later regions would ignore the earlier extensions completely.
+3. **Eq. 4, which case.** When the origin is interior to ``CH(M'_i)`` (equivalently ``E_i`` is the
+   whole space or span) the second case, ``S_i+ = -CH(M'_i)``, is used for every ``n``, also for
+   ``n = 2``: the first case would give ``S_i+ = -E_i`` = everything, an empty constraint.
+   Otherwise ``n = 2`` uses ``S_i+ = -E_i`` and ``n >= 3`` uses ``-(E_i - D_i)``.
+4. **Inclusion test, no discard region** ("if only the linear combination of its primitive
+   wrenches is inside ``S_i+``, while none of its primitive wrenches are inside ``S_i+``"). Read as
+   *"it suffices that a convex combination of its primitive wrenches lies inside ``S_i+``, even
+   when no single primitive wrench does"*: a point is accepted when some convex combination of
+   ``W_p`` lies in the (relative) interior of ``S_i+``. The literal reading (a combination inside
+   and no single wrench inside) would reject the points whose wrenches lie deepest inside the
+   search region, which contradicts the geometry of Fig. 9a. Decided exactly by one
+   block-diagonal HiGHS LP per growth wave (single wrenches first, in closed form). For the cone
+   ``-E_i`` the scale of the combination is immaterial; for the bounded ``-CH(M'_i)`` a convex
+   combination (weights summing to one) is meant, since with arbitrary scaling every point would
+   pass.
+5. **Three fingers** ("at least one primitive wrench is inside ``S_i+`` and none is inside
+   ``-D_i``"): taken literally: some ``w`` with ``-w`` in the interior of ``E_i`` and not in
+   ``D_i``, and no ``w`` with ``-w`` in (closed) ``D_i``.
+6. **Four or more fingers** ("all the primitive wrenches are inside ``S_i+``"): taken literally:
+   every ``w`` of the point has ``-w`` in the interior of ``E_i`` and outside (closed) ``D_i``.
+7. **Interior vs closure.** ``E_i`` and ``CH(M'_i)`` are tested with their open (relative)
+   interior, ``D_i`` with its closure, both at tolerance ``EXT_CONE_TOL``: a wrench on the
+   boundary of the discard region is discarded. A degenerate ``E_i`` has an empty interior in
+   wrench space, so cases 5 and 6 accept nothing (a single wrench lies in a lower-dimensional
+   cone only by accident); case 4 uses the relative interior (the LP keeps the combination in the
+   span), which is what a two-finger planar grasp needs.
+8. **Growth.** Every point of the initial region is kept without a test (Algorithm 4 line 2
+   initializes ``ICR+`` with ``ICR``) and its neighbours are enqueued; only new points are tested,
+   and only accepted points are grown through. Points outside the candidate mask are never tested
+   nor grown through, as in :func:`~reach_icr.regions.compute_icr`.
+9. **The quality level.** The paper's test only aims at force closure; ``alpha`` enters through
+   the shifted planes of Eq. 1. Under ``criterion='quality'`` the result is audited against
+   ``alpha * Q0``, under ``'fc'`` against ``Q > 0``. Neither is guaranteed: audit it.
+
+Method ``certified`` (ours; every placement keeps ``Q >= r``)
+==========================================================
+
+**Lemma (conic cover).** Let ``C_1..C_L`` be convex cones with ``union C_c = R^w``, each given by
+unit generators ``g_c1..g_cK`` and assigned to a finger ``phi(c)``. Suppose every point ``p`` of
+region ``R_i`` has, for every cone ``c`` with ``phi(c) = i``, a convex combination ``w`` of its
+primitive wrenches with ``g_ck . w >= r`` for all ``k``. Then every placement ``(p_1..p_n)`` in
+``R_1 x .. x R_n`` has ``Q >= r``.
+
+*Proof.* Take a unit direction ``u``; it lies in some cone ``c``, ``u = sum_k l_k g_ck`` with
+``l_k >= 0``, and ``1 = |u| <= sum_k l_k`` because the generators are unit. Let ``i = phi(c)`` and
+``w`` the combination of ``p_i``. Then ``u . w = sum_k l_k (g_ck . w) >= r sum_k l_k >= r``. ``w``
+is a convex combination of wrenches of the placement, so the support function of the placement's
+hull is at least ``r`` in every direction: the hull contains the ball of radius ``r`` about the
+origin and ``Q >= r`` (with ``r > 0`` the placement is force closure). QED.
+
+The initial cover is the normal fan of ``CH(W)``: one cone per hull vertex ``v``, generated by the
+normals of the facets through ``v``, assigned to the finger owning ``v``; the initial regions of a
+sound test (``vertex``, ``convex``) satisfy it (that is the proof of those tests), so the
+extension starts from a certified state; regions of the unsound ``paper`` test are rejected
+(:class:`~reach_icr.errors.UncertifiedRegionsError`). Two moves keep the lemma's hypotheses and
+loosen the constraints of one finger:
+
+* **Hand-off.** A cone ``c`` of finger ``i`` may be re-assigned to finger ``j`` when every current
+  point of ``R_j`` satisfies ``c``. ``R_j`` stays valid; ``R_i`` loses a constraint. It is done
+  only when it admits at least one blocked frontier point of ``R_i``; the receiver is the
+  largest region that can take the cone (a relative loss there costs the product least).
+* **Refinement.** A cone ``C = CC(g_1..g_K)`` is replaced by ``C_k = CC(g_1..m..g_K)`` (``g_k``
+  replaced by ``m = sum g / |sum g|``), ``k = 1..K``. They cover ``C``: for ``x = sum l_k g_k``,
+  let ``t = min_k l_k`` (attained at ``k*``); ``x = t * sum g + sum (l_k - t) g_k`` lies in
+  ``C_{k*}``. Each ``C_k`` is implied by ``C`` for every point (``m . w >= r K / |sum g| >= r``),
+  so no region becomes invalid, and the subcones, being narrower, can be served by different
+  combinations or handed to different fingers.
+
+Growth is breadth-first from all points of the region, re-testing the blocked frontier after each
+move; regions are taken smallest first, for ``rounds`` rounds. Under ``criterion='fc'`` the same
+construction runs with ``r = EXT_FC_MARGIN * Q0`` (any ``r > 0`` proves force closure).
+
+**Exact phase (small products, e.g. planar objects).** After the cone phase the region set is
+sound. A frontier point ``p`` may then join ``R_i`` when *every* new placement (``p`` with each
+combination of the other current regions) has ``Q >= r``, computed with Qhull: that is an
+exhaustive proof for the enlarged set (the old placements were sound, the new ones are all
+checked). A point is rejected at once when a sampled direction ``u`` has ``h_p(u) < r`` and, for
+every other finger ``j``, ``min_{q in R_j} h_q(u) < r``: the worst-case formula
+``min_u max_i min_{p in R_i} h_p(u)`` then exhibits a placement with ``Q < r``. It runs when the
+wrench space is 3D (``exact='auto'``) and the other regions' product is at most ``exact_limit``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, QhullError
+
+from . import defaults
+from .closure import grasp_quality
+from .errors import InvalidParameterError, UncertifiedRegionsError
+from .regions import Audit, ICRResult, audit_regions, gather_neighbors
+
+__all__ = ["ExtensionResult", "extend_icr"]
+
+
+# ---------------------------------------------------------------------------------------------
+# result
+@dataclass(frozen=True, eq=False)
+class ExtensionResult:
+    """Extended independent contact regions."""
+
+    method: str
+    """``paper`` (Algorithms 3-5, not certified) or ``certified``."""
+    criterion: str
+    """``quality`` (promise ``Q >= alpha * Q0``) or ``fc`` (promise ``Q > 0``)."""
+    regions: tuple
+    """``n`` sorted int arrays: point indices per finger, each a superset of the initial region."""
+    initial: ICRResult = field(repr=False)
+    """The initial regions the extension started from."""
+    threshold: float
+    """Quality the audit holds the regions to: ``alpha * Q0`` or 0 under ``fc``."""
+    timing_s: dict = field(default_factory=dict)
+    """Seconds: ``extension`` (total) and its parts."""
+    details: dict = field(default_factory=dict)
+    """JSON-ready diagnostics (search-region case per finger, cones, moves...)."""
+
+    @property
+    def sizes(self) -> tuple:
+        """Number of points per region."""
+        return tuple(len(r) for r in self.regions)
+
+    @property
+    def volume(self) -> int:
+        """Product of the region sizes."""
+        return int(np.prod([int(s) for s in self.sizes], dtype=object))
+
+    def audit(self, samples: int = defaults.AUDIT_SAMPLES, seed: int = defaults.SEED, **kw) -> Audit:
+        """Audit the regions against :attr:`threshold` (see :func:`~reach_icr.regions.audit_regions`)."""
+        return audit_regions(self.initial.wrench_set, self.regions, self.threshold, samples, seed, **kw)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict with ``method``, ``regions``, ``volume`` and ``timing_s``."""
+        return {
+            "method": self.method,
+            "regions": [r.tolist() for r in self.regions],
+            "volume": self.volume,
+            "timing_s": dict(self.timing_s),
+        }
+
+
+# ---------------------------------------------------------------------------------------------
+# facet sets: cones/vertices as column lists into a matrix of unit normals
+@dataclass(frozen=True, eq=False)
+class _FingerPlanes:
+    normals: np.ndarray  # (K, w) unit normals
+    v_cols: np.ndarray  # concatenated column lists
+    v_starts: np.ndarray  # (V,) reduceat offsets into v_cols
+    v_lists: tuple  # per group (vertex or cone): column indices
+
+
+def _groups(normals: np.ndarray, lists) -> _FingerPlanes:
+    lists = tuple(np.asarray(x, np.int64) for x in lists)
+    lens = np.array([len(x) for x in lists], np.int64)
+    starts = np.concatenate([[0], np.cumsum(lens)[:-1]]).astype(np.int64) if len(lens) else np.zeros(0, np.int64)
+    cols = np.concatenate(lists) if lists else np.zeros(0, np.int64)
+    return _FingerPlanes(normals, cols, starts, lists)
+
+
+def _finger_planes(hull, finger: int) -> _FingerPlanes:
+    """Facets touching a wrench of ``finger`` and, per hull vertex it owns, its incident facets."""
+    own = hull.owner == finger
+    touching = np.flatnonzero(hull.incidence[:, own].any(axis=1))
+    col_of = -np.ones(hull.n_facets, np.int64)
+    col_of[touching] = np.arange(len(touching))
+    verts = hull.vertices[own[hull.vertices]]
+    return _groups(hull.normals[touching], [col_of[np.flatnonzero(hull.incidence[:, v])] for v in verts])
+
+
+def _group_min(S: np.ndarray, fp: _FingerPlanes) -> np.ndarray:
+    """``min_{k in group g} S[..., k]`` per group: ``(..., V)``."""
+    return np.minimum.reduceat(S[..., fp.v_cols], fp.v_starts, axis=-1)
+
+
+def _convex_feasible(S: np.ndarray, fp: _FingerPlanes, r: float, cand_b, cand_v) -> np.ndarray:
+    """For pairs (point ``b``, group ``v``): is there a convex combination ``lam`` of the point's
+    wrenches with ``sum_j lam_j S[b, j, k] >= r`` for every ``k`` of the group? Pairs of wrenches
+    in closed form, the rest by one block-diagonal HiGHS LP whose solution is re-checked."""
+    m = S.shape[1]
+    lens = np.array([len(fp.v_lists[v]) for v in cand_v])
+    Kmax = int(lens.max())
+    cols = np.zeros((len(cand_v), Kmax), np.int64)
+    valid = np.arange(Kmax)[None, :] < lens[:, None]
+    for v in np.unique(cand_v):
+        sel = cand_v == v
+        cols[sel, : lens[sel][0]] = fp.v_lists[v]
+    G = np.take_along_axis(S[cand_b], cols[:, None, :], axis=2) - r  # (P, m, Kmax)
+    G = np.where(valid[:, None, :], G, 1.0)
+    out = np.zeros(len(cand_b), bool)
+    if m >= 2:
+        iu, ju = np.triu_indices(m, 1)
+        g1, g2 = G[:, iu, :], G[:, ju, :]
+        d = g1 - g2  # theta*g1 + (1-theta)*g2 >= 0  <=>  theta*d >= -g2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = -g2 / d
+        lo = np.maximum(np.where(d > 0, bound, -np.inf).max(axis=2), 0.0)
+        hi = np.minimum(np.where(d < 0, bound, np.inf).min(axis=2), 1.0)
+        flat_ok = np.where(d == 0, g2 >= 0, True).all(axis=2)
+        out = ((lo <= hi) & flat_ok).any(axis=1)
+    rest = np.flatnonzero(~out)
+    if len(rest) == 0 or m <= 2:
+        return out
+    blocks = [(G[j][:, valid[j]].T, np.zeros(int(lens[j])), np.zeros((0, m))) for j in rest]
+    for s0 in range(0, len(blocks), 400):
+        part = blocks[s0 : s0 + 400]
+        s, lam = _lp_max_margin(part, m, 0, return_x=True)
+        for t, (Gt, _, _) in enumerate(part):
+            if s[t] > 0 and lam[t] is not None:
+                x = np.clip(lam[t], 0, None)
+                x = x / x.sum()
+                out[rest[s0 + t]] = bool((Gt @ x).min() >= 0)  # re-check the certificate
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# convex cones and hulls with explicit degenerate cases
+@dataclass(frozen=True, eq=False)
+class _Cone:
+    kind: str  # "empty" | "full" | "proper"  (full/proper within the span)
+    basis: np.ndarray  # (d, w) orthonormal rows spanning the points
+    normals: np.ndarray  # (F, d) unit, n . y <= 0 inside (subspace coordinates)
+    gens: np.ndarray  # (G, w) generators (a superset of the extreme rays)
+    tol: float
+
+    @property
+    def degenerate(self) -> bool:
+        return self.basis.shape[0] < self.basis.shape[1]
+
+    def contains(self, X: np.ndarray, strict: bool) -> np.ndarray:
+        """Which rows of ``X (B, w)`` lie in the cone (``strict``: in its relative interior)."""
+        nx = np.linalg.norm(X, axis=1)
+        if self.kind == "empty":
+            return np.zeros(len(X), bool) if strict else nx <= self.tol
+        Y = X @ self.basis.T
+        inspan = np.linalg.norm(X - Y @ self.basis, axis=1) <= self.tol * np.maximum(nx, 1.0)
+        if self.kind == "full":
+            return inspan & (nx > self.tol) if strict else inspan
+        d = Y @ self.normals.T
+        lim = self.tol * np.maximum(nx, 1e-300)[:, None]
+        ok = (d < -lim).all(axis=1) if strict else (d <= lim).all(axis=1)
+        return inspan & ok
+
+
+def _span(X: np.ndarray, tol: float):
+    """Orthonormal basis of the span of the rows of ``X``: ``(basis (d, w), complement (w-d, w))``."""
+    w = X.shape[1]
+    if len(X) == 0:
+        return np.zeros((0, w)), np.eye(w)
+    ev, V = np.linalg.eigh(X.T @ X)
+    sv = np.sqrt(np.clip(ev, 0.0, None))
+    keep = sv > tol * max(float(sv.max()), 1e-300) * 1e3
+    return V[:, keep].T[::-1], V[:, ~keep].T
+
+
+def _unique_rows(A: np.ndarray, tol: float) -> np.ndarray:
+    if len(A) == 0:
+        return A
+    _, idx = np.unique(np.round(A / max(tol * 1e3, 1e-12)), axis=0, return_index=True)
+    return A[np.sort(idx)]
+
+
+def _cone(points: np.ndarray, tol: float = defaults.EXT_CONE_TOL) -> _Cone:
+    """Convex cone of ``points (k, w)`` with Qhull: hull of the points and the origin, facets
+    through the origin. Empty, full (within the span), degenerate and proper cones are handled."""
+    X = np.asarray(points, float)
+    w = X.shape[1]
+    X = X[np.linalg.norm(X, axis=1) > tol]
+    if len(X) == 0:
+        return _Cone("empty", np.zeros((0, w)), np.zeros((0, 0)), X, tol)
+    X = _unique_rows(X, tol)
+    B, _ = _span(X, tol)
+    d = B.shape[0]
+    Y = X @ B.T
+    if d == 1:
+        y = Y[:, 0]
+        if (y > tol).any() and (y < -tol).any():
+            return _Cone("full", B, np.zeros((0, 1)), X[[np.argmax(y), np.argmin(y)]], tol)
+        sgn = 1.0 if (y > 0).any() else -1.0
+        return _Cone("proper", B, np.array([[-sgn]]), X[[np.argmax(np.abs(y))]], tol)
+    pointed = _pointed_direction(Y, tol)
+    if pointed is not None and d >= 3:
+        return _pointed_cone(X, Y, B, pointed, tol)
+    P = np.vstack([Y, np.zeros((1, d))])
+    try:
+        hull = ConvexHull(P)
+    except QhullError:
+        hull = ConvexHull(P, qhull_options="QJ")
+    eq = hull.equations
+    off = eq[:, -1]
+    scale = float(np.abs(Y).max())
+    if (off < -tol * scale).all():  # origin strictly inside: the whole span
+        verts = hull.vertices[hull.vertices < len(Y)]
+        return _Cone("full", B, np.zeros((0, d)), X[verts], tol)
+    through = np.abs(off) <= tol * scale
+    N = _unique_rows(eq[through, :d], tol)
+    N = N / np.linalg.norm(N, axis=1, keepdims=True)
+    on = (np.abs(Y @ N.T) <= tol * scale * 10).any(axis=1)
+    on[:] = on & np.isin(np.arange(len(Y)), hull.vertices)
+    return _Cone("proper", B, N, X[on] if on.any() else X, tol)
+
+
+def _pointed_direction(Y: np.ndarray, tol: float):
+    """A unit ``d`` with ``d . y > 0`` for every row (the cone is pointed), or None."""
+    nY = Y / np.linalg.norm(Y, axis=1, keepdims=True)
+    d = nY.mean(axis=0)
+    if np.linalg.norm(d) > tol and (nY @ d).min() > 1e-6 * np.linalg.norm(d):
+        return d / np.linalg.norm(d)
+    k, dd = nY.shape  # LP: max t s.t. nY d >= t, -1 <= d <= 1
+    res = linprog(np.r_[np.zeros(dd), -1.0], A_ub=np.hstack([-nY, np.ones((k, 1))]), b_ub=np.zeros(k),
+                  bounds=[(-1, 1)] * dd + [(None, 1)], method="highs")
+    if res.status != 0 or -res.fun <= 1e-6:
+        return None
+    d = res.x[:dd]
+    return d / np.linalg.norm(d)
+
+
+def _pointed_cone(X, Y, B, dvec, tol) -> _Cone:
+    """Cone of a pointed set through its gnomonic section ``{y : d . y = 1}`` (one dimension less,
+    no cap facets): hull facet ``n . z + c <= 0`` maps to the cone facet ``(Q^T n + c d) . y <= 0``."""
+    d = Y.shape[1]
+    Q = _complement(dvec[None])  # (d-1, d)
+    Z = (Y / (Y @ dvec)[:, None]) @ Q.T
+    try:
+        h = ConvexHull(Z)
+    except QhullError:
+        h = ConvexHull(Z, qhull_options="QJ")
+    N = h.equations[:, : d - 1] @ Q + h.equations[:, d - 1 :] * dvec[None]
+    N = N / np.linalg.norm(N, axis=1, keepdims=True)
+    N = _unique_rows(N, tol)
+    return _Cone("proper", B, N, X[h.vertices], tol)
+
+
+@dataclass(frozen=True, eq=False)
+class _Hull:
+    basis: np.ndarray  # (d, w)
+    A: np.ndarray  # (F, d) unit
+    b: np.ndarray  # (F,)  A y <= b inside
+
+
+def _hull(points: np.ndarray, tol: float) -> _Hull:
+    X = _unique_rows(np.asarray(points, float), tol)
+    B, _ = _span(X, tol)
+    Y = X @ B.T
+    d = B.shape[0]
+    if d == 1:
+        y = Y[:, 0]
+        return _Hull(B, np.array([[1.0], [-1.0]]), np.array([y.max(), -y.min()]))
+    try:
+        h = ConvexHull(Y)
+    except QhullError:
+        h = ConvexHull(Y, qhull_options="QJ")
+    return _Hull(B, h.equations[:, :d], -h.equations[:, d])
+
+
+def _lp_max_margin(blocks, m: int, n_eq_extra: int, return_x: bool = False):
+    """For each block ``(G (R, m), h (R,), E (n_eq_extra, m))``: ``max s`` s.t. ``G lam >= h + s``,
+    ``E lam = 0``, ``sum lam = 1``, ``lam >= 0``, ``s <= 1``. Returns ``s*`` per block (-inf when
+    infeasible), and the ``lam`` per block with ``return_x``."""
+    Bn = len(blocks)
+    nv = m + 1
+    ub, bub, eqs = [], [], []
+    for G, h, E in blocks:
+        ub.append(np.hstack([-G, np.ones((G.shape[0], 1))]))
+        bub.append(-h)
+        eqs.append(np.vstack([np.hstack([E, np.zeros((E.shape[0], 1))]), np.r_[np.ones(m), 0.0][None]]))
+    A_ub = sp.block_diag(ub, format="csr")
+    A_eq = sp.block_diag(eqs, format="csr")
+    b_eq = np.tile(np.r_[np.zeros(n_eq_extra), 1.0], Bn)
+    c = np.zeros(Bn * nv)
+    c[m::nv] = -1.0
+    bounds = np.tile(np.array([[0.0, 1.0]] * m + [[-10.0, 1.0]]), (Bn, 1))
+    res = linprog(c, A_ub=A_ub, b_ub=np.concatenate(bub), A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
+    if res.status == 0:
+        x = np.asarray(res.x, float).reshape(Bn, nv)
+        s = x[:, m].copy()
+        return (s, list(x[:, :m])) if return_x else s
+    if Bn == 1:
+        return (np.full(1, -np.inf), [None]) if return_x else np.full(1, -np.inf)
+    parts = [_lp_max_margin([bk], m, n_eq_extra, return_x) for bk in blocks]
+    if return_x:
+        return np.concatenate([p[0] for p in parts]), [p[1][0] for p in parts]
+    return np.concatenate(parts)
+
+
+# ---------------------------------------------------------------------------------------------
+# input checks
+def _check_common(icr, method, criterion, candidate_mask):
+    if not isinstance(icr, ICRResult):
+        raise InvalidParameterError(
+            f"extend_icr needs an ICRResult from compute_icr, got {type(icr).__name__}")
+    if method not in defaults.EXTENSION_METHODS:
+        raise InvalidParameterError(
+            f"unknown extension method '{method}': use one of {', '.join(defaults.EXTENSION_METHODS)}")
+    if criterion not in defaults.EXTENSION_CRITERIA:
+        raise InvalidParameterError(
+            f"unknown criterion '{criterion}': use one of {', '.join(defaults.EXTENSION_CRITERIA)}")
+    n, N = len(icr.grasp), icr.wrench_set.obj.n_points
+    if candidate_mask is None:
+        return None
+    mask = np.asarray(candidate_mask)
+    if mask.shape != (n, N):
+        raise InvalidParameterError(f"candidate_mask must have shape ({n}, {N}), got {mask.shape}")
+    mask = mask.astype(bool)
+    for i, reg in enumerate(icr.regions):
+        if not mask[i, reg].all():
+            bad = int(reg[~mask[i, reg]][0])
+            raise InvalidParameterError(
+                f"point {bad} of initial region {i} is outside its candidate mask; compute the "
+                "initial regions with the same candidate_mask")
+    return mask
+
+
+def _frontier(obj, inside: np.ndarray, excluded: np.ndarray) -> np.ndarray:
+    """Neighbours of the points in ``inside`` that are neither inside nor excluded."""
+    nb = gather_neighbors(obj.neighbor_indptr, obj.neighbor_indices, np.flatnonzero(inside))
+    nb = np.unique(nb)
+    return nb[~inside[nb] & ~excluded[nb]]
+
+
+# ---------------------------------------------------------------------------------------------
+# paper method
+def _m_set(W_reg: np.ndarray, fp: _FingerPlanes, r: float):
+    """Eq. 1 with the documented fallbacks: ``(M (k, w), level)``."""
+    if len(W_reg) == 0:
+        return np.zeros((0, W_reg.shape[-1])), 3
+    S = W_reg @ fp.normals.T  # (P, m, K)
+    lvl1 = (S >= r).all(axis=2)
+    if lvl1.any():
+        return W_reg[lvl1], 1
+    if len(fp.v_starts):
+        lvl2 = (_group_min(S, fp) >= r).any(axis=2)
+        if lvl2.any():
+            return W_reg[lvl2], 2
+    return W_reg.reshape(-1, W_reg.shape[-1]), 3
+
+
+def _cached_cone(cache: dict, key: frozenset, gens, tol) -> _Cone:
+    """``CC(union of M_j, j in key)``, built once per set of regions (``cache`` is cleared when
+    some ``M_j`` changes)."""
+    if key not in cache:
+        cache[key] = _cone(np.vstack([gens[j] for j in sorted(key)]), tol)
+    return cache[key]
+
+
+class _PaperRegion:
+    """Search region of one finger: E_i, D_i (comb cones) or CH(M'_i), and its inclusion test."""
+
+    def __init__(self, i, n, gens, cone_cache, tol, directions):
+        self.tol = tol
+        others = [j for j in range(n) if j != i]
+        Mp = np.vstack([gens[j] for j in others])
+        owner = np.concatenate([np.full(len(gens[j]), j) for j in others])
+        self.E = _cached_cone(cone_cache, frozenset(others), gens, tol)
+        self.D = []
+        self.H = None
+        self.Mp = _unique_rows(Mp, tol)
+        self.directions = directions
+        if self.E.kind == "empty":
+            self.case = "empty"
+        elif self.E.kind == "full":
+            self.case = "hull"  # O inside CH(M'_i): S = -CH(M'_i), kept as its points (V-rep)
+            try:
+                self.H = _hull(self.Mp, tol) if len(self.Mp) <= defaults.EXT_HREP_MAX_POINTS else None
+            except (QhullError, ValueError):
+                self.H = None
+        elif n == 2:
+            self.case = "cone"  # S = -E_i
+        else:
+            self.case = "fingers3" if n == 3 else "fingers4+"
+            Y = Mp @ self.E.basis.T
+            scale = max(float(np.abs(Y).max()), 1.0)
+            on = np.abs(Y @ self.E.normals.T) <= tol * scale * 10  # (k, F)
+            combs = {frozenset(owner[on[:, f]].tolist()) for f in range(on.shape[1])}
+            for cset in sorted(combs, key=sorted):
+                if cset:
+                    self.D.append(_cached_cone(cone_cache, cset, gens, tol))
+        self.n_comb = len(self.D)
+
+    def _in_D(self, X):
+        out = np.zeros(len(X), bool)
+        for c in self.D:
+            out |= c.contains(X, strict=False)
+        return out
+
+    def test(self, Wc: np.ndarray) -> np.ndarray:
+        """Inclusion test of candidates with wrenches ``Wc (B, m, w)``."""
+        B, m, w = Wc.shape
+        if B == 0 or self.case == "empty":
+            return np.zeros(B, bool)
+        neg = -Wc.reshape(-1, w)
+        if self.case in ("fingers3", "fingers4+"):
+            inE = self.E.contains(neg, strict=True).reshape(B, m)
+            inD = self._in_D(neg).reshape(B, m)
+            if self.case == "fingers3":
+                return inE.any(axis=1) & ~inD.any(axis=1)
+            return (inE & ~inD).all(axis=1)
+        # no discard region: a convex combination of the wrenches inside S (relative interior)
+        V = self.E.gens if self.case == "cone" else self.Mp
+        hull = self.case == "hull"
+        out = np.zeros(B, bool)
+        # exact quick rejection: a direction u separating CH(W_p) from -S (h_p(u) + h_V(u) < 0)
+        U = self.directions
+        hV = (V @ U.T).max(axis=0) if hull else np.where((V @ U.T).max(axis=0) > self.tol, np.inf, 0.0)
+        hp = (Wc @ U.T).max(axis=1)  # (B, U)
+        maybe = ~((hp + hV[None]) < -self.tol).any(axis=1)
+        # exact quick acceptance for the hull: a wrench or the centroid strictly inside -CH(V)
+        if hull and self.H is not None:
+            X = np.concatenate([Wc, Wc.mean(axis=1, keepdims=True)], axis=1)  # (B, m+1, w)
+            Y = -X @ self.H.basis.T
+            inside = (Y @ self.H.A.T < self.H.b - self.tol).all(axis=2).any(axis=1)
+            if self.H.basis.shape[0] < w:
+                inside &= False
+            out |= inside & maybe
+        rest = np.flatnonzero(maybe & ~out)
+        if len(rest):
+            out[rest] = _lp_relint(Wc[rest], V, hull=hull, tol=self.tol)
+        return out
+
+
+def _lp_relint(Wc: np.ndarray, V: np.ndarray, hull: bool, tol: float, chunk: int = 256) -> np.ndarray:
+    """Per candidate ``Wc[b] (m, w)``: is some convex combination ``x`` of its wrenches such that
+    ``-x`` lies in the relative interior of ``CC(V)`` (``hull=False``) or ``CH(V)`` (``hull=True``)?
+
+    V-representation LP, one block per candidate, all blocks in one HiGHS solve:
+    ``max t - P |e|_1`` s.t. ``W^T lam + V^T mu + e = 0``, ``sum lam = 1`` (and ``sum mu = 1``
+    for the hull), ``mu_k >= t``. The slack ``e`` keeps every block feasible; a candidate is
+    accepted when ``t* > tol`` and ``|e| <= tol``: a combination with every ``mu_k > 0`` of a
+    generating set lies in the relative interior.
+    """
+    B, m, w = Wc.shape
+    k = len(V)
+    out = np.zeros(B, bool)
+    if B == 0 or k == 0:
+        return out
+    nv = m + k + 1 + 2 * w  # lam, mu, t, e+, e-
+    ne = w + 1 + int(hull)
+    It = np.eye(w)
+    for s0 in range(0, B, chunk):
+        part = Wc[s0 : s0 + chunk]
+        R = len(part)
+        blk = np.zeros((R, ne, nv))
+        blk[:, :w, :m] = np.transpose(part, (0, 2, 1))
+        blk[:, :w, m : m + k] = V.T
+        blk[:, :w, m + k + 1 : m + k + 1 + w] = It
+        blk[:, :w, m + k + 1 + w :] = -It
+        blk[:, w, :m] = 1.0
+        if hull:
+            blk[:, w + 1, m : m + k] = 1.0
+        A_eq = sp.block_diag(list(blk), format="csr")
+        b_eq = np.tile(np.r_[np.zeros(w), 1.0, [1.0] * int(hull)], R)
+        ub = sp.hstack([sp.csr_matrix((k, m)), -sp.eye(k), sp.csr_matrix(np.ones((k, 1))), sp.csr_matrix((k, 2 * w))])
+        A_ub = sp.block_diag([ub] * R, format="csr")
+        c1 = np.zeros(nv)
+        c1[m + k] = -1.0
+        c1[m + k + 1 :] = 1e4
+        mu_hi = 1.0 if hull else 1e3
+        bnd1 = np.array([[0.0, 1.0]] * m + [[0.0, mu_hi]] * k + [[-1.0, 1.0]] + [[0.0, 10.0]] * (2 * w))
+        res = linprog(np.tile(c1, R), A_ub=A_ub, b_ub=np.zeros(R * k), A_eq=A_eq, b_eq=b_eq,
+                      bounds=np.tile(bnd1, (R, 1)), method="highs")
+        if res.status != 0:  # pragma: no cover - every block is feasible by construction
+            continue
+        x = res.x.reshape(R, nv)
+        out[s0 : s0 + R] = (x[:, m + k] > tol) & (np.abs(x[:, m + k + 1 :]).sum(axis=1) <= 1e-9)
+    return out
+
+
+def _complement(basis: np.ndarray) -> np.ndarray:
+    w = basis.shape[1]
+    P = np.eye(w) - basis.T @ basis
+    ev, V = np.linalg.eigh(P)
+    return V[:, ev > 0.5].T
+
+
+def _extend_paper(icr, mask, tol, update_m=True):
+    ws, obj = icr.wrench_set, icr.wrench_set.obj
+    n, N = len(icr.grasp), obj.n_points
+    W = ws.wrenches
+    r = icr.threshold
+    t0 = time.perf_counter()
+    planes = [_finger_planes(icr.hull, i) for i in range(n)]
+    inside = [np.zeros(N, bool) for _ in range(n)]
+    for i, reg in enumerate(icr.regions):
+        inside[i][reg] = True
+    levels, gens = [], []
+    cone_cache: dict = {}
+    for i in range(n):
+        M, lvl = _m_set(W[icr.regions[i]], planes[i], r)
+        levels.append(lvl)
+        cone_cache[frozenset([i])] = c = _cone(M, tol) if len(M) else None
+        gens.append(c.gens if c is not None else M)
+    t1 = time.perf_counter()
+    order = sorted(range(n), key=lambda j: (len(icr.regions[j]), j))
+    rng = np.random.default_rng(0)
+    dirs = rng.normal(size=(defaults.EXT_REJECT_DIRECTIONS, W.shape[2]))
+    dirs = np.vstack([icr.hull.normals, -icr.hull.normals, dirs / np.linalg.norm(dirs, axis=1, keepdims=True)])
+    cases, n_comb, t_cones, tests = [None] * n, [0] * n, 0.0, 0
+    excluded_all = np.zeros(N, bool) if mask is None else None
+    for step, i in enumerate(order):
+        tc = time.perf_counter()
+        region = _PaperRegion(i, n, gens, cone_cache, tol, dirs)
+        t_cones += time.perf_counter() - tc
+        cases[i], n_comb[i] = region.case, region.n_comb
+        excluded = excluded_all if mask is None else ~mask[i]
+        marked = inside[i] | excluded
+        frontier = _frontier(obj, inside[i], marked)
+        grown = False
+        while frontier.size:
+            marked[frontier] = True
+            ok = region.test(W[frontier])
+            tests += len(frontier)
+            acc = frontier[ok]
+            grown |= bool(len(acc))
+            inside[i][acc] = True
+            nb = np.unique(gather_neighbors(obj.neighbor_indptr, obj.neighbor_indices, acc))
+            frontier = nb[~marked[nb]]
+        if update_m and grown and step < n - 1:  # M_i of the region as it stands, for the later fingers
+            tc = time.perf_counter()
+            M, lvl = _m_set(W[np.flatnonzero(inside[i])], planes[i], r)
+            levels[i] = lvl
+            c = _cone(M, tol) if len(M) else None
+            gens[i] = c.gens if c is not None else M
+            cone_cache = {k: v for k, v in cone_cache.items() if i not in k}
+            cone_cache[frozenset([i])] = c
+            t_cones += time.perf_counter() - tc
+    t2 = time.perf_counter()
+    regions = tuple(np.flatnonzero(x) for x in inside)
+    timing = {"m_sets": t1 - t0, "cones": t_cones, "growth": t2 - t1 - t_cones, "extension": t2 - t0}
+    details = {"m_level": levels, "case": cases, "comb_cones": n_comb, "order": order, "tests_run": tests}
+    return regions, timing, details
+
+
+# ---------------------------------------------------------------------------------------------
+# certified method
+class _Cover:
+    """Conic cover of wrench space: cones as index arrays into a pool of unit generators, with
+    the owner finger and the refinement depth of each cone."""
+
+    def __init__(self, hull):
+        self.pool = [hull.normals]
+        self.n_pool = len(hull.normals)
+        self.cones, self.owner, self.depth = [], [], []
+        for v in hull.vertices:
+            self.cones.append(np.flatnonzero(hull.incidence[:, v]))
+            self.owner.append(int(hull.owner[v]))
+            self.depth.append(0)
+
+    @property
+    def generators(self) -> np.ndarray:
+        if len(self.pool) > 1:
+            self.pool = [np.vstack(self.pool)]
+        return self.pool[0]
+
+    def of(self, i) -> np.ndarray:
+        return np.flatnonzero(np.asarray(self.owner) == i)
+
+    def planes(self, cones) -> _FingerPlanes:
+        P = self.generators
+        if len(cones) == 0:
+            return _FingerPlanes(np.zeros((0, P.shape[1])), np.zeros(0, np.int64), np.zeros(0, np.int64), ())
+        idx = [self.cones[c] for c in cones]
+        used, inv = np.unique(np.concatenate(idx), return_inverse=True)
+        lens = np.array([len(x) for x in idx])
+        starts = np.concatenate([[0], np.cumsum(lens)[:-1]]).astype(np.int64)
+        lists = tuple(inv[s : s + k] for s, k in zip(starts, lens))
+        return _FingerPlanes(P[used], inv.astype(np.int64), starts, lists)
+
+    def split(self, c) -> bool:
+        """Stellar refinement of cone ``c`` at its normalized generator sum (see the module doc)."""
+        idx = self.cones[c]
+        s = self.generators[idx].sum(axis=0)
+        ns = float(np.linalg.norm(s))
+        if len(idx) < 2 or ns < 1e-9:
+            return False
+        self.pool.append((s / ns)[None])
+        new = self.n_pool
+        self.n_pool += 1
+        for k in range(len(idx)):
+            sub = idx.copy()
+            sub[k] = new
+            if k == 0:
+                self.cones[c] = sub
+                self.depth[c] += 1
+            else:
+                self.cones.append(sub)
+                self.owner.append(self.owner[c])
+                self.depth.append(self.depth[c])
+        return True
+
+
+def _sat(W: np.ndarray, pts: np.ndarray, cover: _Cover, cones: np.ndarray, r: float, convex: bool) -> np.ndarray:
+    """``(len(pts), len(cones))`` bool: point satisfies cone (one convex combination of its
+    wrenches beyond every generator by ``r``)."""
+    if len(cones) == 0 or len(pts) == 0:
+        return np.ones((len(pts), len(cones)), bool)
+    fp = cover.planes(cones)
+    S = W[pts] @ fp.normals.T  # (P, m, G)
+    per = (_group_min(S, fp) >= r).any(axis=1)
+    if convex and not per.all():
+        reach = _group_min(S.max(axis=1), fp) >= r
+        und = ~per & reach
+        if und.any():
+            bi, vi = np.nonzero(und)
+            per[bi, vi] = _convex_feasible(S, fp, r, bi, vi)
+    return per
+
+
+def _fibonacci_sphere(k: int) -> np.ndarray:
+    i = np.arange(k) + 0.5
+    phi = np.arccos(1 - 2 * i / k)
+    th = np.pi * (1 + 5**0.5) * i
+    return np.column_stack([np.cos(th) * np.sin(phi), np.sin(th) * np.sin(phi), np.cos(phi)])
+
+
+def _exact_phase(W, obj, inside, mask, r, limit, n_dirs, max_tests):
+    """Grow with the exhaustive proof (every new placement checked with Qhull).
+
+    A candidate of finger ``i`` is checked against the current regions of the other fingers
+    only (a placement holds one point per finger), so candidates of one finger are independent;
+    regions only grow, so a rejected candidate stays rejected.
+    """
+    n, N = len(inside), obj.n_points
+    w = W.shape[2]
+    U = _fibonacci_sphere(n_dirs) if w == 3 else None
+    g = [None] * n
+    if U is not None:
+        for j in range(n):
+            g[j] = (W[np.flatnonzero(inside[j])] @ U.T).max(axis=1).min(axis=0)
+    rejected = [np.zeros(N, bool) if mask is None else ~mask[j] for j in range(n)]
+    added = tested = 0
+    grew = True
+    while grew and tested < max_tests:
+        grew = False
+        for i in sorted(range(n), key=lambda j: (int(inside[j].sum()), j)):
+            while tested < max_tests:
+                F = _frontier(obj, inside[i], rejected[i])
+                if F.size == 0:
+                    break
+                others = [np.flatnonzero(inside[j]) for j in range(n) if j != i]
+                if int(np.prod([len(o) for o in others], dtype=object)) > limit:
+                    break
+                if U is not None:
+                    block = np.all([g[j] < r for j in range(n) if j != i], axis=0)  # (U,)
+                    quick_bad = ((W[F] @ U[block].T).max(axis=1) < r).any(axis=1)
+                else:
+                    quick_bad = np.zeros(len(F), bool)
+                rejected[i][F[quick_bad]] = True
+                grid = np.indices([len(o) for o in others]).reshape(len(others), -1).T
+                combo = np.column_stack([others[k][grid[:, k]] for k in range(len(others))])
+                Wo = W[combo].reshape(len(combo), -1, w)
+                ok_any = False
+                for p in F[~quick_bad]:
+                    if tested >= max_tests:
+                        break
+                    tested += 1
+                    Wp = W[p]
+                    if all(grasp_quality(np.vstack([Wp, x])) >= r for x in Wo):
+                        inside[i][p] = True
+                        added += 1
+                        ok_any = grew = True
+                        if U is not None:
+                            g[i] = np.minimum(g[i], (Wp @ U.T).max(axis=0))
+                    else:
+                        rejected[i][p] = True
+                if not ok_any:
+                    break
+    return added, tested
+
+
+def _extend_certified(icr, mask, criterion, tol, rounds, max_depth, max_cones, convex, exact, exact_limit,
+                      exact_max_tests, n_dirs):
+    ws, obj = icr.wrench_set, icr.wrench_set.obj
+    n, N = len(icr.grasp), obj.n_points
+    W = ws.wrenches
+    r = icr.threshold if criterion == "quality" else defaults.EXT_FC_MARGIN * icr.quality
+    t0 = time.perf_counter()
+    cover = _Cover(icr.hull)
+    inside = [np.zeros(N, bool) for _ in range(n)]
+    if not icr.sound_by_construction:
+        raise UncertifiedRegionsError(
+            f"the initial regions come from the '{icr.test}' inclusion test, which carries no proof, so no "
+            "certified extension can contain them; compute them with test='vertex' or 'convex'")
+    for i, reg in enumerate(icr.regions):  # certified by the initial test's proof (vertex cover)
+        inside[i][reg] = True
+    if convex == "auto":
+        convex = W.shape[2] <= 3
+    rejected = [np.zeros(N, bool) for _ in range(n)]
+    handoffs = splits = tests = 0
+
+    def grow(i):
+        nonlocal tests
+        added = 0
+        cones = cover.of(i)
+        excl0 = ~mask[i] if mask is not None else np.zeros(N, bool)
+        while True:
+            F = _frontier(obj, inside[i], rejected[i] | excl0)
+            if F.size == 0:
+                return added
+            ok = _sat(W, F, cover, cones, r, convex).all(axis=1)
+            tests += len(F)
+            rejected[i][F[~ok]] = True
+            inside[i][F[ok]] = True
+            added += int(ok.sum())
+            if not ok.any():
+                return added
+
+    for _ in range(rounds):
+        changed_round = False
+        order = sorted(range(n), key=lambda j: (int(inside[j].sum()), j))
+        for i in order:
+            changed_round |= grow(i) > 0
+            for _attempt in range(defaults.EXT_MAX_ATTEMPTS):
+                excl0 = ~mask[i] if mask is not None else np.zeros(N, bool)
+                F = _frontier(obj, inside[i], excl0)
+                if F.size == 0:
+                    break
+                cones = cover.of(i)
+                satF = _sat(W, F, cover, cones, r, convex)
+                blocking = np.flatnonzero(~satF.all(axis=0))
+                if len(blocking) == 0:
+                    rejected[i][:] = False
+                    changed_round |= grow(i) > 0
+                    continue
+                bc = cones[blocking]
+                sizes = np.array([inside[j].sum() if j != i else -1 for j in range(n)])
+                cover_by = np.zeros((n, len(bc)), bool)
+                for j in range(n):
+                    if j != i:
+                        cover_by[j] = _sat(W, np.flatnonzero(inside[j]), cover, bc, r, convex).all(axis=0)
+                coverable = cover_by.any(axis=0)
+                fail = ~satF[:, blocking]
+                unblocked = ~(fail & ~coverable).any(axis=1)
+                moved = False
+                if unblocked.any():
+                    hand = np.flatnonzero(fail[unblocked].any(axis=0) & coverable)
+                    for k in hand:
+                        cand = np.flatnonzero(cover_by[:, k])
+                        cover.owner[bc[k]] = int(cand[np.argmax(sizes[cand])])
+                        handoffs += 1
+                    moved = True
+                else:
+                    split = [c for c, cv in zip(bc, coverable) if not cv and cover.depth[c] < max_depth
+                             and len(cover.cones[c]) <= defaults.EXT_SPLIT_MAX_GENERATORS]
+                    for c in split:
+                        if len(cover.cones) >= max_cones:
+                            break
+                        if cover.split(c):
+                            splits += 1
+                            moved = True
+                if not moved:
+                    break
+                rejected[i][:] = False  # constraints of i loosened
+                changed_round |= grow(i) > 0
+        if not changed_round:
+            break
+    t1 = time.perf_counter()
+    exact_added = exact_tests = 0
+    use_exact = exact is True or (exact == "auto" and W.shape[2] == 3)
+    if use_exact:
+        exact_added, exact_tests = _exact_phase(W, obj, inside, mask, r, exact_limit, n_dirs, exact_max_tests)
+    t2 = time.perf_counter()
+    regions = tuple(np.flatnonzero(x) for x in inside)
+    timing = {"cones": t1 - t0, "exact": t2 - t1, "extension": t2 - t0}
+    details = {
+        "r": r, "n_cones": len(cover.cones), "handoffs": handoffs, "splits": splits, "tests_run": tests,
+        "exact_added": exact_added, "exact_tests": exact_tests, "exact_used": bool(use_exact),
+    }
+    return regions, timing, details
+
+
+# ---------------------------------------------------------------------------------------------
+def extend_icr(
+    icr: ICRResult,
+    method: str = defaults.EXTENSION_METHOD,
+    candidate_mask=None,
+    criterion: str = defaults.EXTENSION_CRITERION,
+    tol: float = defaults.EXT_CONE_TOL,
+    update_m: bool = True,
+    rounds: int = defaults.EXT_ROUNDS,
+    max_depth: int = defaults.EXT_MAX_DEPTH,
+    max_cones: int = defaults.EXT_MAX_CONES,
+    convex="auto",
+    exact="auto",
+    exact_limit: int = defaults.EXT_EXACT_LIMIT,
+    exact_max_tests: int = defaults.EXT_EXACT_MAX_TESTS,
+    n_dirs: int = defaults.EXT_DIRECTIONS,
+) -> ExtensionResult:
+    """Extend independent contact regions beyond the initial ones.
+
+    Args:
+        icr: initial regions (:func:`~reach_icr.regions.compute_icr`).
+        method: ``paper`` (Algorithms 3-5 of the seed paper, not certified: audit it) or
+            ``certified`` (every placement keeps the promise; needs a sound initial test).
+        candidate_mask: optional ``(n, N)`` bool: points each finger may use (reachability);
+            must contain the initial regions. Points outside never enter, nor are grown through.
+        criterion: ``quality`` (promise ``Q >= alpha * Q0``) or ``fc`` (promise ``Q > 0``).
+        tol: cone/plane tolerance of the ``paper`` method.
+        update_m: ``paper``: recompute ``M_i`` after extending region ``i``.
+        rounds: ``certified``: passes over the fingers.
+        max_depth: ``certified``: refinement depth of a cone.
+        max_cones: ``certified``: cap on the number of cones of the cover.
+        convex: ``certified``: let convex combinations serve a cone, ``True``, ``False`` (single
+            wrenches only; cheaper, still sound) or ``'auto'`` (convex in a 3D wrench space).
+        exact: ``certified``: exhaustive-proof phase, ``True``, ``False`` or ``'auto'`` (3D wrench space).
+        exact_limit: largest product of the other regions checked per candidate in that phase.
+        exact_max_tests: cap on candidates checked exhaustively.
+        n_dirs: directions sampled for the quick rejection of the exact phase.
+
+    Returns:
+        An :class:`ExtensionResult`.
+
+    Raises:
+        InvalidParameterError: bad ``icr``, ``method``, ``criterion`` or mask.
+        UncertifiedRegionsError: ``certified`` from regions of an unsound initial test.
+    """
+    mask = _check_common(icr, method, criterion, candidate_mask)
+    if method == "paper":
+        regions, timing, details = _extend_paper(icr, mask, tol, update_m)
+    else:
+        regions, timing, details = _extend_certified(
+            icr, mask, criterion, tol, int(rounds), int(max_depth), int(max_cones), convex, exact,
+            int(exact_limit), int(exact_max_tests), int(n_dirs))
+    regions = tuple(np.union1d(a, b).astype(np.int64) for a, b in zip(regions, icr.regions))
+    threshold = icr.threshold if criterion == "quality" else 0.0
+    return ExtensionResult(method, criterion, regions, icr, float(threshold), timing, details)
