@@ -70,6 +70,40 @@ ALWAYS_COLLIDING_FRACTION: float = 0.95
 #: Collision: random hand configurations used to find always-colliding pairs.
 ALWAYS_COLLIDING_SAMPLES: int = 64
 
+# --- extension (reach_icr.extension) ---------------------------------------------------------
+#: Extension methods known to :func:`reach_icr.extension.extend_icr`.
+EXTENSION_METHODS: tuple[str, ...] = ("paper", "certified")
+#: Default extension method: the certified one.
+EXTENSION_METHOD: str = "certified"
+#: Promises an extension can keep: ``quality`` (``Q >= alpha*Q0``) or ``fc`` (``Q > 0``).
+EXTENSION_CRITERIA: tuple[str, ...] = ("quality", "fc")
+#: Default promise of an extension.
+EXTENSION_CRITERION: str = "quality"
+#: Cone/plane membership tolerance of the paper method, relative to the wrench scale.
+EXT_CONE_TOL: float = 1e-9
+#: Under the ``fc`` criterion the certified method proves ``Q >= EXT_FC_MARGIN * Q0``.
+EXT_FC_MARGIN: float = 1e-3
+#: Certified method: passes over the fingers.
+EXT_ROUNDS: int = 3
+#: Certified method: hand-off/refinement attempts per finger and pass.
+EXT_MAX_ATTEMPTS: int = 6
+#: Certified method: refinement depth of a cone of the cover.
+EXT_MAX_DEPTH: int = 2
+#: Certified method: cap on the number of cones of the cover.
+EXT_MAX_CONES: int = 3000
+#: Certified exact phase: largest product of the other regions checked per candidate.
+EXT_EXACT_LIMIT: int = 3000
+#: Certified exact phase: candidates checked exhaustively at most (per extension).
+EXT_EXACT_MAX_TESTS: int = 400
+#: Certified exact phase: sampled directions for the quick rejection (3D wrench space).
+EXT_DIRECTIONS: int = 2000
+#: Certified method: only cones with at most this many generators are refined.
+EXT_SPLIT_MAX_GENERATORS: int = 16
+#: Paper method: random directions (besides the hull normals) of the exact quick rejection.
+EXT_REJECT_DIRECTIONS: int = 256
+#: Paper method: largest point set whose hull H-representation is built for quick acceptance.
+EXT_HREP_MAX_POINTS: int = 0
+
 # --- grasp space and optimal ICRs (2D, reach_icr.grasp_space) ----------------------------------
 #: Validity criterion of a grasp-space cell: ``quality`` (Q >= alpha*Q0) or ``fc`` (Q > 0).
 GRASP_SPACE_CRITERION: str = "quality"

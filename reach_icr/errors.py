@@ -97,6 +97,11 @@ class UnknownFingerError(ReachICRError, KeyError):
         return str(self.args[0]) if self.args else ""
 
 
+# --- extension --------------------------------------------------------------------------------
+class UncertifiedRegionsError(ReachICRError, ValueError):
+    """A certified extension was asked for regions that carry no certificate (unsound initial test)."""
+
+
 # --- optional dependencies --------------------------------------------------------------------
 class MissingDependencyError(ReachICRError, ImportError):
     """An optional dependency is not installed (matplotlib for pictures: the ``viz`` extra)."""
