@@ -97,6 +97,8 @@ EXT_EXACT_LIMIT: int = 3000
 EXT_EXACT_MAX_TESTS: int = 400
 #: Certified exact phase: sampled directions for the quick rejection (3D wrench space).
 EXT_DIRECTIONS: int = 2000
+#: Certified exact phase: wall-clock budget per extension [s] (split between its two variants).
+EXT_EXACT_TIME_BUDGET: float = 2.0
 #: Certified method: only cones with at most this many generators are refined.
 EXT_SPLIT_MAX_GENERATORS: int = 16
 #: Paper method: random directions (besides the hull normals) of the exact quick rejection.

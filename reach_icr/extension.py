@@ -751,12 +751,13 @@ def _fibonacci_sphere(k: int) -> np.ndarray:
     return np.column_stack([np.cos(th) * np.sin(phi), np.sin(th) * np.sin(phi), np.cos(phi)])
 
 
-def _exact_phase(W, obj, inside, mask, r, limit, n_dirs, max_tests):
-    """Grow with the exhaustive proof (every new placement checked with Qhull).
+def _exact_phase(W, obj, inside, mask, r, limit, n_dirs, max_tests, budget_s=np.inf):
+    """Grow with the exhaustive proof (every new placement checked with Qhull), one point at a
+    time, always for the smallest region that can take one (balanced growth of the product).
 
     A candidate of finger ``i`` is checked against the current regions of the other fingers
-    only (a placement holds one point per finger), so candidates of one finger are independent;
-    regions only grow, so a rejected candidate stays rejected.
+    only (a placement holds one point per finger); regions only grow, so a rejected candidate
+    stays rejected.
     """
     n, N = len(inside), obj.n_points
     w = W.shape[2]
@@ -767,42 +768,43 @@ def _exact_phase(W, obj, inside, mask, r, limit, n_dirs, max_tests):
             g[j] = (W[np.flatnonzero(inside[j])] @ U.T).max(axis=1).min(axis=0)
     rejected = [np.zeros(N, bool) if mask is None else ~mask[j] for j in range(n)]
     added = tested = 0
-    grew = True
-    while grew and tested < max_tests:
-        grew = False
+    t_end = time.perf_counter() + budget_s
+    while tested < max_tests and time.perf_counter() < t_end:
+        found = False
         for i in sorted(range(n), key=lambda j: (int(inside[j].sum()), j)):
-            while tested < max_tests:
-                F = _frontier(obj, inside[i], rejected[i])
-                if F.size == 0:
-                    break
-                others = [np.flatnonzero(inside[j]) for j in range(n) if j != i]
-                if int(np.prod([len(o) for o in others], dtype=object)) > limit:
-                    break
-                if U is not None:
-                    block = np.all([g[j] < r for j in range(n) if j != i], axis=0)  # (U,)
-                    quick_bad = ((W[F] @ U[block].T).max(axis=1) < r).any(axis=1)
-                else:
-                    quick_bad = np.zeros(len(F), bool)
+            F = _frontier(obj, inside[i], rejected[i])
+            if F.size == 0:
+                continue
+            others = [np.flatnonzero(inside[j]) for j in range(n) if j != i]
+            if int(np.prod([len(o) for o in others], dtype=object)) > limit:
+                continue
+            if U is not None:  # exact rejection: the worst case of the other regions at u
+                block = np.all([g[j] < r for j in range(n) if j != i], axis=0)
+                quick_bad = ((W[F] @ U[block].T).max(axis=1) < r).any(axis=1)
                 rejected[i][F[quick_bad]] = True
-                grid = np.indices([len(o) for o in others]).reshape(len(others), -1).T
-                combo = np.column_stack([others[k][grid[:, k]] for k in range(len(others))])
-                Wo = W[combo].reshape(len(combo), -1, w)
-                ok_any = False
-                for p in F[~quick_bad]:
-                    if tested >= max_tests:
-                        break
-                    tested += 1
-                    Wp = W[p]
-                    if all(grasp_quality(np.vstack([Wp, x])) >= r for x in Wo):
-                        inside[i][p] = True
-                        added += 1
-                        ok_any = grew = True
-                        if U is not None:
-                            g[i] = np.minimum(g[i], (Wp @ U.T).max(axis=0))
-                    else:
-                        rejected[i][p] = True
-                if not ok_any:
+                F = F[~quick_bad]
+            if F.size == 0:
+                continue
+            grid = np.indices([len(o) for o in others]).reshape(len(others), -1).T
+            combo = np.column_stack([others[k][grid[:, k]] for k in range(len(others))])
+            Wo = W[combo].reshape(len(combo), -1, w)
+            for p in F:
+                if tested >= max_tests:
                     break
+                tested += 1
+                Wp = W[p]
+                if all(grasp_quality(np.vstack([Wp, x])) >= r for x in Wo):
+                    inside[i][p] = True
+                    added += 1
+                    if U is not None:
+                        g[i] = np.minimum(g[i], (Wp @ U.T).max(axis=0))
+                    found = True
+                    break
+                rejected[i][p] = True
+            if found:
+                break
+        if not found:
+            break
     return added, tested
 
 
@@ -895,14 +897,27 @@ def _extend_certified(icr, mask, criterion, tol, rounds, max_depth, max_cones, c
     t1 = time.perf_counter()
     exact_added = exact_tests = 0
     use_exact = exact is True or (exact == "auto" and W.shape[2] == 3)
+    variant = "cones"
     if use_exact:
-        exact_added, exact_tests = _exact_phase(W, obj, inside, mask, r, exact_limit, n_dirs, exact_max_tests)
+        budget = defaults.EXT_EXACT_TIME_BUDGET / 2
+        exact_added, exact_tests = _exact_phase(W, obj, inside, mask, r, exact_limit, n_dirs, exact_max_tests,
+                                                budget)
+        # second certified variant: the exact phase alone from the initial regions; keep the larger
+        alone = [np.zeros(N, bool) for _ in range(n)]
+        for i, reg in enumerate(icr.regions):
+            alone[i][reg] = True
+        a2, t2_ = _exact_phase(W, obj, alone, mask, r, exact_limit, n_dirs, exact_max_tests, budget)
+        exact_tests += t2_
+        vol = lambda regs: int(np.prod([int(x.sum()) for x in regs], dtype=object))  # noqa: E731
+        if vol(alone) > vol(inside):
+            inside, exact_added, variant = alone, a2, "exact"
     t2 = time.perf_counter()
     regions = tuple(np.flatnonzero(x) for x in inside)
     timing = {"cones": t1 - t0, "exact": t2 - t1, "extension": t2 - t0}
     details = {
         "r": r, "n_cones": len(cover.cones), "handoffs": handoffs, "splits": splits, "tests_run": tests,
         "exact_added": exact_added, "exact_tests": exact_tests, "exact_used": bool(use_exact),
+        "variant": variant,
     }
     return regions, timing, details
 

@@ -1,0 +1,202 @@
+"""``reach-icr bench table2``: Table II of the seed paper (ICR extension on 3D objects).
+
+Per cell (object x fingers): seeded random force-closure initial grasps; the initial ICRs per
+inclusion test (``reach_icr.defaults.TESTS``) and the extended ICRs per method. The ``paper``
+extension starts from the ``paper`` initial regions (as in the paper), the ``certified`` one from
+the ``convex`` initial regions (the largest sound ones; it refuses unsound input). Reported:
+mean volume, median time (``timing_s['icr']`` for the initial, ``timing_s['extension']`` for
+the extension), the ratio of mean volumes to the matching initial, and the audit (fraction of
+sampled placements that are force closure and that reach ``alpha * Q0``), beside the paper's
+figures. Progress goes to stderr.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import numpy as np
+
+from .. import defaults
+
+#: The paper's Table II: (object, fingers) -> initial volume, initial time [s], extended volume,
+#: extended time [s] (C++ on a desktop PC; 3422/6834 points, 6 edges x 3 layers).
+_KEYS = ("initial_volume", "initial_s", "extended_volume", "extended_s")
+PAPER_TABLE2 = {
+    ("parallelepiped", 3): dict(zip(_KEYS, (26.8, 0.002, 543.28, 0.1804))),
+    ("parallelepiped", 4): dict(zip(_KEYS, (1.51e7, 0.40, 4.14e7, 4.31))),
+    ("bottle", 3): dict(zip(_KEYS, (6069.37, 0.0279, 12706.7, 0.16))),
+    ("bottle", 4): dict(zip(_KEYS, (7891.56, 0.04, 14204.8, 1.81))),
+}
+
+#: Which initial regions each extension method starts from.
+START_TEST = {"paper": "paper", "certified": "convex"}
+
+
+def run_table2(
+    trials: int = 400,
+    seed: int = 0,
+    objects=(("parallelepiped", 0.2), ("bottle", 0.6)),
+    fingers=(3, 4),
+    edges: int = 6,
+    layers: int = 3,
+    alpha: float = defaults.ALPHA,
+    tests=defaults.TESTS,
+    methods=defaults.EXTENSION_METHODS,
+    audit_samples: int = 100,
+    progress=sys.stderr,
+) -> tuple[dict, str]:
+    """Run the Table II reproduction.
+
+    Args:
+        trials: random initial grasps per cell.
+        seed: seed of the first grasp (grasp ``k`` uses ``seed + k``).
+        objects: ``(name, mu)`` pairs.
+        fingers: finger counts.
+        edges, layers: friction-cone linearization.
+        alpha: quality fraction of the regions.
+        tests: initial inclusion tests.
+        methods: extension methods.
+        audit_samples: placements sampled per audit (0: no audit). A 6D hull costs ~20 ms.
+        progress: stream for progress lines (None: silent).
+
+    Returns:
+        ``(result dict (JSON-ready), markdown table)``.
+    """
+    from ..extension import extend_icr
+    from ..objects import get_object
+    from ..regions import compute_icr, random_grasp
+    from ..wrenches import primitive_wrenches
+
+    cells = []
+    t_start = time.perf_counter()
+    for name, mu in objects:
+        ws = primitive_wrenches(get_object(name), mu=mu, n_edges=edges, n_layers=layers)
+        for nf in fingers:
+            grasps = [random_grasp(ws, nf, seed=seed + k) for k in range(trials)]
+            rows = {f"initial/{t}": _acc() for t in tests}
+            rows.update({f"extended/{m}": _acc() for m in methods})
+            for k, g in enumerate(grasps):
+                init = {}
+                for t in tests:
+                    res = compute_icr(ws, g, alpha=alpha, test=t)
+                    init[t] = res
+                    _add(rows[f"initial/{t}"], res.volume, res.timing_s["icr"],
+                         res.audit(audit_samples, seed + k) if audit_samples else None)
+                for m in methods:
+                    base = init.get(START_TEST[m]) or compute_icr(ws, g, alpha=alpha, test=START_TEST[m])
+                    ext = extend_icr(base, method=m)
+                    _add(rows[f"extended/{m}"], ext.volume, ext.timing_s["extension"],
+                         ext.audit(audit_samples, seed + k) if audit_samples else None,
+                         ratio=ext.volume / max(base.volume, 1))
+                if progress:
+                    el = time.perf_counter() - t_start
+                    print(f"\rtable2 {name} {nf}f: {k + 1}/{trials} ({el:.0f} s)", end="", file=progress, flush=True)
+            if progress:
+                print(file=progress)
+            cell = {"object": name, "n_points": ws.obj.n_points, "mu": mu, "fingers": nf, "trials": trials,
+                    "rows": {key: _summary(a) for key, a in rows.items()},
+                    "paper": PAPER_TABLE2.get((name, nf))}
+            for m in methods:
+                r = cell["rows"][f"extended/{m}"]
+                r["start_test"] = START_TEST[m]
+                ini = cell["rows"].get(f"initial/{START_TEST[m]}")
+                r["ratio_of_means"] = r["mean_volume"] / ini["mean_volume"] if ini and ini["mean_volume"] else None
+            cells.append(cell)
+    out = {"benchmark": "table2", "trials": trials, "seed": seed, "alpha": alpha, "edges": edges, "layers": layers,
+           "audit_samples": audit_samples, "cells": cells}
+    return out, format_markdown(out)
+
+
+def _acc() -> dict:
+    return {"volume": [], "time": [], "fc": [], "q": [], "ratio": []}
+
+
+def _add(a, volume, t, audit, ratio=None):
+    a["volume"].append(float(volume))
+    a["time"].append(float(t))
+    if audit is not None:
+        a["fc"].append(audit.fc_fraction)
+        a["q"].append(audit.quality_fraction)
+    if ratio is not None:
+        a["ratio"].append(float(ratio))
+
+
+def _summary(a) -> dict:
+    def mean(x):
+        return float(np.mean(x)) if x else None
+
+    return {
+        "mean_volume": mean(a["volume"]),
+        "median_s": float(np.median(a["time"])) if a["time"] else None,
+        "audit_fc": mean(a["fc"]),
+        "audit_quality": mean(a["q"]),
+        "audit_all_sound": (bool(np.all(np.array(a["q"]) == 1.0)) if a["q"] else None),
+        "median_ratio": float(np.median(a["ratio"])) if a["ratio"] else None,
+    }
+
+
+def _f(x, fmt="{:.4g}"):
+    return "-" if x is None else fmt.format(x)
+
+
+def format_markdown(out: dict) -> str:
+    """Markdown table of a :func:`run_table2` result."""
+    lines = [
+        f"Table II reproduction: {out['trials']} random grasps per cell, seed {out['seed']}, alpha {out['alpha']}, "
+        f"{out['edges']} edges x {out['layers']} layers, audit {out['audit_samples']} sampled placements per result.",
+        "",
+        "| object | fingers | ICRs | mean volume | ratio to initial (of means / median) | median time [s] "
+        "| audit FC | audit Q >= aQ0 | paper volume | paper time [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in out["cells"]:
+        p = c["paper"] or {}
+        for key, r in c["rows"].items():
+            ext = key.startswith("extended/")
+            ratio = "-"
+            if ext:
+                ratio = f"x{_f(r.get('ratio_of_means'), '{:.2f}')} / x{_f(r.get('median_ratio'), '{:.2f}')}"
+                label = f"{key} (from {r.get('start_test')})"
+            else:
+                label = key
+            pv = p.get("extended_volume" if ext else "initial_volume")
+            pt = p.get("extended_s" if ext else "initial_s")
+            show_paper = key in ("extended/paper", "initial/paper")
+            obj = f"{c['object']} ({c['n_points']} pts, mu {c['mu']})"
+            audit = f"{_f(r['audit_fc'], '{:.1%}')} | {_f(r['audit_quality'], '{:.1%}')}"
+            lines.append(
+                f"| {obj} | {c['fingers']} | {label} | {_f(r['mean_volume'])} | {ratio} "
+                f"| {_f(r['median_s'], '{:.4f}')} | {audit} "
+                f"| {_f(pv) if show_paper else ''} | {_f(pt) if show_paper else ''} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def add_parser(subparsers) -> None:
+    """Register ``table2`` under ``reach-icr bench``."""
+    p = subparsers.add_parser("table2", help="Table II: ICR extension on the 3D objects (box, bottle)")
+    p.add_argument("--trials", type=int, default=400, help="random grasps per cell (default 400)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--alpha", type=float, default=defaults.ALPHA)
+    p.add_argument("--audit", type=int, default=100, metavar="SAMPLES",
+                   help="placements sampled per audit (default 100; 0 disables)")
+    p.add_argument("--fingers", default="3,4", help="comma-separated finger counts (default 3,4)")
+    p.add_argument("--json", metavar="PATH", help="write the result as JSON")
+    p.add_argument("--markdown", metavar="PATH", help="write the markdown table")
+
+
+def run(args) -> int:
+    """Entry point of ``reach-icr bench table2``."""
+    fingers = tuple(int(x) for x in str(getattr(args, "fingers", "3,4")).split(",") if x.strip())
+    out, md = run_table2(trials=args.trials, seed=args.seed, alpha=args.alpha, fingers=fingers,
+                         audit_samples=getattr(args, "audit", 100))
+    print(md)
+    if getattr(args, "json", None):
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=2)
+    if getattr(args, "markdown", None):
+        with open(args.markdown, "w") as fh:
+            fh.write(md)
+    return 0
