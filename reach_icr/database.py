@@ -89,6 +89,7 @@ __all__ = [
     "StoredPlan",
     "build",
     "collect_mesh_paths",
+    "content_rows",
     "open_database",
     "plan_parameters",
     "run_job",
@@ -533,7 +534,36 @@ def plan_parameters(**options) -> dict:
         _dumps(out)
     except (TypeError, ValueError) as exc:
         raise InvalidParameterError(f"planner options must be plain numbers, strings or lists: {exc}") from None
+    _check_parameters(out)
     return out
+
+
+def _check_parameters(params: dict) -> None:
+    """Reject, before any run starts, the settings every run would fail on."""
+    from . import defaults
+    from .regions import check_alpha
+
+    def one_of(key, allowed):
+        if key in params and params[key] not in allowed:
+            raise InvalidParameterError(
+                f"unknown {key} '{params[key]}': use one of {', '.join(str(a) for a in allowed)}"
+            )
+
+    one_of("score", defaults.PLAN_SCORES)
+    one_of("test", defaults.TESTS)
+    one_of("extend", (None, *defaults.EXTENSION_METHODS))
+    if "alpha" in params:
+        check_alpha(params["alpha"])
+    for key, lo in (("top", 1), ("pose_budget", 1), ("restarts", 1), ("grasp_tries", 1),
+                    ("ik_seeds", 1), ("finger_pair_budget", 0), ("edges", 1), ("layers", 1)):
+        v = params.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
+            raise InvalidParameterError(f"{key} must be an integer >= {lo}, got {v!r}")
+    for key in ("mu", "object_scale"):
+        v = params.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0
+                              or (key == "object_scale" and v == 0)):
+            raise InvalidParameterError(f"{key} must be a non-negative number (object_scale > 0), got {v!r}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1153,7 +1183,9 @@ def build(
     return BuildReport(
         path=out, n_jobs=len(plan_jobs), n_skipped=n_skipped, n_done=n_done, n_failed=n_failed,
         elapsed_s=elapsed, workers=None if scheduler is not None else workers,
-        scheduler=None if scheduler is None else str(getattr(scheduler, "scheduler", scheduler)),
+        scheduler=None if scheduler is None else (
+            scheduler if isinstance(scheduler, str)
+            else str(getattr(getattr(scheduler, "scheduler", None), "address", "a Dask client"))),
         runs_per_minute=computed / elapsed * 60 if elapsed > 0 else 0.0, failures=tuple(failures),
     )
 

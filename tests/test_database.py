@@ -396,6 +396,11 @@ def test_query_errors_are_clear(built, tmp_path):
     assert res.returncode == 2 and res.stderr.count("\n") == 1
     with pytest.raises(InvalidParameterError, match="unknown planner option"):
         build([tmp_path], "allegro", tmp_path / "y.db", bogus=1)
+    # settings every run would fail on are refused before anything starts
+    res = _cli("db", "build", "--hand", "allegro", "--objects", tmp_path, "--out", tmp_path / "z.db",
+               "--score", "bogus")
+    assert res.returncode == 2 and "unknown score 'bogus'" in res.stderr
+    assert not (tmp_path / "z.db").exists()
 
 
 def test_dask_cluster_gives_the_same_database(built, meshes, tmp_path):

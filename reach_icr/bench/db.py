@@ -5,7 +5,9 @@ spheres, ellipsoids, cones, prisms; 3-7 cm, STL/OBJ/PLY), builds a database of t
 with 2 local workers (fresh files, warm workspace cache), and reports objects per minute of each
 and the scaling ratio. Both databases must hold the same content. Then it replays the stored runs
 through the writer alone, into a fresh file, to measure its transactions per second: the ceiling
-of any cluster feeding one writer.
+of any cluster feeding one writer. A machine check (independent CPU-bound processes, no
+reach-icr code) tells how much parallelism the machine offered at the time: on a shared machine
+the scaling ratio can be no better than it.
 """
 
 from __future__ import annotations
@@ -103,6 +105,32 @@ def _busy(path: Path) -> tuple[float, float]:
     return float(np.mean(d)), float(sum(d) / (t1 - t0)) if t1 > t0 else 0.0
 
 
+def _spin(n: int) -> float:
+    """A fixed amount of single-threaded CPU work; returns its wall time [s]."""
+    t0 = time.perf_counter()
+    x = 0
+    for i in range(n):
+        x += i * i % 7
+    return time.perf_counter() - t0
+
+
+def machine_parallelism(workers: int = 2, n: int = 20_000_000) -> float:
+    """How many times one process's CPU throughput ``workers`` independent processes get
+    here (``workers`` on an idle machine with that many free cores; less when shared)."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(workers) as pool:
+        pool.map(_spin, [1000] * workers)  # started
+        t1 = time.perf_counter()
+        pool.map(_spin, [n])
+        t1 = time.perf_counter() - t1
+        tw = time.perf_counter()
+        pool.map(_spin, [n] * workers, chunksize=1)
+        tw = time.perf_counter() - tw
+    return workers * t1 / tw
+
+
 def writer_throughput(source_db: Path, target: Path, n: int) -> dict:
     """Replay the stored done runs of ``source_db`` ``n`` times into ``target`` through the
     single writer, under fresh run ids; transactions per second and bytes per run."""
@@ -162,12 +190,14 @@ def bench_db(count=24, hand="allegro", workers=(1, 2), seed=0, writer_runs=2000,
                          "objects_per_minute": len(paths) / rep.elapsed_s * 60,
                          "done": rep.n_done, "failed": rep.n_failed,
                          "mean_run_s": busy[0], "busy_workers": busy[1]})
+        capacity = machine_parallelism(max(workers))
         same = len({repr(content_rows(p)) for p in dbs.values()}) == 1
         base_rate = rows[0]["objects_per_minute"]
         for r in rows:
             r["ratio"] = r["objects_per_minute"] / base_rate
         wt = writer_throughput(dbs[workers[-1]], base / "writer.db", writer_runs)
-        return {"hand": hand, "count": count, "rows": rows, "identical_content": same, "writer": wt}
+        return {"hand": hand, "count": count, "rows": rows, "identical_content": same, "writer": wt,
+                "machine_parallelism": capacity}
 
 
 def format_result(res: dict) -> str:
@@ -180,6 +210,9 @@ def format_result(res: dict) -> str:
                    f"{r['busy_workers']:.2f} |")
     out.append("(busy workers: summed run times / build wall time; a mean run time that grows with "
                "the worker count means the cores are shared with other work)")
+    w_max = max(r["workers"] for r in res["rows"])
+    out.append(f"machine check: {w_max} independent CPU-bound processes get "
+               f"{res['machine_parallelism']:.2f}x one process's throughput right now")
     out.append(f"databases identical across worker counts (timings aside): {res['identical_content']}")
     w = res["writer"]
     if w:
