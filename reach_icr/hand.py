@@ -90,15 +90,10 @@ def robots_dir() -> Path:
     ``reach_icr.robots_data`` (the installed package-data copy of ``robots/``) when present,
     else the repository's ``robots/`` folder next to the package.
     """
-    try:
-        from importlib.resources import files
-
-        root = Path(str(files("reach_icr.robots_data")))
-        if root.is_dir():
-            return root
-    except (ModuleNotFoundError, TypeError):
-        pass
-    return Path(__file__).resolve().parent.parent / "robots"
+    installed = Path(__file__).resolve().parent / "robots_data"  # wheel: package data
+    if installed.is_dir():
+        return installed
+    return Path(__file__).resolve().parent.parent / "robots"  # source checkout / editable
 
 
 @lru_cache(maxsize=1)
