@@ -103,8 +103,8 @@ EXT_EXACT_TIME_BUDGET: float = 2.0
 EXT_SPLIT_MAX_GENERATORS: int = 16
 #: Paper method: random directions (besides the hull normals) of the exact quick rejection.
 EXT_REJECT_DIRECTIONS: int = 256
-#: Paper method: largest point set whose hull H-representation is built for quick acceptance.
-EXT_HREP_MAX_POINTS: int = 0
+#: Paper method: directions picking the points of the inner hull used for quick acceptance.
+EXT_HREP_DIRECTIONS: int = 36
 
 # --- grasp space and optimal ICRs (2D, reach_icr.grasp_space) ----------------------------------
 #: Validity criterion of a grasp-space cell: ``quality`` (Q >= alpha*Q0) or ``fc`` (Q > 0).

@@ -64,7 +64,13 @@ Interpretations, each with its reason:
    initializes ``ICR+`` with ``ICR``) and its neighbours are enqueued; only new points are tested,
    and only accepted points are grown through. Points outside the candidate mask are never tested
    nor grown through, as in :func:`~reach_icr.regions.compute_icr`.
-9. **The quality level.** The paper's test only aims at force closure; ``alpha`` enters through
+9. **``CH(M'_i)`` in the hull case** is the hull of the points kept by the per-region cone
+   reduction (the points on the facets of ``CC(M_j)``), a subset of ``M'_i``; its hull lies inside
+   the exact ``CH(M'_i)``, so the search region is, if anything, smaller. Reason: the exact 6D hull
+   of ``M'_i`` is out of reach (805 wrenches of one bottle region: 102 282 facets, 5.6 s). The
+   combination test is a V-representation LP, with an exact quick rejection first (a direction
+   ``u`` with ``h_p(u) + h_V(u) < 0`` separates ``CH(W_p)`` from ``-CH(V)``).
+10. **The quality level.** The paper's test only aims at force closure; ``alpha`` enters through
    the shifted planes of Eq. 1. Under ``criterion='quality'`` the result is audited against
    ``alpha * Q0``, under ``'fc'`` against ``Q > 0``. Neither is guaranteed: audit it.
 
@@ -103,7 +109,12 @@ loosen the constraints of one finger:
   combinations or handed to different fingers.
 
 Growth is breadth-first from all points of the region, re-testing the blocked frontier after each
-move; regions are taken smallest first, for ``rounds`` rounds. Under ``criterion='fc'`` the same
+move; regions are taken smallest first, for ``rounds`` rounds. Per (point, cone) the certificate is
+one primitive wrench, or (``convex``; by default in a 3D wrench space only, where it is cheap) a
+convex combination decided in closed form for pairs and by a re-checked LP otherwise. Only cones
+with at most ``EXT_SPLIT_MAX_GENERATORS`` generators are refined (a split of a ``K``-generator
+cone makes ``K`` cones of ``K`` generators); vertex cones in 6D have more, so in 6D the cone phase
+only hands cones off. Under ``criterion='fc'`` the same
 construction runs with ``r = EXT_FC_MARGIN * Q0`` (any ``r > 0`` proves force closure).
 
 **Exact phase (small products, e.g. planar objects).** After the cone phase the region set is
@@ -113,7 +124,10 @@ exhaustive proof for the enlarged set (the old placements were sound, the new on
 checked). A point is rejected at once when a sampled direction ``u`` has ``h_p(u) < r`` and, for
 every other finger ``j``, ``min_{q in R_j} h_q(u) < r``: the worst-case formula
 ``min_u max_i min_{p in R_i} h_p(u)`` then exhibits a placement with ``Q < r``. It runs when the
-wrench space is 3D (``exact='auto'``) and the other regions' product is at most ``exact_limit``.
+wrench space is 3D (``exact='auto'``) and the other regions' product is at most ``exact_limit``,
+one point at a time for the smallest region that can take one, within ``EXT_EXACT_TIME_BUDGET``.
+It runs twice, after the cone phase and from the initial regions alone (both are proofs); the
+larger product is kept (``details['variant']``).
 """
 
 from __future__ import annotations
@@ -499,8 +513,12 @@ class _PaperRegion:
             self.case = "empty"
         elif self.E.kind == "full":
             self.case = "hull"  # O inside CH(M'_i): S = -CH(M'_i), kept as its points (V-rep)
+            # inner approximation for exact quick acceptance: hull of the points of M' extreme in
+            # a few directions (a subset, so its hull lies inside CH(M'_i))
+            D = np.vstack([np.eye(Mp.shape[1]), -np.eye(Mp.shape[1]), directions[: defaults.EXT_HREP_DIRECTIONS]])
+            sub = self.Mp[np.unique((self.Mp @ D.T).argmax(axis=0))]
             try:
-                self.H = _hull(self.Mp, tol) if len(self.Mp) <= defaults.EXT_HREP_MAX_POINTS else None
+                self.H = _hull(sub, tol) if len(sub) > Mp.shape[1] else None
             except (QhullError, ValueError):
                 self.H = None
         elif n == 2:
