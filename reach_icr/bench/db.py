@@ -5,9 +5,9 @@ spheres, ellipsoids, cones, prisms; 3-7 cm, STL/OBJ/PLY), builds a database of t
 with 2 local workers (fresh files, warm workspace cache), and reports objects per minute of each
 and the scaling ratio. Both databases must hold the same content. Then it replays the stored runs
 through the writer alone, into a fresh file, to measure its transactions per second: the ceiling
-of any cluster feeding one writer. A machine check (independent CPU-bound processes, no
-reach-icr code) tells how much parallelism the machine offered at the time: on a shared machine
-the scaling ratio can be no better than it.
+of any cluster feeding one writer. A control (the same object planned by plain ``plan()`` calls in
+1 and in 2 independent processes, no database code) tells how much parallelism the machine
+offered at the time: on a shared machine the scaling ratio can be no better than it.
 """
 
 from __future__ import annotations
@@ -105,29 +105,29 @@ def _busy(path: Path) -> tuple[float, float]:
     return float(np.mean(d)), float(sum(d) / (t1 - t0)) if t1 > t0 else 0.0
 
 
-def _spin(n: int) -> float:
-    """A fixed amount of single-threaded CPU work; returns its wall time [s]."""
+def _plan_wall(args) -> float:
+    """Wall time of one plain planner call (no database code) [s]."""
+    from ..objects import load_mesh
+    from ..planner import plan
+
+    path, hand = args
     t0 = time.perf_counter()
-    x = 0
-    for i in range(n):
-        x += i * i % 7
+    plan(load_mesh(path), hand)
     return time.perf_counter() - t0
 
 
-def machine_parallelism(workers: int = 2, n: int = 20_000_000) -> float:
-    """How many times one process's CPU throughput ``workers`` independent processes get
-    here (``workers`` on an idle machine with that many free cores; less when shared)."""
+def machine_parallelism(path: Path, hand: str, workers: int = 2) -> float:
+    """Control without reach-icr's database code: how many times one process's throughput
+    ``workers`` independent processes planning the same object get here (``workers`` with that
+    many free cores; less on a shared or memory-bound machine)."""
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")
+    job = (str(path), hand)
     with ctx.Pool(workers) as pool:
-        pool.map(_spin, [1000] * workers)  # started
-        t1 = time.perf_counter()
-        pool.map(_spin, [n])
-        t1 = time.perf_counter() - t1
-        tw = time.perf_counter()
-        pool.map(_spin, [n] * workers, chunksize=1)
-        tw = time.perf_counter() - tw
+        pool.map(_plan_wall, [job] * workers, chunksize=1)  # imports, hand, workspace in each
+        t1 = pool.map(_plan_wall, [job])[0]
+        tw = max(pool.map(_plan_wall, [job] * workers, chunksize=1))
     return workers * t1 / tw
 
 
@@ -190,7 +190,7 @@ def bench_db(count=24, hand="allegro", workers=(1, 2), seed=0, writer_runs=2000,
                          "objects_per_minute": len(paths) / rep.elapsed_s * 60,
                          "done": rep.n_done, "failed": rep.n_failed,
                          "mean_run_s": busy[0], "busy_workers": busy[1]})
-        capacity = machine_parallelism(max(workers))
+        capacity = machine_parallelism(paths[1], hand, max(workers))
         same = len({repr(content_rows(p)) for p in dbs.values()}) == 1
         base_rate = rows[0]["objects_per_minute"]
         for r in rows:
@@ -211,8 +211,8 @@ def format_result(res: dict) -> str:
     out.append("(busy workers: summed run times / build wall time; a mean run time that grows with "
                "the worker count means the cores are shared with other work)")
     w_max = max(r["workers"] for r in res["rows"])
-    out.append(f"machine check: {w_max} independent CPU-bound processes get "
-               f"{res['machine_parallelism']:.2f}x one process's throughput right now")
+    out.append(f"control (plain plan() calls, no database code): {w_max} independent processes get "
+               f"{res['machine_parallelism']:.2f}x one process's throughput on this machine now")
     out.append(f"databases identical across worker counts (timings aside): {res['identical_content']}")
     w = res["writer"]
     if w:
