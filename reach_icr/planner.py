@@ -496,24 +496,36 @@ def _poses(hand, workspace, obj, directions, standoffs, rolls) -> list[_Pose]:
 
 # ---------------------------------------------------------------------------------------------
 # size check
-def hand_span(hand, workspace) -> float:
-    """Largest distance between the tip points of two different selected fingers [m]
-    (over the workspace samples; from the samples' convex hulls)."""
+def _extreme_points(pts: np.ndarray) -> np.ndarray:
+    """The points of ``pts`` that can be farthest from anything: its convex hull's vertices,
+    computed in the points' affine span (a prismatic finger's tips lie on a segment, where a
+    full-dimensional hull fails)."""
     from scipy.spatial import ConvexHull, QhullError
 
-    ext = []
-    for w in workspace.fingers:
-        pts = w.tip_in_palm
-        try:
-            pts = pts[ConvexHull(pts[:, :2] if hand.planar else pts).vertices]
-        except (QhullError, ValueError):
-            pass
-        ext.append(pts)
+    centred = pts - pts.mean(axis=0)
+    _, sv, vt = np.linalg.svd(centred, full_matrices=False)
+    rank = int(np.sum(sv > 1e-9 * max(float(sv[0]), 1e-300))) if len(sv) else 0
+    if rank == 0:
+        return pts[:1]
+    proj = centred @ vt[:rank].T
+    if rank == 1:
+        return pts[[int(np.argmin(proj[:, 0])), int(np.argmax(proj[:, 0]))]]
+    try:
+        return pts[ConvexHull(proj).vertices]
+    except (QhullError, ValueError):  # pragma: no cover - numerically flat beyond the SVD's view
+        return pts
+
+
+def hand_span(hand, workspace) -> float:
+    """Largest distance between the tip points of two different selected fingers [m]
+    (over the workspace samples, from their extreme points; memory stays bounded)."""
+    ext = [_extreme_points(w.tip_in_palm[:, :2] if hand.planar else w.tip_in_palm) for w in workspace.fingers]
     best = 0.0
     for i in range(len(ext)):
         for j in range(i + 1, len(ext)):
-            dd = np.linalg.norm(ext[i][:, None, :] - ext[j][None, :, :], axis=2)
-            best = max(best, float(dd.max()))
+            for s in range(0, len(ext[i]), 512):  # blocks of 512 x |ext_j| distances
+                dd = np.linalg.norm(ext[i][s : s + 512, None, :] - ext[j][None, :, :], axis=2)
+                best = max(best, float(dd.max()))
     return best
 
 
@@ -1027,6 +1039,25 @@ def plan(
     counts = {"poses": len(poses), "poses_clear": 0, "poses_reachable": 0, "poses_searched": 0,
               "poses_grasped": 0, "poses_confirmed": 0, "poses_skipped": 0, "candidates": 0}
 
+    def finish(results, reason=""):
+        ctx.timing["total"] = time.perf_counter() - t_start
+        c = dict(counts)
+        c["ik_calls"] = ctx.ik_calls
+        c["collision_checks"] = cc.counts.object_checks
+        c["finger_pair_checks"] = cc.counts.finger_pair_checks
+        return PlanResult(
+            object_name=obj.name, hand_name=hand.name, finger_names=hand.finger_names,
+            results=tuple(results), timing_s=dict(ctx.timing), counts=c, parameters=params,
+            reason=reason,
+        )
+
+    if obj.dim == 3 and hand.n_fingers < 3:
+        why = (f"{hand.n_fingers} point contacts cannot hold a 3D object in force closure (point contacts "
+               "with friction resist no torque about the line through them); choose a hand or finger subset "
+               "with at least 3 fingers")
+        say(why)
+        return finish([], why)
+
     # -- stage 1: clearance and a coarse reachability filter (every few points) --------------
     t0 = time.perf_counter()
     c0 = cc.counts.time_s
@@ -1068,18 +1099,6 @@ def plan(
     ctx.timing["filter"] += time.perf_counter() - t0 - dc
     say(f"{len(poses)} palm poses: {counts['poses_clear']} clear of the object; full filter on "
         f"{len(reach)} with candidates for every finger")
-
-    def finish(results, reason=""):
-        ctx.timing["total"] = time.perf_counter() - t_start
-        c = dict(counts)
-        c["ik_calls"] = ctx.ik_calls
-        c["collision_checks"] = cc.counts.object_checks
-        c["finger_pair_checks"] = cc.counts.finger_pair_checks
-        return PlanResult(
-            object_name=obj.name, hand_name=hand.name, finger_names=hand.finger_names,
-            results=tuple(results), timing_s=dict(ctx.timing), counts=c, parameters=params,
-            reason=reason,
-        )
 
     if not reach:
         if counts["poses_clear"] == 0:

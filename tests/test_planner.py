@@ -214,3 +214,13 @@ def test_cli_plan_writes_json_and_exit_codes(tmp_path, capsys):
     rc = main(["plan", "sphere", "--hand", "allegro", "--object-scale", "20", "--quiet", "--json", str(out)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "too large" in err[0]
+
+
+def test_two_finger_hand_on_a_3d_object_is_a_plain_empty_result():
+    # known answer: two point contacts with friction are never force closure in 3D
+    # (see test_closure.test_two_fingers_on_a_sphere_are_never_force_closure)
+    from reach_icr.planner import plan
+
+    res = plan("cylinder", "panda_hand")
+    assert res.results == () and "cannot hold a 3D object in force closure" in res.reason
+    assert res.to_dict()["results"] == []
