@@ -159,3 +159,18 @@ PLAN_IK_SEEDS: int = 6
 #: the probe, and candidates per finger confirmed by IK + collision there.
 PLAN_PROBE_POSES: int = 12
 PLAN_PROBE_POINTS: int = 6
+
+# --- optimal-ICR search settings (reach_icr.grasp_space) ---------------------------------------
+#: Box check: settle a direction cone by evaluating its cells when at most this many can fail.
+GS_CONE_CELL_LIMIT: int = 16
+#: Box check: cone refinement levels before the remaining cones are settled by their cells.
+GS_CONE_MAX_DEPTH: int = 20
+#: Box check: boxes of at most this many cells (per finger count) are checked cell by cell.
+GS_DIRECT_CELLS: dict = {2: 256, 3: 64, 4: 16}
+#: Quality of cells with at least this many fingers is computed with Qhull, one call per cell.
+GS_QHULL_FROM_FINGERS: int = 4
+#: Optimal search, per finger count: initial witness directions (icosahedron vertices refined
+#: this many times; -1 for none).
+GS_SEED_DIRECTION_LEVELS: dict = {2: -1, 3: 3, 4: 3}
+#: Optimal search, per finger count: also evaluate the lines through the grasp for witnesses.
+GS_SEED_LINES: dict = {2: True, 3: False, 4: False}

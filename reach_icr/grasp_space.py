@@ -96,19 +96,13 @@ __all__ = [
 
 #: Validity criteria of a grasp-space cell.
 CRITERIA: tuple[str, ...] = ("quality", "fc")
-#: Box check: settle a direction cone by evaluating its cells when at most this many can fail.
-CONE_CELL_LIMIT: int = 16
-#: Box check: cone refinement levels before the remaining cones are settled by their cells.
-CONE_MAX_DEPTH: int = 20
-#: Box check: boxes of at most this many cells (per finger count) are checked cell by cell.
-DIRECT_CELLS: dict = {2: 256, 3: 64, 4: 16}
-#: Quality of cells with at least this many fingers is computed with Qhull, one call per cell.
-QHULL_FROM_FINGERS: int = 4
-#: Optimal search, per finger count: initial witness directions (icosahedron vertices refined
-#: this many times; -1 for none).
-SEED_DIRECTION_LEVELS: dict = {2: -1, 3: 3, 4: 3}
-#: Optimal search, per finger count: also evaluate the lines through the grasp for witnesses.
-SEED_LINES: dict = {2: True, 3: False, 4: False}
+# search settings (documented, and overridable by keyword, in reach_icr.defaults)
+CONE_CELL_LIMIT: int = defaults.GS_CONE_CELL_LIMIT
+CONE_MAX_DEPTH: int = defaults.GS_CONE_MAX_DEPTH
+DIRECT_CELLS: dict = defaults.GS_DIRECT_CELLS
+QHULL_FROM_FINGERS: int = defaults.GS_QHULL_FROM_FINGERS
+SEED_DIRECTION_LEVELS: dict = defaults.GS_SEED_DIRECTION_LEVELS
+SEED_LINES: dict = defaults.GS_SEED_LINES
 
 
 # ---------------------------------------------------------------------------------------------
