@@ -62,6 +62,23 @@ def _empty(wr, owner, reason, quality=0.0) -> GraspHull:
     )
 
 
+def _distinct_rows(key: np.ndarray) -> np.ndarray:
+    """Indices of the first occurrence of each distinct row of ``key``, in order.
+
+    Rows are hashed to one integer each (cheap to sort); a hash collision between different
+    rows is detected and then the exact row-wise ``np.unique`` decides.
+    """
+    k = key.astype(np.int64)
+    h = k @ _HASH_WEIGHTS[: k.shape[1]]
+    _, first, inverse = np.unique(h, return_index=True, return_inverse=True)
+    if not np.array_equal(k, k[first[inverse.reshape(-1)]]):
+        _, first = np.unique(k, axis=0, return_index=True)
+    return np.sort(first)
+
+
+_HASH_WEIGHTS = np.random.default_rng(20240611).integers(1, 2**61, size=16, dtype=np.int64)
+
+
 def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> GraspHull:
     """Hull, quality and facet structure of a set of wrenches.
 
@@ -91,9 +108,7 @@ def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> G
         return _empty(wr, own, f"degenerate wrench set: {msg}")
     eq = hull.equations
     # merge the triangulated pieces of one facet
-    key = np.round(eq / max(facet_tol, 1e-12) / 1e3) if facet_tol > 0 else eq
-    _, first = np.unique(key, axis=0, return_index=True)
-    eq = eq[np.sort(first)]
+    eq = eq[_distinct_rows(np.round(eq / max(facet_tol, 1e-12) / 1e3))]
     normals, offsets = eq[:, :w], -eq[:, w]
     quality = float(offsets.min())
     dist = wr @ normals.T - offsets  # (k, F), <= 0 inside

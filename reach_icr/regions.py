@@ -26,6 +26,7 @@ closure re-decided by linear programming.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 from itertools import combinations
@@ -253,8 +254,13 @@ class ICRResult:
 @dataclass(frozen=True, eq=False)
 class _FingerPlanes:
     normals: np.ndarray  # (K, w) facets touching the finger
-    v_lists: tuple  # per vertex: column indices
-    v_masks: np.ndarray  # (V, words) uint64: bit k set when column k is incident to the vertex
+    member: np.ndarray  # (V, K) bool: facet k is incident to the finger's hull vertex v
+    v_masks: np.ndarray  # (V, words) uint64: ``member`` packed into bits
+
+    @functools.cached_property
+    def v_lists(self) -> tuple:
+        """Per vertex: the column indices of its incident facets (convex test only)."""
+        return tuple(np.flatnonzero(row) for row in self.member)
 
 
 def _pack(bits: np.ndarray) -> np.ndarray:
@@ -276,14 +282,9 @@ def _covers(bits: np.ndarray, fp: _FingerPlanes) -> np.ndarray:
 def _finger_planes(hull: GraspHull, finger: int) -> _FingerPlanes:
     own = hull.owner == finger
     touching = np.flatnonzero(hull.incidence[:, own].any(axis=1))
-    col_of = -np.ones(hull.n_facets, np.int64)
-    col_of[touching] = np.arange(len(touching))
     verts = hull.vertices[own[hull.vertices]]
-    lists = tuple(col_of[np.flatnonzero(hull.incidence[:, v])] for v in verts)
-    member = np.zeros((len(lists), len(touching)), bool)
-    for j, lv in enumerate(lists):
-        member[j, lv] = True
-    return _FingerPlanes(hull.normals[touching], lists, _pack(member))
+    member = np.ascontiguousarray(hull.incidence[np.ix_(touching, verts)].T)
+    return _FingerPlanes(hull.normals[touching], member, _pack(member))
 
 
 def _lp_feasible(Gs) -> np.ndarray:
