@@ -104,6 +104,8 @@ def run_table2(
                 ini = cell["rows"].get(f"initial/{START_TEST[m]}")
                 r["ratio_of_means"] = r["mean_volume"] / ini["mean_volume"] if ini and ini["mean_volume"] else None
             cells.append(cell)
+            if progress:  # each cell as soon as it is done (long runs keep partial results)
+                print(json.dumps({"cell": f"{name}/{nf}f", **cell["rows"]}), file=progress, flush=True)
     out = {"benchmark": "table2", "trials": trials, "seed": seed, "alpha": alpha, "edges": edges, "layers": layers,
            "audit_samples": audit_samples, "cells": cells}
     return out, format_markdown(out)
