@@ -9,7 +9,9 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 from .closure import GraspHull, grasp_hull, grasp_quality, lp_force_closure
+from .database import GraspDatabase, open_database
 from .errors import (
+    DatabaseError,
     DegenerateMeshError,
     GraspIndexError,
     InvalidParameterError,
@@ -23,7 +25,9 @@ from .errors import (
     ReachICRWarning,
     UnknownObjectError,
 )
+from .extension import ExtensionResult, extend_icr
 from .grasp_space import OptimalICR, optimal_icr
+from .hand import Hand, load_hand
 from .objects import SurfaceModel, get_object, load_mesh
 from .planner import FingerResult, PlannedGrasp, PlanResult, plan
 from .regions import Audit, ICRResult, audit_regions, compute_icr, random_grasp
@@ -31,10 +35,14 @@ from .wrenches import WrenchSet, primitive_wrenches
 
 __all__ = [
     "Audit",
+    "DatabaseError",
     "DegenerateMeshError",
+    "ExtensionResult",
     "FingerResult",
+    "GraspDatabase",
     "GraspHull",
     "GraspIndexError",
+    "Hand",
     "ICRResult",
     "InvalidParameterError",
     "MeshLoadError",
@@ -54,11 +62,14 @@ __all__ = [
     "__version__",
     "audit_regions",
     "compute_icr",
+    "extend_icr",
     "get_object",
     "grasp_hull",
     "grasp_quality",
+    "load_hand",
     "load_mesh",
     "lp_force_closure",
+    "open_database",
     "optimal_icr",
     "plan",
     "primitive_wrenches",

@@ -71,7 +71,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InvalidParameterError, MeshLoadError, ReachICRError
+from .errors import (
+    DatabaseBusyError,
+    DatabaseError,
+    InvalidParameterError,
+    MeshLoadError,
+    NotInDatabaseError,
+    ReachICRError,
+)
 
 __all__ = [
     "MESH_SUFFIXES",
@@ -175,23 +182,6 @@ CREATE TABLE IF NOT EXISTS regions (
 #: Columns that hold timings or worker identity: they differ between two builds of the same
 #: inputs. Everything else is content.
 TIMING_COLUMNS = {"runs": ("timing", "started_at", "finished_at", "duration_s", "worker")}
-
-
-# ---------------------------------------------------------------------------------------------
-# errors
-class DatabaseError(ReachICRError):
-    """A grasp database file is not a reach-icr database, or cannot be opened or written."""
-
-
-class DatabaseBusyError(DatabaseError):
-    """Another build is writing the same database file."""
-
-
-class NotInDatabaseError(DatabaseError, KeyError):
-    """A query names an object, hand or parameter set the database does not hold (or several)."""
-
-    def __str__(self) -> str:  # KeyError would quote the message
-        return str(self.args[0]) if self.args else ""
 
 
 # ---------------------------------------------------------------------------------------------

@@ -110,3 +110,19 @@ class MissingDependencyError(ReachICRError, ImportError):
 # --- planning (reach_icr.planner) -------------------------------------------------------------
 class ObjectTooLargeError(ReachICRError, ValueError):
     """The object's thinnest part is far wider than the hand's fingertips can span."""
+
+
+# --- grasp databases ------------------------------------------------------------------------------
+class DatabaseError(ReachICRError):
+    """A grasp database file is not a reach-icr database, or cannot be opened or written."""
+
+
+class DatabaseBusyError(DatabaseError):
+    """Another build is writing the same database file."""
+
+
+class NotInDatabaseError(DatabaseError, KeyError):
+    """A query names an object, hand or parameter set the database does not hold (or several)."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
