@@ -313,9 +313,12 @@ def _unique_rows(A: np.ndarray, tol: float) -> np.ndarray:
     return A[np.sort(idx)]
 
 
-def _cone(points: np.ndarray, tol: float = defaults.EXT_CONE_TOL) -> _Cone:
+def _cone(points: np.ndarray, tol: float = defaults.EXT_CONE_TOL, vertices: bool = True) -> _Cone:
     """Convex cone of ``points (k, w)`` with Qhull: hull of the points and the origin, facets
-    through the origin. Empty, full (within the span), degenerate and proper cones are handled."""
+    through the origin. Empty, full (within the span), degenerate and proper cones are handled.
+
+    With ``vertices=False`` a cone that :func:`_surely_full` proves full skips Qhull, and its
+    ``gens`` are all the (distinct) points instead of the hull vertices."""
     X = np.asarray(points, float)
     w = X.shape[1]
     X = X[np.linalg.norm(X, axis=1) > tol]
@@ -334,6 +337,9 @@ def _cone(points: np.ndarray, tol: float = defaults.EXT_CONE_TOL) -> _Cone:
     pointed = _pointed_direction(Y, tol)
     if pointed is not None and d >= 3:
         return _pointed_cone(X, Y, B, pointed, tol)
+    scale = float(np.abs(Y).max())
+    if not vertices and pointed is None and _surely_full(Y, tol * scale):
+        return _Cone("full", B, np.zeros((0, d)), X, tol)
     P = np.vstack([Y, np.zeros((1, d))])
     try:
         hull = ConvexHull(P)
@@ -341,7 +347,6 @@ def _cone(points: np.ndarray, tol: float = defaults.EXT_CONE_TOL) -> _Cone:
         hull = ConvexHull(P, qhull_options="QJ")
     eq = hull.equations
     off = eq[:, -1]
-    scale = float(np.abs(Y).max())
     if (off < -tol * scale).all():  # origin strictly inside: the whole span
         verts = hull.vertices[hull.vertices < len(Y)]
         return _Cone("full", B, np.zeros((0, d)), X[verts], tol)
@@ -351,6 +356,31 @@ def _cone(points: np.ndarray, tol: float = defaults.EXT_CONE_TOL) -> _Cone:
     on = (np.abs(Y @ N.T) <= tol * scale * 10).any(axis=1)
     on[:] = on & np.isin(np.arange(len(Y)), hull.vertices)
     return _Cone("proper", B, N, X[on] if on.any() else X, tol)
+
+
+def _surely_full(Y: np.ndarray, depth: float) -> bool:
+    """True when the origin is provably farther than ``1000 * depth`` inside ``CH(Y)`` (``Y (k, d)``
+    spanning ``R^d``), so that Qhull would find every facet offset below ``-depth``: the cone is full.
+
+    One LP gives weights ``nu`` (``sum nu = 1``, ``min nu = t``, ``|Y^T nu| = rho``). For a unit
+    ``u``, ``sum nu_k (u . y_k) = u . Y^T nu`` gives ``h(u) >= t h(-u) - rho`` (and the same with
+    ``-u``), and ``max(h(u), h(-u)) >= sigma_min(Y) / sqrt(k)``; so every support value, hence the
+    distance of the origin to every facet, is at least ``t sigma_min / sqrt(k) - rho``.
+    """
+    k, d = Y.shape
+    if k <= d:
+        return False
+    A_eq = np.vstack([np.hstack([Y.T, np.zeros((d, 1))]), np.r_[np.ones(k), 0.0][None]])
+    A_ub = sp.hstack([-sp.eye(k), sp.csr_matrix(np.ones((k, 1)))], format="csr")
+    res = linprog(np.r_[np.zeros(k), -1.0], A_ub=A_ub, b_ub=np.zeros(k), A_eq=A_eq, b_eq=np.r_[np.zeros(d), 1.0],
+                  bounds=[(0, None)] * k + [(None, 1.0)], method="highs")
+    if res.status != 0 or -res.fun <= 0:
+        return False
+    nu = np.clip(res.x[:k], 0.0, None)
+    nu = nu / nu.sum()
+    rho = float(np.linalg.norm(Y.T @ nu))
+    sigma = float(np.linalg.svd(Y, compute_uv=False).min())
+    return float(nu.min()) * sigma / np.sqrt(k) - rho > 1e3 * depth
 
 
 def _pointed_direction(Y: np.ndarray, tol: float):
@@ -477,22 +507,36 @@ def _m_set(W_reg: np.ndarray, fp: _FingerPlanes, r: float):
     """Eq. 1 with the documented fallbacks: ``(M (k, w), level)``."""
     if len(W_reg) == 0:
         return np.zeros((0, W_reg.shape[-1])), 3
-    S = W_reg @ fp.normals.T  # (P, m, K)
-    lvl1 = (S >= r).all(axis=2)
+    P, m, _ = W_reg.shape
+    lvl1 = np.zeros((P, m), bool)
+    lvl2 = np.zeros((P, m), bool)
+    n_groups = len(fp.v_starts)
+    if n_groups:  # group incidence: a wrench passes group g when it fails none of its facets
+        inc = np.zeros((fp.normals.shape[0], n_groups), np.float32)
+        inc[fp.v_cols, np.repeat(np.arange(n_groups), np.diff(np.r_[fp.v_starts, len(fp.v_cols)]))] = 1.0
+    step = max(1, _M_SET_CHUNK // max(1, m * fp.normals.shape[0]))
+    for s0 in range(0, P, step):
+        passes = (W_reg[s0 : s0 + step] @ fp.normals.T) >= r  # (p, m, K)
+        lvl1[s0 : s0 + step] = passes.all(axis=2)
+        if n_groups:
+            fails = (~passes).reshape(-1, passes.shape[2]).astype(np.float32) @ inc  # exact small counts
+            lvl2[s0 : s0 + step] = (fails == 0).any(axis=1).reshape(-1, m)
     if lvl1.any():
         return W_reg[lvl1], 1
-    if len(fp.v_starts):
-        lvl2 = (_group_min(S, fp) >= r).any(axis=2)
-        if lvl2.any():
-            return W_reg[lvl2], 2
+    if lvl2.any():
+        return W_reg[lvl2], 2
     return W_reg.reshape(-1, W_reg.shape[-1]), 3
+
+
+#: Entries of the (points, wrenches, planes) block of Eq. 1 evaluated at once.
+_M_SET_CHUNK = 4_000_000
 
 
 def _cached_cone(cache: dict, key: frozenset, gens, tol) -> _Cone:
     """``CC(union of M_j, j in key)``, built once per set of regions (``cache`` is cleared when
     some ``M_j`` changes)."""
-    if key not in cache:
-        cache[key] = _cone(np.vstack([gens[j] for j in sorted(key)]), tol)
+    if key not in cache:  # only a single region's cone needs its generators (full cones too)
+        cache[key] = _cone(np.vstack([gens[j] for j in sorted(key)]), tol, vertices=len(key) == 1)
     return cache[key]
 
 
@@ -509,6 +553,7 @@ class _PaperRegion:
         self.H = None
         self.Mp = _unique_rows(Mp, tol)
         self.directions = directions
+        self.gauge = None
         if self.E.kind == "empty":
             self.case = "empty"
         elif self.E.kind == "full":
@@ -570,9 +615,129 @@ class _PaperRegion:
                 inside &= False
             out |= inside & maybe
         rest = np.flatnonzero(maybe & ~out)
+        if len(rest) and hull and self.gauge is None:
+            self.gauge = _HullGauge(V, self.tol)
+        if len(rest) and hull and self.gauge.usable:
+            acc, undecided = self.gauge.decide(Wc[rest])
+            out[rest] = acc
+            rest = rest[undecided]
         if len(rest):
             out[rest] = _lp_relint(Wc[rest], V, hull=hull, tol=self.tol)
         return out
+
+
+#: Hull-case decisions of :class:`_HullGauge` keep this relative distance from the boundary
+#: (gauge ``1``); closer candidates go to the reference LP :func:`_lp_relint`.
+_GAUGE_MARGIN = 1e-4
+#: Certificates are accepted at ``t >= _GAUGE_DEPTH_FACTOR * tol`` (the reference LP's ``t > tol``).
+_GAUGE_DEPTH_FACTOR = 100.0
+#: Bases of earlier solutions tried per candidate, and blocks per HiGHS solve.
+_GAUGE_POOL = 64
+_GAUGE_CHUNK = 128
+
+
+class _HullGauge:
+    """Fast exact decisions of the hull-case combination test ("some convex combination ``x`` of
+    ``W_p`` has ``-x`` in the interior of ``CH(V)``"), for a full-dimensional ``V`` with the origin
+    in its interior, with the same answers as :func:`_lp_relint` away from the boundary.
+
+    With the gauge ``g_p = min {sum mu : W_p^T lam + V^T mu = 0, sum lam = 1, lam, mu >= 0}``:
+    ``g_p < 1`` iff the test passes. A feasible ``(lam, mu)`` of value ``g`` gives the reference
+    LP's margin ``t >= (1 - g) t0``, with ``t0 = max {min nu : V^T nu = 0, sum nu = 1}`` (add
+    ``(1 - g) nu`` to ``mu``); ``g_p > 1`` means no ``e = 0`` point exists there. So a candidate is
+    accepted when a feasible point has ``(1 - g) t0 >= _GAUGE_DEPTH_FACTOR * tol`` and ``g <= 1 -
+    _GAUGE_MARGIN``, rejected when ``g_p >= 1 + _GAUGE_MARGIN``, and left to :func:`_lp_relint`
+    otherwise.
+
+    Feasible points come first from the optimal bases of earlier candidates (neighbouring surface
+    points have nearly equal wrenches, so one ``(w+1)``-square solve per basis usually certifies),
+    then from one block-diagonal HiGHS LP for the rest (``w + 1`` rows per candidate, against the
+    ``k`` inequality rows per candidate of the reference LP). Every accepted point is re-solved from
+    its basis and checked (``lam, mu >= 0``, residual), so the LP's tolerance never decides.
+    """
+
+    def __init__(self, V: np.ndarray, tol: float):
+        self.V = np.asarray(V, float)
+        self.tol = tol
+        self.pool: list = []
+        self._keys: set = set()
+        k, w = self.V.shape
+        self.t0 = 0.0
+        if k > w and np.linalg.matrix_rank(self.V) == w:
+            A_eq = np.vstack([np.hstack([self.V.T, np.zeros((w, 1))]), np.r_[np.ones(k), 0.0][None]])
+            A_ub = sp.hstack([-sp.eye(k), sp.csr_matrix(np.ones((k, 1)))], format="csr")
+            res = linprog(np.r_[np.zeros(k), -1.0], A_ub=A_ub, b_ub=np.zeros(k), A_eq=A_eq,
+                          b_eq=np.r_[np.zeros(w), 1.0], bounds=[(0, None)] * k + [(None, 1.0)], method="highs")
+            if res.status == 0:
+                self.t0 = float(-res.fun)
+        self.usable = self.t0 > 0
+        self.accept_below = 1.0 - max(_GAUGE_MARGIN, _GAUGE_DEPTH_FACTOR * tol / self.t0) if self.usable else -1.0
+
+    def _certify(self, Wc: np.ndarray, bases) -> np.ndarray:
+        """Smallest checked gauge value over ``bases`` per candidate (inf where none is feasible);
+        stops trying a candidate once it is below the acceptance level."""
+        B, w = Wc.shape[0], Wc.shape[2]
+        g = np.full(B, np.inf)
+        rhs = np.zeros(w + 1)
+        rhs[w] = 1.0
+        for li, mi in bases:
+            todo = np.flatnonzero(g > self.accept_below)
+            if len(todo) == 0:
+                break
+            nl = len(li)
+            M = np.zeros((len(todo), w + 1, nl + len(mi)))
+            M[:, :w, :nl] = np.transpose(Wc[todo][:, li, :], (0, 2, 1))
+            M[:, :w, nl:] = self.V[mi].T[None]
+            M[:, w, :nl] = 1.0
+            if M.shape[2] == w + 1:
+                try:
+                    x = np.linalg.solve(M, np.broadcast_to(rhs, (len(todo), w + 1))[..., None])[..., 0]
+                except np.linalg.LinAlgError:
+                    x = np.einsum("bij,j->bi", np.linalg.pinv(M), rhs)
+            else:
+                x = np.einsum("bij,j->bi", np.linalg.pinv(M), rhs)
+            with np.errstate(invalid="ignore"):
+                resid = np.abs(np.einsum("bij,bj->bi", M, x) - rhs).max(axis=1)
+                ok = np.isfinite(x).all(axis=1) & (x >= 0).all(axis=1) & (resid <= 1e-11)
+            gv = x[:, nl:].sum(axis=1)
+            g[todo[ok]] = np.minimum(g[todo[ok]], gv[ok])
+        return g
+
+    def _add(self, li, mi):
+        key = (li.tobytes(), mi.tobytes())
+        if key in self._keys:
+            return
+        self._keys.add(key)
+        self.pool.append((li, mi))
+
+    def decide(self, Wc: np.ndarray):
+        """``(accepted (B,), undecided (B,))`` for candidates ``Wc (B, m, w)``."""
+        B, m, w = Wc.shape
+        k = len(self.V)
+        g = self._certify(Wc, self.pool[::-1][:_GAUGE_POOL])
+        reject = np.zeros(B, bool)
+        need = np.flatnonzero(g > self.accept_below)
+        for s0 in range(0, len(need), _GAUGE_CHUNK):
+            idx = need[s0 : s0 + _GAUGE_CHUNK]
+            R = len(idx)
+            blk = np.zeros((R, w + 1, m + k))
+            blk[:, :w, :m] = np.transpose(Wc[idx], (0, 2, 1))
+            blk[:, :w, m:] = self.V.T
+            blk[:, w, :m] = 1.0
+            res = linprog(np.tile(np.r_[np.zeros(m), np.ones(k)], R), A_eq=sp.block_diag(list(blk), format="csr"),
+                          b_eq=np.tile(np.r_[np.zeros(w), 1.0], R), bounds=(0, None), method="highs")
+            if res.status != 0:  # left to the reference LP
+                continue
+            x = np.asarray(res.x, float).reshape(R, m + k)
+            reject[idx] = x[:, m:].sum(axis=1) >= 1.0 + _GAUGE_MARGIN
+            for t in range(R):
+                li, mi = np.flatnonzero(x[t, :m] > 0), np.flatnonzero(x[t, m:] > 0)
+                if len(li) + len(mi) <= w + 1:
+                    self._add(li, mi)
+                    g[idx[t]] = min(g[idx[t]], self._certify(Wc[idx[t] : idx[t] + 1], [(li, mi)])[0])
+        accept = g <= self.accept_below
+        reject &= ~accept
+        return accept, ~accept & ~reject
 
 
 def _lp_relint(Wc: np.ndarray, V: np.ndarray, hull: bool, tol: float, chunk: int = 256) -> np.ndarray:
