@@ -528,6 +528,8 @@ def _m_set(W_reg: np.ndarray, fp: _FingerPlanes, r: float):
     return W_reg.reshape(-1, W_reg.shape[-1]), 3
 
 
+#: Entries of the (candidates, wrenches, directions) block of the quick rejection evaluated at once.
+_REJECT_CHUNK = 200_000
 #: Entries of the (points, wrenches, planes) block of Eq. 1 evaluated at once.
 _M_SET_CHUNK = 4_000_000
 
@@ -554,6 +556,7 @@ class _PaperRegion:
         self.Mp = _unique_rows(Mp, tol)
         self.directions = directions
         self.gauge = None
+        self._hV = None
         if self.E.kind == "empty":
             self.case = "empty"
         elif self.E.kind == "full":
@@ -603,9 +606,15 @@ class _PaperRegion:
         out = np.zeros(B, bool)
         # exact quick rejection: a direction u separating CH(W_p) from -S (h_p(u) + h_V(u) < 0)
         U = self.directions
-        hV = (V @ U.T).max(axis=0) if hull else np.where((V @ U.T).max(axis=0) > self.tol, np.inf, 0.0)
-        hp = (Wc @ U.T).max(axis=1)  # (B, U)
-        maybe = ~((hp + hV[None]) < -self.tol).any(axis=1)
+        if self._hV is None:  # support of -S per direction, fixed for the region
+            hV = (V @ U.T).max(axis=0)
+            self._hV = hV if hull else np.where(hV > self.tol, np.inf, 0.0)
+        hV = self._hV
+        maybe = np.empty(B, bool)
+        step = max(1, _REJECT_CHUNK // (m * len(U)))
+        for s0 in range(0, B, step):  # (b, m, U) blocks that stay in cache
+            hp = (Wc[s0 : s0 + step] @ U.T).max(axis=1)
+            maybe[s0 : s0 + step] = ~((hp + hV[None]) < -self.tol).any(axis=1)
         # exact quick acceptance for the hull: a wrench or the centroid strictly inside -CH(V)
         if hull and self.H is not None:
             X = np.concatenate([Wc, Wc.mean(axis=1, keepdims=True)], axis=1)  # (B, m+1, w)
@@ -634,6 +643,8 @@ _GAUGE_DEPTH_FACTOR = 100.0
 #: Bases of earlier solutions tried per candidate, and blocks per HiGHS solve.
 _GAUGE_POOL = 64
 _GAUGE_CHUNK = 128
+#: Candidates of a wave solved first, whose bases are tried on the others before their LPs.
+_GAUGE_PROBES = 8
 
 
 class _HullGauge:
@@ -710,13 +721,13 @@ class _HullGauge:
         self._keys.add(key)
         self.pool.append((li, mi))
 
-    def decide(self, Wc: np.ndarray):
-        """``(accepted (B,), undecided (B,))`` for candidates ``Wc (B, m, w)``."""
-        B, m, w = Wc.shape
+    def _solve(self, Wc: np.ndarray, need: np.ndarray, g: np.ndarray, reject: np.ndarray) -> None:
+        """Gauge LPs of candidates ``need`` (block-diagonal HiGHS solves): sets ``reject``, adds the
+        optimal bases to the pool and lowers ``g`` to the value re-solved from each basis."""
+        m, w = Wc.shape[1], Wc.shape[2]
         k = len(self.V)
-        g = self._certify(Wc, self.pool[::-1][:_GAUGE_POOL])
-        reject = np.zeros(B, bool)
-        need = np.flatnonzero(g > self.accept_below)
+        rhs = np.zeros(w + 1)
+        rhs[w] = 1.0
         for s0 in range(0, len(need), _GAUGE_CHUNK):
             idx = need[s0 : s0 + _GAUGE_CHUNK]
             R = len(idx)
@@ -730,11 +741,43 @@ class _HullGauge:
                 continue
             x = np.asarray(res.x, float).reshape(R, m + k)
             reject[idx] = x[:, m:].sum(axis=1) >= 1.0 + _GAUGE_MARGIN
-            for t in range(R):
-                li, mi = np.flatnonzero(x[t, :m] > 0), np.flatnonzero(x[t, m:] > 0)
-                if len(li) + len(mi) <= w + 1:
-                    self._add(li, mi)
-                    g[idx[t]] = min(g[idx[t]], self._certify(Wc[idx[t] : idx[t] + 1], [(li, mi)])[0])
+            supp = x > 0
+            n_s = supp.sum(axis=1)
+            for t in np.flatnonzero(n_s <= w + 1):
+                cols = np.flatnonzero(supp[t])
+                self._add(cols[cols < m], cols[cols >= m] - m)
+            sq = np.flatnonzero(n_s == w + 1)  # square bases: one batched solve, then checked
+            if len(sq):
+                cols = np.nonzero(supp[sq])[1].reshape(len(sq), w + 1)
+                M = np.take_along_axis(blk[sq], cols[:, None, :], axis=2)
+                try:
+                    y = np.linalg.solve(M, np.broadcast_to(rhs, (len(sq), w + 1))[..., None])[..., 0]
+                except np.linalg.LinAlgError:
+                    y = np.einsum("bij,j->bi", np.linalg.pinv(M), rhs)
+                with np.errstate(invalid="ignore"):
+                    resid = np.abs(np.einsum("bij,bj->bi", M, y) - rhs).max(axis=1)
+                    ok = np.isfinite(y).all(axis=1) & (y >= 0).all(axis=1) & (resid <= 1e-11)
+                gv = np.where(cols >= m, y, 0.0).sum(axis=1)
+                g[idx[sq[ok]]] = np.minimum(g[idx[sq[ok]]], gv[ok])
+            for t in np.flatnonzero(n_s < w + 1):  # degenerate optimal vertices (rare)
+                cols = np.flatnonzero(supp[t])
+                li, mi = cols[cols < m], cols[cols >= m] - m
+                g[idx[t]] = min(g[idx[t]], self._certify(Wc[idx[t] : idx[t] + 1], [(li, mi)])[0])
+
+    def decide(self, Wc: np.ndarray):
+        """``(accepted (B,), undecided (B,))`` for candidates ``Wc (B, m, w)``."""
+        B = Wc.shape[0]
+        g = self._certify(Wc, self.pool[::-1][:_GAUGE_POOL])
+        reject = np.zeros(B, bool)
+        need = np.flatnonzero(g > self.accept_below)
+        if len(need) > 3 * _GAUGE_PROBES:  # solve a spread sample first; its bases certify most of the rest
+            n_pool = len(self.pool)
+            probe = need[np.unique(np.linspace(0, len(need) - 1, _GAUGE_PROBES).astype(np.int64))]
+            self._solve(Wc, probe, g, reject)
+            need = np.setdiff1d(need, probe)
+            g[need] = np.minimum(g[need], self._certify(Wc[need], self.pool[n_pool:][::-1]))
+            need = need[g[need] > self.accept_below]
+        self._solve(Wc, need, g, reject)
         accept = g <= self.accept_below
         reject &= ~accept
         return accept, ~accept & ~reject
