@@ -358,6 +358,20 @@ def _cone(points: np.ndarray, tol: float = defaults.EXT_CONE_TOL, vertices: bool
     return _Cone("proper", B, N, X[on] if on.any() else X, tol)
 
 
+def _origin_weights(Y: np.ndarray):
+    """Weights ``nu (k,)`` with ``Y^T nu = 0``, ``sum nu = 1`` and the largest ``min nu`` (positive),
+    or None when the origin is not interior to ``CH(Y)``. Solved as ``nu = t + s`` (``s >= 0``),
+    ``w + 1`` equality rows and no inequality row."""
+    k, d = Y.shape
+    A_eq = np.vstack([np.hstack([Y.T, Y.sum(axis=0)[:, None]]), np.r_[np.ones(k), float(k)][None]])
+    res = linprog(np.r_[np.zeros(k), -1.0], A_eq=A_eq, b_eq=np.r_[np.zeros(d), 1.0],
+                  bounds=[(0, None)] * k + [(0, 1.0)], method="highs")
+    if res.status != 0 or res.x[k] <= 0:
+        return None
+    nu = np.clip(res.x[:k], 0.0, None) + res.x[k]
+    return nu / nu.sum()
+
+
 def _surely_full(Y: np.ndarray, depth: float) -> bool:
     """True when the origin is provably farther than ``1000 * depth`` inside ``CH(Y)`` (``Y (k, d)``
     spanning ``R^d``), so that Qhull would find every facet offset below ``-depth``: the cone is full.
@@ -370,14 +384,9 @@ def _surely_full(Y: np.ndarray, depth: float) -> bool:
     k, d = Y.shape
     if k <= d:
         return False
-    A_eq = np.vstack([np.hstack([Y.T, np.zeros((d, 1))]), np.r_[np.ones(k), 0.0][None]])
-    A_ub = sp.hstack([-sp.eye(k), sp.csr_matrix(np.ones((k, 1)))], format="csr")
-    res = linprog(np.r_[np.zeros(k), -1.0], A_ub=A_ub, b_ub=np.zeros(k), A_eq=A_eq, b_eq=np.r_[np.zeros(d), 1.0],
-                  bounds=[(0, None)] * k + [(None, 1.0)], method="highs")
-    if res.status != 0 or -res.fun <= 0:
+    nu = _origin_weights(Y)
+    if nu is None:
         return False
-    nu = np.clip(res.x[:k], 0.0, None)
-    nu = nu / nu.sum()
     rho = float(np.linalg.norm(Y.T @ nu))
     sigma = float(np.linalg.svd(Y, compute_uv=False).min())
     return float(nu.min()) * sigma / np.sqrt(k) - rho > 1e3 * depth
@@ -675,12 +684,9 @@ class _HullGauge:
         k, w = self.V.shape
         self.t0 = 0.0
         if k > w and np.linalg.matrix_rank(self.V) == w:
-            A_eq = np.vstack([np.hstack([self.V.T, np.zeros((w, 1))]), np.r_[np.ones(k), 0.0][None]])
-            A_ub = sp.hstack([-sp.eye(k), sp.csr_matrix(np.ones((k, 1)))], format="csr")
-            res = linprog(np.r_[np.zeros(k), -1.0], A_ub=A_ub, b_ub=np.zeros(k), A_eq=A_eq,
-                          b_eq=np.r_[np.zeros(w), 1.0], bounds=[(0, None)] * k + [(None, 1.0)], method="highs")
-            if res.status == 0:
-                self.t0 = float(-res.fun)
+            nu = _origin_weights(self.V)
+            if nu is not None:
+                self.t0 = float(nu.min())
         self.usable = self.t0 > 0
         self.accept_below = 1.0 - max(_GAUGE_MARGIN, _GAUGE_DEPTH_FACTOR * tol / self.t0) if self.usable else -1.0
 
