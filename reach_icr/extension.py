@@ -634,7 +634,7 @@ class _PaperRegion:
             out |= inside & maybe
         rest = np.flatnonzero(maybe & ~out)
         if len(rest) and hull and self.gauge is None:
-            self.gauge = _HullGauge(V, self.tol)
+            self.gauge = _HullGauge(V, self.tol, self.directions[-defaults.EXT_REJECT_DIRECTIONS :])
         if len(rest) and hull and self.gauge.usable:
             acc, undecided = self.gauge.decide(Wc[rest])
             out[rest] = acc
@@ -654,6 +654,9 @@ _GAUGE_POOL = 64
 _GAUGE_CHUNK = 128
 #: Candidates of a wave solved first, whose bases are tried on the others before their LPs.
 _GAUGE_PROBES = 8
+#: Above this many points of ``V`` the gauge LPs are tried first on the points of ``V`` extreme in
+#: the random rejection directions (a sub-problem whose solutions are full-problem certificates).
+_GAUGE_SUB_ABOVE = 200
 
 
 class _HullGauge:
@@ -676,8 +679,13 @@ class _HullGauge:
     its basis and checked (``lam, mu >= 0``, residual), so the LP's tolerance never decides.
     """
 
-    def __init__(self, V: np.ndarray, tol: float):
+    def __init__(self, V: np.ndarray, tol: float, directions=None):
         self.V = np.asarray(V, float)
+        self.sub = None  # for a large V: its points extreme in the given directions
+        if directions is not None and len(self.V) > _GAUGE_SUB_ABOVE:
+            ext = np.unique((self.V @ directions.T).argmax(axis=0))
+            if len(ext) < len(self.V) // 2:
+                self.sub = ext
         self.tol = tol
         self.pool: list = []
         self._keys: set = set()
@@ -727,11 +735,15 @@ class _HullGauge:
         self._keys.add(key)
         self.pool.append((li, mi))
 
-    def _solve(self, Wc: np.ndarray, need: np.ndarray, g: np.ndarray, reject: np.ndarray) -> None:
+    def _solve(self, Wc: np.ndarray, need: np.ndarray, g: np.ndarray, reject: np.ndarray, sub=None) -> None:
         """Gauge LPs of candidates ``need`` (block-diagonal HiGHS solves): sets ``reject``, adds the
-        optimal bases to the pool and lowers ``g`` to the value re-solved from each basis."""
+        optimal bases to the pool and lowers ``g`` to the value re-solved from each basis.
+
+        With ``sub`` (indices into ``V``) only those columns are used: every solution is still a
+        feasible point of the full problem (a valid certificate), but no candidate is rejected."""
         m, w = Wc.shape[1], Wc.shape[2]
-        k = len(self.V)
+        V = self.V if sub is None else self.V[sub]
+        k = len(V)
         rhs = np.zeros(w + 1)
         rhs[w] = 1.0
         for s0 in range(0, len(need), _GAUGE_CHUNK):
@@ -739,18 +751,20 @@ class _HullGauge:
             R = len(idx)
             blk = np.zeros((R, w + 1, m + k))
             blk[:, :w, :m] = np.transpose(Wc[idx], (0, 2, 1))
-            blk[:, :w, m:] = self.V.T
+            blk[:, :w, m:] = V.T
             blk[:, w, :m] = 1.0
             res = linprog(np.tile(np.r_[np.zeros(m), np.ones(k)], R), A_eq=sp.block_diag(list(blk), format="csr"),
                           b_eq=np.tile(np.r_[np.zeros(w), 1.0], R), bounds=(0, None), method="highs")
             if res.status != 0:  # left to the reference LP
                 continue
             x = np.asarray(res.x, float).reshape(R, m + k)
-            reject[idx] = x[:, m:].sum(axis=1) >= 1.0 + _GAUGE_MARGIN
+            if sub is None:
+                reject[idx] = x[:, m:].sum(axis=1) >= 1.0 + _GAUGE_MARGIN
             supp = x > 0
             n_s = supp.sum(axis=1)
+            col_of = np.r_[np.arange(m), m + (np.arange(k) if sub is None else sub)]  # columns of the full problem
             for t in np.flatnonzero(n_s <= w + 1):
-                cols = np.flatnonzero(supp[t])
+                cols = col_of[np.flatnonzero(supp[t])]
                 self._add(cols[cols < m], cols[cols >= m] - m)
             sq = np.flatnonzero(n_s == w + 1)  # square bases: one batched solve, then checked
             if len(sq):
@@ -766,7 +780,7 @@ class _HullGauge:
                 gv = np.where(cols >= m, y, 0.0).sum(axis=1)
                 g[idx[sq[ok]]] = np.minimum(g[idx[sq[ok]]], gv[ok])
             for t in np.flatnonzero(n_s < w + 1):  # degenerate optimal vertices (rare)
-                cols = np.flatnonzero(supp[t])
+                cols = col_of[np.flatnonzero(supp[t])]
                 li, mi = cols[cols < m], cols[cols >= m] - m
                 g[idx[t]] = min(g[idx[t]], self._certify(Wc[idx[t] : idx[t] + 1], [(li, mi)])[0])
 
@@ -783,10 +797,48 @@ class _HullGauge:
             need = np.setdiff1d(need, probe)
             g[need] = np.minimum(g[need], self._certify(Wc[need], self.pool[n_pool:][::-1]))
             need = need[g[need] > self.accept_below]
+        if self.sub is not None and len(need):  # few columns first: certificates only
+            self._solve(Wc, need, g, reject, self.sub)
+            need = need[g[need] > self.accept_below]
         self._solve(Wc, need, g, reject)
         accept = g <= self.accept_below
         reject &= ~accept
+        band = np.flatnonzero(~accept & ~reject & (g < 1.0 - 1e-6))
+        if len(band):  # inside, close to the boundary: the reference LP's own margin, computed directly
+            accept[band] = self._depth(Wc[band]) >= _GAUGE_DEPTH_FACTOR * self.tol
         return accept, ~accept & ~reject
+
+    def _depth(self, Wc: np.ndarray) -> np.ndarray:
+        """Per candidate: ``max t`` with ``W^T lam + V^T mu = 0``, ``sum lam = sum mu = 1``,
+        ``mu >= t`` (the reference LP's margin without its slack), as ``mu = t + s``, ``s >= 0``
+        (``w + 2`` rows per candidate); 0 where the solve or the residual check fails. Only for
+        candidates inside ``-CH(V)`` (the batch is feasible)."""
+        B, m, w = Wc.shape
+        k = len(self.V)
+        out = np.zeros(B)
+        nv = m + k + 1
+        for s0 in range(0, B, _GAUGE_CHUNK):
+            part = Wc[s0 : s0 + _GAUGE_CHUNK]
+            R = len(part)
+            blk = np.zeros((R, w + 2, nv))
+            blk[:, :w, :m] = np.transpose(part, (0, 2, 1))
+            blk[:, :w, m : m + k] = self.V.T
+            blk[:, :w, m + k] = self.V.sum(axis=0)
+            blk[:, w, :m] = 1.0
+            blk[:, w + 1, m : m + k] = 1.0
+            blk[:, w + 1, m + k] = float(k)
+            c = np.zeros(nv)
+            c[m + k] = -1.0
+            bnd = np.array([[0.0, np.inf]] * (m + k) + [[0.0, 1.0]])
+            res = linprog(np.tile(c, R), A_eq=sp.block_diag(list(blk), format="csr"),
+                          b_eq=np.tile(np.r_[np.zeros(w), 1.0, 1.0], R), bounds=np.tile(bnd, (R, 1)), method="highs")
+            if res.status != 0:
+                continue
+            x = np.clip(np.asarray(res.x, float).reshape(R, nv), 0.0, None)
+            rhs = np.r_[np.zeros(w), 1.0, 1.0]
+            resid = np.abs(np.einsum("bij,bj->bi", blk, x) - rhs).max(axis=1)
+            out[s0 : s0 + R] = np.where(resid <= 1e-9, x[:, m + k], 0.0)
+        return out
 
 
 def _lp_relint(Wc: np.ndarray, V: np.ndarray, hull: bool, tol: float, chunk: int = 256) -> np.ndarray:
