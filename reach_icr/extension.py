@@ -17,7 +17,8 @@ span), *degenerate* (the points span a subspace: the cone is computed in that su
 membership means "in the span and inside there") or *proper*. Before two regions' sets are
 combined, each set is reduced to the generators of its own cone (the points on its facets through
 the origin, or the hull vertices of a full cone), and the cones of the ``comb`` sets are cached by
-the set of regions they combine, so a cone shared by several facets is built once.
+the set of regions they combine, so a cone shared by several facets is built once. A cone of
+several regions that an LP proves full skips Qhull (only its kind is used, :func:`_surely_full`).
 
 Interpretations, each with its reason:
 
@@ -69,7 +70,11 @@ Interpretations, each with its reason:
    the exact ``CH(M'_i)``, so the search region is, if anything, smaller. Reason: the exact 6D hull
    of ``M'_i`` is out of reach (805 wrenches of one bottle region: 102 282 facets, 5.6 s). The
    combination test is a V-representation LP, with an exact quick rejection first (a direction
-   ``u`` with ``h_p(u) + h_V(u) < 0`` separates ``CH(W_p)`` from ``-CH(V)``).
+   ``u`` with ``h_p(u) + h_V(u) < 0`` separates ``CH(W_p)`` from ``-CH(V)``). When ``V`` is
+   full-dimensional with the origin inside, the LP's answer is obtained faster and identically
+   away from the boundary through the gauge of ``CH(V)`` (:class:`_HullGauge`: exact re-solved
+   basis certificates shared between neighbouring points, small LPs for the rest, the reference
+   LP only within ``_GAUGE_MARGIN`` of the boundary).
 10. **The quality level.** The paper's test only aims at force closure; ``alpha`` enters through
    the shifted planes of Eq. 1. Under ``criterion='quality'`` the result is audited against
    ``alpha * Q0``, under ``'fc'`` against ``Q > 0``. Neither is guaranteed: audit it.
