@@ -174,3 +174,24 @@ GS_QHULL_FROM_FINGERS: int = 4
 GS_SEED_DIRECTION_LEVELS: dict = {2: -1, 3: 3, 4: 3}
 #: Optimal search, per finger count: also evaluate the lines through the grasp for witnesses.
 GS_SEED_LINES: dict = {2: True, 3: False, 4: False}
+
+# --- paper extension: performance settings (reach_icr.extension; results do not depend on them
+#     except EXT_GAUGE_MARGIN / EXT_GAUGE_DEPTH_FACTOR, which only route near-boundary cases to the
+#     reference LP) ------------------------------------------------------------------------
+#: Entries of the (candidates, wrenches, directions) block of the quick rejection evaluated at once.
+EXT_REJECT_CHUNK: int = 200_000
+#: Entries of the (points, wrenches, planes) block of Eq. 1 evaluated at once.
+EXT_M_SET_CHUNK: int = 4_000_000
+#: Hull-case decisions of :class:`_HullGauge` keep this relative distance from the boundary
+#: (gauge ``1``); closer candidates go to the reference LP :func:`_lp_relint`.
+EXT_GAUGE_MARGIN: float = 1e-4
+#: Certificates are accepted at ``t >= _GAUGE_DEPTH_FACTOR * tol`` (the reference LP's ``t > tol``).
+EXT_GAUGE_DEPTH_FACTOR: float = 100.0
+#: Bases of earlier solutions tried per candidate, and blocks per HiGHS solve.
+EXT_GAUGE_POOL: int = 64
+EXT_GAUGE_CHUNK: int = 128
+#: Candidates of a wave solved first, whose bases are tried on the others before their LPs.
+EXT_GAUGE_PROBES: int = 8
+#: Above this many points of ``V`` the gauge LPs are tried first on the points of ``V`` extreme in
+#: the random rejection directions (a sub-problem whose solutions are full-problem certificates).
+EXT_GAUGE_SUB_ABOVE: int = 200

@@ -543,9 +543,9 @@ def _m_set(W_reg: np.ndarray, fp: _FingerPlanes, r: float):
 
 
 #: Entries of the (candidates, wrenches, directions) block of the quick rejection evaluated at once.
-_REJECT_CHUNK = 200_000
+_REJECT_CHUNK = defaults.EXT_REJECT_CHUNK
 #: Entries of the (points, wrenches, planes) block of Eq. 1 evaluated at once.
-_M_SET_CHUNK = 4_000_000
+_M_SET_CHUNK = defaults.EXT_M_SET_CHUNK
 
 
 def _cached_cone(cache: dict, key: frozenset, gens, tol) -> _Cone:
@@ -651,17 +651,17 @@ class _PaperRegion:
 
 #: Hull-case decisions of :class:`_HullGauge` keep this relative distance from the boundary
 #: (gauge ``1``); closer candidates go to the reference LP :func:`_lp_relint`.
-_GAUGE_MARGIN = 1e-4
+_GAUGE_MARGIN = defaults.EXT_GAUGE_MARGIN
 #: Certificates are accepted at ``t >= _GAUGE_DEPTH_FACTOR * tol`` (the reference LP's ``t > tol``).
-_GAUGE_DEPTH_FACTOR = 100.0
+_GAUGE_DEPTH_FACTOR = defaults.EXT_GAUGE_DEPTH_FACTOR
 #: Bases of earlier solutions tried per candidate, and blocks per HiGHS solve.
-_GAUGE_POOL = 64
-_GAUGE_CHUNK = 128
+_GAUGE_POOL = defaults.EXT_GAUGE_POOL
+_GAUGE_CHUNK = defaults.EXT_GAUGE_CHUNK
 #: Candidates of a wave solved first, whose bases are tried on the others before their LPs.
-_GAUGE_PROBES = 8
+_GAUGE_PROBES = defaults.EXT_GAUGE_PROBES
 #: Above this many points of ``V`` the gauge LPs are tried first on the points of ``V`` extreme in
 #: the random rejection directions (a sub-problem whose solutions are full-problem certificates).
-_GAUGE_SUB_ABOVE = 200
+_GAUGE_SUB_ABOVE = defaults.EXT_GAUGE_SUB_ABOVE
 
 
 class _HullGauge:
