@@ -156,7 +156,6 @@ def cmd_icr(args) -> int:
 
         ext = extend_icr(res, method=args.extend)
         e = ext.to_dict()
-        e["method"] = args.extend
         print(
             f"extended ({args.extend}): region sizes {list(ext.sizes)}, volume {ext.volume}, "
             f"{ext.timing_s.get('extension', float('nan')) * 1e3:.2f} ms"
@@ -181,20 +180,9 @@ def _audit_line(label, a) -> str:
 
 
 def cmd_bench(args) -> int:
-    name = args.bench
-    if name in ("icr", "soundness", "plan", "db"):
-        import importlib
+    import importlib
 
-        return importlib.import_module(f".bench.{name}", __package__).run(args)
-    if name == "table1":
-        from .bench.table1 import cli_table1
-
-        return cli_table1(args)
-    if name == "table2":
-        from .bench.table2 import run
-
-        return run(args)
-    raise InvalidParameterError(f"unknown benchmark '{name}'")  # pragma: no cover
+    return importlib.import_module(f".bench.{args.bench}", __package__).run(args)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -224,24 +212,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write results as JSON")
     p.set_defaults(func=cmd_icr)
 
-    try:
-        from . import cli_optimal
+    from . import cli_db, cli_optimal, cli_plan
 
-        cli_optimal.add_parser(sub)
-    except ImportError:  # pragma: no cover - module not present in this build
-        pass
-    try:
-        from . import cli_plan
-
-        cli_plan.add_parser(sub)
-    except ImportError:  # pragma: no cover
-        pass
-    try:
-        from . import cli_db
-
-        cli_db.add_parser(sub)
-    except ImportError:  # pragma: no cover
-        pass
+    cli_optimal.add_parser(sub)
+    cli_plan.add_parser(sub)
+    cli_db.add_parser(sub)
 
     p = sub.add_parser("bench", help="benchmarks that print tables")
     bsub = p.add_subparsers(dest="bench", required=True, parser_class=_Parser)

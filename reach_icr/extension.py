@@ -148,7 +148,7 @@ from scipy.spatial import ConvexHull, QhullError
 from . import defaults
 from .closure import grasp_quality
 from .errors import InvalidParameterError, UncertifiedRegionsError
-from .regions import Audit, ICRResult, audit_regions, gather_neighbors
+from .regions import Audit, ICRResult, _pair_certificates, audit_regions, gather_neighbors
 
 __all__ = ["ExtensionResult", "extend_icr"]
 
@@ -236,26 +236,8 @@ def _convex_feasible(S: np.ndarray, fp: _FingerPlanes, r: float, cand_b, cand_v)
     wrenches with ``sum_j lam_j S[b, j, k] >= r`` for every ``k`` of the group? Pairs of wrenches
     in closed form, the rest by one block-diagonal HiGHS LP whose solution is re-checked."""
     m = S.shape[1]
-    lens = np.array([len(fp.v_lists[v]) for v in cand_v])
-    Kmax = int(lens.max())
-    cols = np.zeros((len(cand_v), Kmax), np.int64)
-    valid = np.arange(Kmax)[None, :] < lens[:, None]
-    for v in np.unique(cand_v):
-        sel = cand_v == v
-        cols[sel, : lens[sel][0]] = fp.v_lists[v]
-    G = np.take_along_axis(S[cand_b], cols[:, None, :], axis=2) - r  # (P, m, Kmax)
-    G = np.where(valid[:, None, :], G, 1.0)
-    out = np.zeros(len(cand_b), bool)
-    if m >= 2:
-        iu, ju = np.triu_indices(m, 1)
-        g1, g2 = G[:, iu, :], G[:, ju, :]
-        d = g1 - g2  # theta*g1 + (1-theta)*g2 >= 0  <=>  theta*d >= -g2
-        with np.errstate(divide="ignore", invalid="ignore"):
-            bound = -g2 / d
-        lo = np.maximum(np.where(d > 0, bound, -np.inf).max(axis=2), 0.0)
-        hi = np.minimum(np.where(d < 0, bound, np.inf).min(axis=2), 1.0)
-        flat_ok = np.where(d == 0, g2 >= 0, True).all(axis=2)
-        out = ((lo <= hi) & flat_ok).any(axis=1)
+    out, G, valid = _pair_certificates(S, fp, r, cand_b, cand_v)  # shared with the convex test
+    lens = valid.sum(axis=1)
     rest = np.flatnonzero(~out)
     if len(rest) == 0 or m <= 2:
         return out

@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import importlib
 
+#: Benchmark modules; each exposes ``add_parser(subparsers)`` and ``run(args)``.
+BENCHMARKS = ("icr", "soundness", "table1", "table2", "plan", "db")
+
 
 def add_bench_parsers(subparsers) -> None:
     """Register every benchmark module that exposes ``add_parser(subparsers)``."""
-    for name in ("icr", "soundness", "table1", "table2", "plan", "db"):
-        try:
-            mod = importlib.import_module(f"{__name__}.{name}")
-        except ImportError:  # a benchmark whose feature is not built yet
-            continue
-        if hasattr(mod, "add_parser"):
-            mod.add_parser(subparsers)
+    for name in BENCHMARKS:
+        importlib.import_module(f"{__name__}.{name}").add_parser(subparsers)

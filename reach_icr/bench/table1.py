@@ -259,3 +259,6 @@ def cli_table1(args) -> int:
         Path(args.markdown).write_text(md)
     print(md)
     return 0
+
+
+run = cli_table1  # the ``reach-icr bench`` entry point shared by every benchmark module
