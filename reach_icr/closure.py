@@ -22,7 +22,59 @@ from scipy.spatial import ConvexHull, QhullError
 
 from . import defaults
 
-__all__ = ["GraspHull", "grasp_hull", "grasp_quality", "lp_force_closure", "qualities"]
+__all__ = ["GraspHull", "convex_hull", "grasp_hull", "grasp_quality", "lp_force_closure", "qualities"]
+
+
+def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
+    """Qhull convex hull, computed without facet merging when that is provably correct.
+
+    Qhull's default in 5D and more (``Qx``, exact pre-merges) costs 2-3x the unmerged build
+    (``Q0``) on grasp wrench sets (6D, 54-72 points: 7.3 -> 2.2 ms, 16 -> 4.4 ms). The unmerged
+    output is accepted only if it passes a check that makes it the hull: every point lies
+    within ``tol * scale`` below every facet plane (so each facet supports the set), every
+    ridge has a facet on both sides (a closed simplicial (d-1)-cycle made of supporting facets
+    is the whole hull boundary), and every listed vertex is an extreme point (so ``vertices``
+    matches the merged build, which never lists points inside a face). Otherwise, or when Qhull
+    reports a precision error (coplanar wrenches, e.g. points of one box face), the default
+    merged build is returned.
+
+    Raises:
+        QhullError: the default build fails too (degenerate input).
+    """
+    pts = np.asarray(points, dtype=float)
+    if pts.shape[1] >= 5:
+        try:
+            hull = ConvexHull(pts, qhull_options="Q0")
+        except QhullError:
+            hull = None
+        if hull is not None and hull.neighbors.size and hull.neighbors.min() >= 0:
+            scale = max(float(np.abs(pts).max()), 1.0)
+            eq = hull.equations
+            if float((pts @ eq[:, :-1].T + eq[:, -1]).max()) <= tol * scale and _vertices_extreme(pts, hull, tol):
+                return hull
+    return ConvexHull(pts)
+
+
+def _vertices_extreme(pts: np.ndarray, hull: ConvexHull, tol: float) -> bool:
+    """Every listed vertex of an unmerged hull is an extreme point, with margin ``tol * scale``.
+
+    For vertex ``v`` the sum ``u`` of its facets' normals lies inside its normal cone when
+    ``v`` is extreme, so ``v`` is then the unique maximizer of ``u . x`` over the points; a
+    listed but non-extreme point (inside a face, which the unmerged build can report as a
+    vertex) ties with that face's vertices."""
+    eq = hull.equations
+    n, d = pts.shape
+    inc = np.zeros((n, len(eq)))
+    inc[hull.simplices.ravel(), np.repeat(np.arange(len(eq)), d)] = 1.0
+    verts = np.asarray(hull.vertices)
+    U = inc[verts] @ eq[:, :d]
+    U /= np.linalg.norm(U, axis=1, keepdims=True)
+    vals = U @ pts.T
+    rows = np.arange(len(verts))
+    own = vals[rows, verts].copy()
+    vals[rows, verts] = -np.inf
+    scale = max(float(np.abs(pts).max()), 1.0)
+    return bool((own - vals.max(axis=1)).min() > tol * scale)
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,7 +154,7 @@ def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> G
     if rank < w:
         return _empty(wr, own, f"wrenches span only {rank} of {w} wrench dimensions (too few or degenerate contacts)")
     try:
-        hull = ConvexHull(wr)
+        hull = convex_hull(wr, facet_tol)
     except QhullError as exc:
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else "Qhull failed"
         return _empty(wr, own, f"degenerate wrench set: {msg}")
@@ -127,7 +179,7 @@ def grasp_quality(wrenches) -> float:
     if k < w + 1 or not np.all(np.isfinite(wr)):
         return 0.0
     try:
-        hull = ConvexHull(wr)
+        hull = convex_hull(wr)
     except QhullError:
         return 0.0
     return float(-hull.equations[:, -1].max())

@@ -146,7 +146,7 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 
 from . import defaults
-from .closure import grasp_quality
+from .closure import convex_hull, grasp_quality
 from .errors import InvalidParameterError, UncertifiedRegionsError
 from .regions import Audit, ICRResult, _pair_certificates, audit_regions, gather_neighbors
 
@@ -329,7 +329,7 @@ def _cone(points: np.ndarray, tol: float = defaults.EXT_CONE_TOL, vertices: bool
         return _Cone("full", B, np.zeros((0, d)), X, tol)
     P = np.vstack([Y, np.zeros((1, d))])
     try:
-        hull = ConvexHull(P)
+        hull = convex_hull(P)
     except QhullError:
         hull = ConvexHull(P, qhull_options="QJ")
     eq = hull.equations
@@ -401,7 +401,7 @@ def _pointed_cone(X, Y, B, dvec, tol) -> _Cone:
     Q = _complement(dvec[None])  # (d-1, d)
     Z = (Y / (Y @ dvec)[:, None]) @ Q.T
     try:
-        h = ConvexHull(Z)
+        h = convex_hull(Z)
     except QhullError:
         h = ConvexHull(Z, qhull_options="QJ")
     N = h.equations[:, : d - 1] @ Q + h.equations[:, d - 1 :] * dvec[None]
@@ -426,7 +426,7 @@ def _hull(points: np.ndarray, tol: float) -> _Hull:
         y = Y[:, 0]
         return _Hull(B, np.array([[1.0], [-1.0]]), np.array([y.max(), -y.min()]))
     try:
-        h = ConvexHull(Y)
+        h = convex_hull(Y)
     except QhullError:
         h = ConvexHull(Y, qhull_options="QJ")
     return _Hull(B, h.equations[:, :d], -h.equations[:, d])

@@ -82,3 +82,41 @@ def test_random_grasp_is_reproducible_and_force_closure():
     b = regions.random_grasp(ws, 4, seed=7)
     assert np.array_equal(a, b)
     assert closure.grasp_quality(ws.of(a)) > 0
+
+
+def _planes(eq):
+    return {tuple(r) for r in np.round(eq, 7)}
+
+
+@pytest.mark.parametrize("name, mu, n_fingers", [("parallelepiped", 0.2, 3), ("parallelepiped", 0.2, 4),
+                                                 ("bottle", 0.6, 4)])
+def test_unmerged_hull_matches_qhull_default(name, mu, n_fingers):
+    """The verified unmerged build has the default build's vertices and facet planes."""
+    from scipy.spatial import ConvexHull
+
+    ws = primitive_wrenches(objects.get_object(name), mu=mu, n_edges=6, n_layers=3)
+    for k in range(12):
+        W = ws.of(regions.random_grasp(ws, n_fingers, seed=k))
+        fast, ref = closure.convex_hull(W), ConvexHull(W)
+        assert np.array_equal(np.sort(fast.vertices), np.sort(ref.vertices))
+        assert _planes(fast.equations) == _planes(ref.equations)
+
+
+def test_unmerged_hull_never_lists_a_point_inside_a_face():
+    """On the box, the unmerged build can list non-extreme wrenches as vertices; the check
+    catches it and the result matches the default build."""
+    from scipy.spatial import ConvexHull
+
+    ws = primitive_wrenches(objects.parallelepiped(), mu=0.2, n_edges=6, n_layers=3)
+    trapped = 0
+    for k in range(12):
+        W = ws.of(regions.random_grasp(ws, 4, seed=k))
+        try:
+            unmerged = ConvexHull(W, qhull_options="Q0")
+        except Exception:
+            continue
+        ref = ConvexHull(W)
+        if len(unmerged.vertices) > len(ref.vertices):
+            trapped += 1
+            assert np.array_equal(np.sort(closure.convex_hull(W).vertices), np.sort(ref.vertices))
+    assert trapped >= 1  # seed 10 is one such grasp
