@@ -1,13 +1,15 @@
 """``reach-icr bench table2``: Table II of the seed paper (ICR extension on 3D objects).
 
 Per cell (object x fingers): seeded random force-closure initial grasps; the initial ICRs per
-inclusion test (``reach_icr.defaults.TESTS``) and the extended ICRs per method. The ``paper``
-extension starts from the ``paper`` initial regions (as in the paper), the ``certified`` one from
-the ``convex`` initial regions (the largest sound ones; it refuses unsound input). Reported:
-mean volume, median time (``timing_s['icr']`` for the initial, ``timing_s['extension']`` for
-the extension), the ratio of mean volumes to the matching initial, and the audit (fraction of
-sampled placements that are force closure and that reach ``alpha * Q0``), beside the paper's
-figures. Progress goes to stderr.
+inclusion test (``reach_icr.defaults.TESTS``) and the extended ICRs per (method, start) in
+:data:`EXTENDED_ROWS`: the ``paper`` extension from the ``paper`` initial regions (as in the
+paper) and from the sound ``vertex`` ones, the ``certified`` one from the ``convex`` initial
+regions (the largest sound ones; it refuses unsound input). Reported: mean volume, median time
+(``timing_s['icr']`` for the initial, split into the grasp's hull and the growth;
+``timing_s['extension']`` for the extension), the ratio of mean volumes to the matching initial,
+and the audit (fraction of sampled placements that are force closure and that reach
+``alpha * Q0``), beside the paper's figures; then, per cell, the certified volume as a fraction
+of the paper extension's (the issue's 90% goal). Progress goes to stderr.
 """
 
 from __future__ import annotations
@@ -30,8 +32,12 @@ PAPER_TABLE2 = {
     ("bottle", 4): dict(zip(_KEYS, (7891.56, 0.04, 14204.8, 1.81))),
 }
 
-#: Which initial regions each extension method starts from.
-START_TEST = {"paper": "paper", "certified": "convex"}
+#: Extended rows: (method, initial test it starts from).
+EXTENDED_ROWS = (("paper", "paper"), ("paper", "vertex"), ("certified", "convex"))
+
+
+def _ext_key(method: str, start: str) -> str:
+    return f"extended/{method} (from {start})"
 
 
 def run_table2(
@@ -75,19 +81,21 @@ def run_table2(
         ws = primitive_wrenches(get_object(name), mu=mu, n_edges=edges, n_layers=layers)
         for nf in fingers:
             grasps = [random_grasp(ws, nf, seed=seed + k) for k in range(trials)]
+            ext_rows = [(m, t) for m, t in EXTENDED_ROWS if m in methods]
             rows = {f"initial/{t}": _acc() for t in tests}
-            rows.update({f"extended/{m}": _acc() for m in methods})
+            rows.update({_ext_key(m, t): _acc() for m, t in ext_rows})
             for k, g in enumerate(grasps):
                 init = {}
                 for t in tests:
                     res = compute_icr(ws, g, alpha=alpha, test=t)
                     init[t] = res
                     _add(rows[f"initial/{t}"], res.volume, res.timing_s["icr"],
-                         res.audit(audit_samples, seed + k) if audit_samples else None)
-                for m in methods:
-                    base = init.get(START_TEST[m]) or compute_icr(ws, g, alpha=alpha, test=START_TEST[m])
+                         res.audit(audit_samples, seed + k) if audit_samples else None,
+                         parts=(res.timing_s["hull"], res.timing_s["growth"]))
+                for m, t in ext_rows:
+                    base = init.get(t) or compute_icr(ws, g, alpha=alpha, test=t)
                     ext = extend_icr(base, method=m)
-                    _add(rows[f"extended/{m}"], ext.volume, ext.timing_s["extension"],
+                    _add(rows[_ext_key(m, t)], ext.volume, ext.timing_s["extension"],
                          ext.audit(audit_samples, seed + k) if audit_samples else None,
                          ratio=ext.volume / max(base.volume, 1))
                 if progress:
@@ -98,10 +106,10 @@ def run_table2(
             cell = {"object": name, "n_points": ws.obj.n_points, "mu": mu, "fingers": nf, "trials": trials,
                     "rows": {key: _summary(a) for key, a in rows.items()},
                     "paper": PAPER_TABLE2.get((name, nf))}
-            for m in methods:
-                r = cell["rows"][f"extended/{m}"]
-                r["start_test"] = START_TEST[m]
-                ini = cell["rows"].get(f"initial/{START_TEST[m]}")
+            for m, t in ext_rows:
+                r = cell["rows"][_ext_key(m, t)]
+                r["method"], r["start_test"] = m, t
+                ini = cell["rows"].get(f"initial/{t}")
                 r["ratio_of_means"] = r["mean_volume"] / ini["mean_volume"] if ini and ini["mean_volume"] else None
             cells.append(cell)
             if progress:  # each cell as soon as it is done (long runs keep partial results)
@@ -112,12 +120,15 @@ def run_table2(
 
 
 def _acc() -> dict:
-    return {"volume": [], "time": [], "fc": [], "q": [], "ratio": []}
+    return {"volume": [], "time": [], "fc": [], "q": [], "ratio": [], "hull": [], "growth": []}
 
 
-def _add(a, volume, t, audit, ratio=None):
+def _add(a, volume, t, audit, ratio=None, parts=None):
     a["volume"].append(float(volume))
     a["time"].append(float(t))
+    if parts is not None:
+        a["hull"].append(float(parts[0]))
+        a["growth"].append(float(parts[1]))
     if audit is not None:
         a["fc"].append(audit.fc_fraction)
         a["q"].append(audit.quality_fraction)
@@ -136,6 +147,8 @@ def _summary(a) -> dict:
         "audit_quality": mean(a["q"]),
         "audit_all_sound": (bool(np.all(np.array(a["q"]) == 1.0)) if a["q"] else None),
         "median_ratio": float(np.median(a["ratio"])) if a["ratio"] else None,
+        "median_hull_s": float(np.median(a["hull"])) if a["hull"] else None,
+        "median_growth_s": float(np.median(a["growth"])) if a["growth"] else None,
     }
 
 
@@ -150,29 +163,39 @@ def format_markdown(out: dict) -> str:
         f"{out['edges']} edges x {out['layers']} layers, audit {out['audit_samples']} sampled placements per result.",
         "",
         "| object | fingers | ICRs | mean volume | ratio to initial (of means / median) | median time [s] "
-        "| audit FC | audit Q >= aQ0 | paper volume | paper time [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| of which hull / growth [s] | audit FC | audit Q >= aQ0 | paper volume | paper time [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
+    goal = []
     for c in out["cells"]:
         p = c["paper"] or {}
         for key, r in c["rows"].items():
             ext = key.startswith("extended/")
             ratio = "-"
+            parts = "-"
             if ext:
                 ratio = f"x{_f(r.get('ratio_of_means'), '{:.2f}')} / x{_f(r.get('median_ratio'), '{:.2f}')}"
-                label = f"{key} (from {r.get('start_test')})"
-            else:
-                label = key
+            elif r.get("median_hull_s") is not None:
+                parts = f"{r['median_hull_s']:.4f} / {r['median_growth_s']:.4f}"
+            label = key
             pv = p.get("extended_volume" if ext else "initial_volume")
             pt = p.get("extended_s" if ext else "initial_s")
-            show_paper = key in ("extended/paper", "initial/paper")
+            show_paper = key in (_ext_key("paper", "paper"), "initial/paper")
             obj = f"{c['object']} ({c['n_points']} pts, mu {c['mu']})"
             audit = f"{_f(r['audit_fc'], '{:.1%}')} | {_f(r['audit_quality'], '{:.1%}')}"
             lines.append(
                 f"| {obj} | {c['fingers']} | {label} | {_f(r['mean_volume'])} | {ratio} "
-                f"| {_f(r['median_s'], '{:.4f}')} | {audit} "
+                f"| {_f(r['median_s'], '{:.4f}')} | {parts} | {audit} "
                 f"| {_f(pv) if show_paper else ''} | {_f(pt) if show_paper else ''} |"
             )
+        cert, pap = c["rows"].get(_ext_key("certified", "convex")), c["rows"].get(_ext_key("paper", "paper"))
+        if cert and pap and pap["mean_volume"]:
+            goal.append(f"| {c['object']} | {c['fingers']} | {cert['mean_volume'] / pap['mean_volume']:.2%} "
+                        f"| {_f(cert['audit_quality'], '{:.1%}')} | {_f(pap['audit_quality'], '{:.1%}')} |")
+    if goal:
+        lines += ["", "Certified extension against the paper's (goal: >= 90% of its mean volume at 100% soundness):",
+                  "", "| object | fingers | certified / paper mean volume | certified audit Q >= aQ0 "
+                  "| paper audit Q >= aQ0 |", "|---|---|---|---|---|", *goal]
     return "\n".join(lines) + "\n"
 
 
