@@ -122,7 +122,18 @@ cone makes ``K`` cones of ``K`` generators); vertex cones in 6D have more, so in
 only hands cones off. Under ``criterion='fc'`` the same
 construction runs with ``r = EXT_FC_MARGIN * Q0`` (any ``r > 0`` proves force closure).
 
-**Exact phase (small products, e.g. planar objects).** After the cone phase the region set is
+**Planar objects: the grasp-space box (default there).** On a 2D contour the regions of every
+variant below are cyclic intervals containing the initial ones, so every certified result is a
+valid box of the grasp space containing the initial box. The largest such box is computed
+exactly by :func:`~reach_icr.grasp_space.optimal_icr` with ``contains=`` the initial regions
+(branch and bound over boxes, each proposed box decided in direction space with certified cone
+bounds and exact Qhull cells; see :mod:`reach_icr.grasp_space`), so on planar objects with 2 to 4
+fingers and no candidate mask the certified extension *is* that box (``details['variant'] =
+'grasp_space'``): no other sound box containing the initial regions is larger. Its proof is the
+box check's: every direction of wrench space has an axis whose whole interval covers it, which is
+the worst-case formula ``min_u max_i min_{p in R_i} h_p(u) >= r`` of ``shared/design/soundness.md``.
+
+**Exact phase (small products).** After the cone phase the region set is
 sound. A frontier point ``p`` may then join ``R_i`` when *every* new placement (``p`` with each
 combination of the other current regions) has ``Q >= r``, computed with Qhull: that is an
 exhaustive proof for the enlarged set (the old placements were sound, the new ones are all
@@ -1079,8 +1090,24 @@ def _exact_phase(W, obj, inside, mask, r, limit, n_dirs, max_tests, budget_s=np.
     return added, tested
 
 
+def _extend_grasp_space(icr, criterion, t0):
+    """Planar objects: the largest valid grasp-space box containing the initial regions."""
+    from .grasp_space import optimal_icr
+
+    opt = optimal_icr(icr.wrench_set, icr.grasp, alpha=icr.alpha, criterion=criterion, contains=icr.regions)
+    t1 = time.perf_counter()
+    regions = tuple(np.sort(r).astype(np.int64) for r in opt.regions)
+    timing = {"cones": 0.0, "exact": t1 - t0, "extension": t1 - t0}
+    details = {
+        "r": opt.threshold, "n_cones": 0, "handoffs": 0, "splits": 0, "tests_run": 0, "exact_added": 0,
+        "exact_tests": int(opt.cells_evaluated), "exact_used": True, "variant": "grasp_space",
+        "cones_tested": int(opt.cones_tested),
+    }
+    return regions, timing, details
+
+
 def _extend_certified(icr, mask, criterion, tol, rounds, max_depth, max_cones, convex, exact, exact_limit,
-                      exact_max_tests, n_dirs):
+                      exact_max_tests, n_dirs, grasp_space="auto"):
     ws, obj = icr.wrench_set, icr.wrench_set.obj
     n, N = len(icr.grasp), obj.n_points
     W = ws.wrenches
@@ -1094,6 +1121,10 @@ def _extend_certified(icr, mask, criterion, tol, rounds, max_depth, max_cones, c
             "certified extension can contain them; compute them with test='vertex' or 'convex'")
     for i, reg in enumerate(icr.regions):  # certified by the initial test's proof (vertex cover)
         inside[i][reg] = True
+    if grasp_space == "auto":
+        grasp_space = obj.dim == 2 and mask is None and 2 <= n <= 4
+    if grasp_space:
+        return _extend_grasp_space(icr, criterion, t0)
     if convex == "auto":
         convex = W.shape[2] <= 3
     rejected = [np.zeros(N, bool) for _ in range(n)]
@@ -1209,6 +1240,7 @@ def extend_icr(
     exact_limit: int = defaults.EXT_EXACT_LIMIT,
     exact_max_tests: int = defaults.EXT_EXACT_MAX_TESTS,
     n_dirs: int = defaults.EXT_DIRECTIONS,
+    grasp_space="auto",
 ) -> ExtensionResult:
     """Extend independent contact regions beyond the initial ones.
 
@@ -1230,6 +1262,10 @@ def extend_icr(
         exact_limit: largest product of the other regions checked per candidate in that phase.
         exact_max_tests: cap on candidates checked exhaustively.
         n_dirs: directions sampled for the quick rejection of the exact phase.
+        grasp_space: ``certified``: on a planar object, return the largest valid grasp-space
+            box containing the initial regions (exact, :func:`~reach_icr.grasp_space.optimal_icr`),
+            ``True``, ``False`` (cone and exhaustive phases instead) or ``'auto'`` (planar object,
+            2 to 4 fingers, no candidate mask).
 
     Returns:
         An :class:`ExtensionResult`.
@@ -1244,7 +1280,7 @@ def extend_icr(
     else:
         regions, timing, details = _extend_certified(
             icr, mask, criterion, tol, int(rounds), int(max_depth), int(max_cones), convex, exact,
-            int(exact_limit), int(exact_max_tests), int(n_dirs))
+            int(exact_limit), int(exact_max_tests), int(n_dirs), grasp_space)
     regions = tuple(np.union1d(a, b).astype(np.int64) for a, b in zip(regions, icr.regions))
     threshold = icr.threshold if criterion == "quality" else 0.0
     return ExtensionResult(method, criterion, regions, icr, float(threshold), timing, details)

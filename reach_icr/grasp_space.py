@@ -75,7 +75,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from . import defaults
 from .closure import grasp_quality
-from .errors import InvalidParameterError, NotForceClosureError
+from .errors import InvalidParameterError, NotForceClosureError, UncertifiedRegionsError
 from .wrenches import WrenchSet
 
 __all__ = [
@@ -785,6 +785,7 @@ def optimal_icr(
     criterion: str = "quality",
     seed_levels: int | None = None,
     lines: bool | None = None,
+    contains=None,
 ) -> OptimalICR:
     """Optimal ICRs of a 2D contour: the largest valid grasp-space box around ``grasp``.
 
@@ -798,6 +799,10 @@ def optimal_icr(
             ``SEED_DIRECTION_LEVELS[p]``).
         lines: also start from the witnesses of the invalid cells on the ``p`` lines through
             the grasp (default ``SEED_LINES[p]``).
+        contains: optional ``p`` index arrays, each a cyclic interval containing its finger's
+            initial point (e.g. initial ICRs): only boxes containing them are searched, so the
+            result is the largest valid box that extends them (used by the certified
+            extension). A constraint's axis that cannot keep its interval is dropped from it.
 
     Returns:
         An :class:`OptimalICR`.
@@ -818,9 +823,12 @@ def optimal_icr(
     if lines:
         dirs.append(_line_witnesses(space, g))
     dirs = np.concatenate(dirs) if dirs else np.zeros((0, 3))
+    lo = None if contains is None else _interval_extents(contains, g, N)
     cons = space.runs(dirs, g) if len(dirs) else np.zeros((0, p, 2), np.int64)
-    search = _BoxSearch(np.full((p, 2), N - 1, np.int64), N, cons)
+    search = _BoxSearch(np.full((p, 2), N - 1, np.int64), N, _keep_extents(cons, lo))
     best_vol, best_box = 1, np.zeros((p, 2), np.int64)  # the seed cell alone is valid
+    if lo is not None:  # every box proposed contains ``lo``; the first valid one is the answer
+        best_vol, best_box = int(np.prod(np.minimum(lo.sum(axis=1) + 1, N), dtype=np.int64)) - 1, None
     iterations = cones = 0
     t_search = t_check = 0.0
     while True:
@@ -841,8 +849,12 @@ def optimal_icr(
             best_vol, best_box = vol, box
             break
         ts = time.perf_counter()
-        search.add(space.runs(chk.witnesses, g))
+        search.add(_keep_extents(space.runs(chk.witnesses, g), lo))
         t_search += time.perf_counter() - ts
+    if best_box is None:
+        raise UncertifiedRegionsError(
+            "the given regions are not a valid box of the grasp space (some placement has Q below the "
+            "threshold); extend regions of a sound inclusion test (vertex or convex)")
     intervals = tuple(cyclic_interval(g[i], best_box[i, 0], best_box[i, 1], N) for i in range(p))
     sides = np.array([len(iv) for iv in intervals], np.int64)
     t1 = time.perf_counter()
@@ -854,6 +866,40 @@ def optimal_icr(
                   "check": t_check},
         iterations=iterations, cones_tested=cones,
     )
+
+
+def _interval_extents(contains, g: np.ndarray, N: int) -> np.ndarray:
+    """``(p, 2)`` reaches ``(a_i, b_i)`` of cyclic intervals containing the seeds; whole-contour
+    intervals are ``(0, N - 1)``."""
+    if len(contains) != len(g):
+        raise InvalidParameterError(f"contains needs {len(g)} regions, got {len(contains)}")
+    out = np.zeros((len(g), 2), np.int64)
+    for i, (reg, s) in enumerate(zip(contains, g)):
+        inside = np.zeros(N, bool)
+        inside[np.asarray(reg, np.int64) % N] = True
+        if not inside[s]:
+            raise InvalidParameterError(f"region {i} does not contain its finger's point {int(s)}")
+        k = int(inside.sum())
+        if k == N:
+            out[i] = (0, N - 1)
+            continue
+        fwd, bwd = inside[(s + np.arange(N)) % N], inside[(s - np.arange(N)) % N]
+        b, a = int(np.argmin(fwd)) - 1, int(np.argmin(bwd)) - 1
+        if a + b + 1 != k:
+            raise InvalidParameterError(f"region {i} is not one cyclic interval of the contour")
+        out[i] = (a, b)
+    return out
+
+
+def _keep_extents(cons: np.ndarray, lo) -> np.ndarray:
+    """Constraints restricted to boxes containing the reaches ``lo``: an axis whose run is
+    shorter than ``lo`` on either side cannot cover the constraint's direction."""
+    if lo is None or not len(cons):
+        return cons
+    short = (cons[:, :, 0] < lo[None, :, 0]) | (cons[:, :, 1] < lo[None, :, 1])
+    out = cons.copy()
+    out[short] = -1
+    return out
 
 
 def _dominated(flat_a: np.ndarray, flat_b: np.ndarray) -> np.ndarray:

@@ -120,11 +120,13 @@ def test_result_shape(planar):
 @pytest.mark.parametrize("name", ["ellipse", "polar"])
 @pytest.mark.parametrize("fingers", [2, 3])
 @pytest.mark.parametrize("criterion", ["quality", "fc"])
-def test_certified_planar_exhaustive(planar, name, fingers, criterion):
+@pytest.mark.parametrize("grasp_space", [True, False], ids=["box", "cones"])
+def test_certified_planar_exhaustive(planar, name, fingers, criterion, grasp_space):
     ws = planar[name]
     for seed in range(3):
         icr = compute_icr(ws, random_grasp(ws, fingers, seed=seed), test="convex")
-        ext = extend_icr(icr, method="certified", criterion=criterion)
+        ext = extend_icr(icr, method="certified", criterion=criterion, grasp_space=grasp_space)
+        assert ext.details["variant"] == "grasp_space" if grasp_space else ext.details["variant"] != "grasp_space"
         assert _contains(ext, icr)
         assert ext.volume >= icr.volume
         a = ext.audit(exhaustive_limit=20000)
@@ -142,6 +144,19 @@ def test_certified_planar_four_fingers(planar, name):
     assert _contains(ext, icr) and ext.volume >= icr.volume
     a = ext.audit(samples=1500, seed=1)
     assert a.sound, a.counterexamples
+
+
+@pytest.mark.parametrize("fingers", [3, 4])
+def test_certified_planar_box_dominates_cone_variant(planar, fingers):
+    """On a contour every certified result is a valid box containing the initial one, so the
+    grasp-space variant (the largest such box) is at least as large as the cone/exhaustive one."""
+    ws = planar["polar"]
+    for seed in range(3):
+        icr = compute_icr(ws, random_grasp(ws, fingers, seed=seed), test="vertex")
+        box_ext = extend_icr(icr, method="certified")
+        cone_ext = extend_icr(icr, method="certified", grasp_space=False)
+        assert box_ext.volume >= cone_ext.volume
+        assert _contains(box_ext, icr) and box_ext.audit(samples=400, seed=seed).sound
 
 
 def test_certified_grows_in_2d(planar):

@@ -47,16 +47,18 @@ def _intervals_containing(s, N):
     return out
 
 
-def _brute_best(valid, seed):
-    """Largest all-valid box containing seed: enumerate the first p-1 axes' intervals, take
-    the longest run around the seed on the last axis."""
+def _brute_best(valid, seed, contains=None):
+    """Largest all-valid box containing seed (and the intervals ``contains``): enumerate the
+    first p-1 axes' intervals, take the longest run around the seed on the last axis."""
     p, N = valid.ndim, valid.shape[0]
     ivs = [_intervals_containing(int(s), N) for s in seed[:-1]]
+    if contains is not None:
+        ivs = [[iv for iv in a if set(np.asarray(c).tolist()) <= set(iv.tolist())] for a, c in zip(ivs, contains)]
     best = 0
 
     def last_axis_best(line):
         s = int(seed[-1])
-        if not line[s]:
+        if not line[s] or (contains is not None and not line[np.asarray(contains[-1])].all()):
             return 0
         if line.all():
             return N
@@ -370,3 +372,37 @@ def test_four_fingers_benchmark_box_is_valid_and_maximal():
             assert chk.valid is False
             assert not _qhull_valid(ws, chk.failing[None], res.threshold, "quality")[0]
             assert all(np.isin(chk.failing[j], regs[j]) for j in range(4))
+
+
+@pytest.mark.parametrize("obj,p", [(ellipse(20), 2), (polar(24), 2), (polar(12), 3), (ellipse(12), 3)],
+                         ids=["ellipse20-2", "polar24-2", "polar12-3", "ellipse12-3"])
+def test_box_containing_given_regions_brute_force(obj, p):
+    """``contains=``: the largest valid box that contains the initial ICRs, against brute force."""
+    from reach_icr.regions import compute_icr
+
+    ws = _ws(obj)
+    for k in range(3):
+        g = random_grasp(ws, p, seed=20 + k)
+        init = compute_icr(ws, g, alpha=0.5, test="vertex")
+        res = optimal_icr(ws, g, alpha=0.5, contains=init.regions)
+        valid = _dense_valid(ws, p, res.threshold, "quality")
+        assert res.volume == _brute_best(valid, g, contains=init.regions)
+        assert all(set(a.tolist()) <= set(b.tolist()) for a, b in zip(init.regions, res.regions))
+        assert valid[tuple(box_cells(res.regions).T)].all()
+        assert res.volume <= optimal_icr(ws, g, alpha=0.5).volume
+
+
+def test_box_containing_rejects_bad_regions():
+    ws = _ws(ellipse(20))
+    g = random_grasp(ws, 2, seed=1)
+    with pytest.raises(InvalidParameterError, match="interval"):
+        optimal_icr(ws, g, contains=[np.array([g[0]]), np.array([g[1], (g[1] + 5) % 20])])
+    with pytest.raises(InvalidParameterError, match="does not contain"):
+        optimal_icr(ws, g, contains=[np.array([(g[0] + 1) % 20]), np.array([g[1]])])
+    from reach_icr.errors import UncertifiedRegionsError
+
+    whole = [np.arange(20), np.array([g[1]])]  # finger 0 anywhere: not a valid box here
+    q = np.array([grasp_quality(ws.of([x, g[1]])) for x in range(20)])
+    assert (q < 0.5 * grasp_quality(ws.of(g))).any()
+    with pytest.raises(UncertifiedRegionsError, match="not a valid box"):
+        optimal_icr(ws, g, alpha=0.5, contains=whole)
