@@ -1097,7 +1097,7 @@ def _extend_grasp_space(icr, criterion, t0):
     opt = optimal_icr(icr.wrench_set, icr.grasp, alpha=icr.alpha, criterion=criterion, contains=icr.regions)
     t1 = time.perf_counter()
     regions = tuple(np.sort(r).astype(np.int64) for r in opt.regions)
-    timing = {"cones": 0.0, "exact": t1 - t0, "extension": t1 - t0}
+    timing = {"grasp_space": t1 - t0, "extension": t1 - t0}
     details = {
         "r": opt.threshold, "n_cones": 0, "handoffs": 0, "splits": 0, "tests_run": 0, "exact_added": 0,
         "exact_tests": int(opt.cells_evaluated), "exact_used": True, "variant": "grasp_space",
