@@ -243,3 +243,22 @@ def test_certified_planar_many(planar):
                 for crit in ("quality", "fc"):
                     ext = extend_icr(icr, method="certified", criterion=crit)
                     assert ext.audit(samples=2000, seed=seed, exhaustive_limit=5000).sound
+
+
+def test_table2_bench_smoke():
+    """``bench table2`` on one box grasp: every row present, extensions contain their start,
+    certified audits at 100%, the goal table is printed."""
+    from reach_icr.bench.table2 import run_table2
+
+    out, md = run_table2(trials=1, seed=3, objects=(("parallelepiped", 0.2),), fingers=(3,), audit_samples=20,
+                         progress=None)
+    rows = out["cells"][0]["rows"]
+    assert set(rows) == {"initial/paper", "initial/vertex", "initial/convex", "extended/paper (from paper)",
+                         "extended/paper (from vertex)", "extended/certified (from convex)"}
+    for key, r in rows.items():
+        if key.startswith("extended/"):
+            assert r["median_ratio"] >= 1.0
+        else:
+            assert r["median_hull_s"] + r["median_growth_s"] <= r["median_s"] * (1 + 1e-9)
+    assert rows["extended/certified (from convex)"]["audit_quality"] == 1.0
+    assert "goal: >= 90%" in md and "| parallelepiped | 3 |" in md
