@@ -195,3 +195,9 @@ EXT_GAUGE_PROBES: int = 8
 #: Above this many points of ``V`` the gauge LPs are tried first on the points of ``V`` extreme in
 #: the random rejection directions (a sub-problem whose solutions are full-problem certificates).
 EXT_GAUGE_SUB_ABOVE: int = 200
+#: Batched simplex of the hull-case gauge (checked certificates and dual bounds; candidates it
+#: leaves open go to the basis certificates and HiGHS): pivot cap, candidates per tableau batch,
+#: and the cost of the artificial start columns.
+EXT_SIMPLEX_MAX_ITER: int = 60
+EXT_SIMPLEX_CHUNK: int = 256
+EXT_SIMPLEX_BIG_M: float = 1e3

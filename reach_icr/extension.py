@@ -774,6 +774,19 @@ class _HullGauge:
     def decide(self, Wc: np.ndarray):
         """``(accepted (B,), undecided (B,))`` for candidates ``Wc (B, m, w)``."""
         B = Wc.shape[0]
+        accept = np.zeros(B, bool)
+        undecided = np.zeros(B, bool)
+        g, lb = _gauge_simplex(Wc, self.V)  # batched simplex: checked certificates, most candidates
+        accept[:] = g <= self.accept_below
+        reject = lb >= 1.0 + _GAUGE_MARGIN
+        rest = np.flatnonzero(~accept & ~reject)
+        if len(rest):
+            accept[rest], undecided[rest] = self._decide_lp(Wc[rest])
+        return accept, undecided
+
+    def _decide_lp(self, Wc: np.ndarray):
+        """:meth:`decide` with basis certificates and HiGHS LPs (candidates the simplex left open)."""
+        B = Wc.shape[0]
         g = self._certify(Wc, self.pool[::-1][:_GAUGE_POOL])
         reject = np.zeros(B, bool)
         need = np.flatnonzero(g > self.accept_below)
@@ -826,6 +839,96 @@ class _HullGauge:
             resid = np.abs(np.einsum("bij,bj->bi", blk, x) - rhs).max(axis=1)
             out[s0 : s0 + R] = np.where(resid <= 1e-9, x[:, m + k], 0.0)
         return out
+
+
+def _gauge_simplex(Wc: np.ndarray, V: np.ndarray, max_iter: int = defaults.EXT_SIMPLEX_MAX_ITER,
+                   chunk: int = defaults.EXT_SIMPLEX_CHUNK):
+    """Bounds on the gauge ``g_p = min {sum mu : W_p^T lam + V^T mu = 0, sum lam = 1, lam, mu >= 0}``
+    of each candidate ``Wc[b] (m, w)``, by a batched dense primal simplex (one ``(w+1)``-row
+    tableau per candidate, big-M start from artificial columns, Dantzig pricing, at most
+    ``max_iter`` pivots).
+
+    Returns ``(g (B,), lb (B,))``, both rigorous whatever the pivots did:
+
+    * ``g``: ``sum mu`` of the final basis re-solved and checked (``lam, mu >= 0`` after clearing
+      degenerate values above ``-1e-14``; the equations' residual without the artificial columns
+      ``<= 1e-11``, as in :meth:`_HullGauge._certify`), so ``g_p <= g``; ``inf`` where it fails.
+    * ``lb``: the weak-duality bound ``-h_p(y) / h_V(y)`` of the final dual ``y`` (for every
+      feasible point ``0 = y . (W^T lam + V^T mu)`` gives ``-h_p(y) <= h_V(y) sum mu``), so
+      ``g_p >= lb``; ``-inf`` where ``h_V(y) <= 0``.
+    """
+    B, m, w = Wc.shape
+    k = len(V)
+    g = np.full(B, np.inf)
+    lb = np.full(B, -np.inf)
+    if B == 0 or k == 0:
+        return g, lb
+    nr, big = w + 1, defaults.EXT_SIMPLEX_BIG_M
+    nc = m + k + nr
+    c = np.r_[np.zeros(m), np.ones(k), np.full(nr, big)]
+    b = np.zeros(nr)
+    b[w] = 1.0
+    eye = np.eye(nr)
+    for s0 in range(0, B, chunk):
+        part = Wc[s0 : s0 + chunk]
+        R = len(part)
+        A = np.zeros((R, nr, nc))
+        A[:, :w, :m] = np.transpose(part, (0, 2, 1))
+        A[:, w, :m] = 1.0
+        A[:, :w, m : m + k] = V.T
+        A[:, :, m + k :] = eye
+        basis = np.tile(np.arange(m + k, nc), (R, 1))
+        Binv = np.tile(eye, (R, 1, 1))
+        xB = np.tile(b, (R, 1))
+        act = np.arange(R)
+        for _ in range(max_iter):
+            if len(act) == 0:
+                break
+            Bi = Binv[act]
+            pi = np.matmul(c[basis[act]][:, None, :], Bi)  # (a, 1, nr)
+            red = c[None] - np.matmul(pi, A[act])[:, 0]  # reduced costs (a, nc)
+            q = red.argmin(axis=1)
+            ar = np.arange(len(act))
+            moving = red[ar, q] < -1e-10
+            act, q, Bi = act[moving], q[moving], Bi[moving]
+            if len(act) == 0:
+                break
+            ar = np.arange(len(act))
+            d = np.matmul(Bi, A[act, :, q][..., None])[..., 0]  # entering column in the basis
+            xb = xB[act]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(d > 1e-9, xb / d, np.inf)
+            lr = ratio.argmin(axis=1)
+            theta = ratio[ar, lr]
+            ok = np.isfinite(theta)  # the objective is bounded below: unbounded rays are round-off
+            act, q, Bi, d, xb, lr, theta, ar = act[ok], q[ok], Bi[ok], d[ok], xb[ok], lr[ok], theta[ok], ar[: ok.sum()]
+            xb = xb - theta[:, None] * d
+            xb[ar, lr] = theta
+            rowp = Bi[ar, lr] / d[ar, lr][:, None]  # eta update of the basis inverse
+            Bi = Bi - d[:, :, None] * rowp[:, None, :]
+            Bi[ar, lr] = rowp
+            Binv[act], xB[act] = Bi, xb
+            basis[act, lr] = q
+        Bm = np.take_along_axis(A, basis[:, None, :], axis=2)  # (R, nr, nr), re-solved from scratch
+        try:
+            x = np.linalg.solve(Bm, np.broadcast_to(b, (R, nr))[..., None])[..., 0]
+            pi = np.linalg.solve(np.transpose(Bm, (0, 2, 1)), c[basis][..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            P = np.linalg.pinv(Bm)
+            x = np.einsum("bij,j->bi", P, b)
+            pi = np.einsum("bi,bij->bj", c[basis], P)
+        real = basis < m + k
+        with np.errstate(invalid="ignore"):
+            xr = np.where(real & (x < 0) & (x >= -1e-14), 0.0, x)
+            xr = np.where(real, xr, 0.0)
+            resid = np.abs(np.einsum("bij,bj->bi", Bm, xr) - b).max(axis=1)
+            valid = np.isfinite(xr).all(axis=1) & (xr >= 0).all(axis=1) & (resid <= 1e-11)
+            g[s0 : s0 + R] = np.where(valid, np.where(basis >= m, xr, 0.0).sum(axis=1), np.inf)
+            y = pi[:, :w]
+            hp = np.matmul(part, y[..., None])[..., 0].max(axis=1)
+            hV = (y @ V.T).max(axis=1)
+            lb[s0 : s0 + R] = np.where(np.isfinite(y).all(axis=1) & (hV > 0), -hp / np.where(hV > 0, hV, 1.0), -np.inf)
+    return g, lb
 
 
 def _lp_relint(Wc: np.ndarray, V: np.ndarray, hull: bool, tol: float, chunk: int = 256) -> np.ndarray:
