@@ -499,10 +499,8 @@ def _frontier(obj, inside: np.ndarray, excluded: np.ndarray) -> np.ndarray:
 
 # ---------------------------------------------------------------------------------------------
 # paper method
-def _m_set(W_reg: np.ndarray, fp: _FingerPlanes, r: float):
-    """Eq. 1 with the documented fallbacks: ``(M (k, w), level)``."""
-    if len(W_reg) == 0:
-        return np.zeros((0, W_reg.shape[-1])), 3
+def _m_masks(W_reg: np.ndarray, fp: _FingerPlanes, r: float):
+    """Per wrench of ``W_reg (P, m, w)``: ``(level 1, level 2)`` membership of Eq. 1, ``(P, m)`` bool each."""
     P, m, _ = W_reg.shape
     lvl1 = np.zeros((P, m), bool)
     lvl2 = np.zeros((P, m), bool)
@@ -517,11 +515,40 @@ def _m_set(W_reg: np.ndarray, fp: _FingerPlanes, r: float):
         if n_groups:
             fails = (~passes).reshape(-1, passes.shape[2]).astype(np.float32) @ inc  # exact small counts
             lvl2[s0 : s0 + step] = (fails == 0).any(axis=1).reshape(-1, m)
+    return lvl1, lvl2
+
+
+def _m_set(W_reg: np.ndarray, fp: _FingerPlanes, r: float, masks=None):
+    """Eq. 1 with the documented fallbacks: ``(M (k, w), level)``. ``masks``: the
+    :func:`_m_masks` of ``W_reg`` when already known (they are per wrench)."""
+    if len(W_reg) == 0:
+        return np.zeros((0, W_reg.shape[-1])), 3
+    lvl1, lvl2 = _m_masks(W_reg, fp, r) if masks is None else masks
     if lvl1.any():
         return W_reg[lvl1], 1
     if lvl2.any():
         return W_reg[lvl2], 2
     return W_reg.reshape(-1, W_reg.shape[-1]), 3
+
+
+class _MasksByPoint:
+    """:func:`_m_masks` of one finger, computed once per surface point (a grown region only
+    evaluates its new points)."""
+
+    def __init__(self, W: np.ndarray, fp: _FingerPlanes, r: float):
+        self.W, self.fp, self.r = W, fp, r
+        N, m, _ = W.shape
+        self.known = np.zeros(N, bool)
+        self.lvl1 = np.zeros((N, m), bool)
+        self.lvl2 = np.zeros((N, m), bool)
+
+    def m_set(self, pts: np.ndarray):
+        """:func:`_m_set` of the points ``pts`` (sorted indices)."""
+        new = pts[~self.known[pts]]
+        if len(new):
+            self.lvl1[new], self.lvl2[new] = _m_masks(self.W[new], self.fp, self.r)
+            self.known[new] = True
+        return _m_set(self.W[pts], self.fp, self.r, (self.lvl1[pts], self.lvl2[pts]))
 
 
 #: Entries of the (candidates, wrenches, directions) block of the quick rejection evaluated at once.
@@ -530,23 +557,34 @@ _REJECT_CHUNK = defaults.EXT_REJECT_CHUNK
 _M_SET_CHUNK = defaults.EXT_M_SET_CHUNK
 
 
-def _cached_cone(cache: dict, key: frozenset, gens, tol) -> _Cone:
+def _memo_cone(memo: dict, points: np.ndarray, tol: float, vertices: bool = True) -> _Cone:
+    """:func:`_cone`, built once per distinct input (the same array bytes give the same cone)."""
+    X = np.ascontiguousarray(points, dtype=float)
+    key = (X.shape, X.tobytes(), float(tol), bool(vertices))
+    if key not in memo:
+        memo[key] = _cone(X, tol, vertices)
+    return memo[key]
+
+
+def _cached_cone(cache: dict, key: frozenset, gens, tol, memo=None) -> _Cone:
     """``CC(union of M_j, j in key)``, built once per set of regions (``cache`` is cleared when
-    some ``M_j`` changes)."""
+    some ``M_j`` changes) and, with ``memo``, once per distinct input array."""
     if key not in cache:  # only a single region's cone needs its generators (full cones too)
-        cache[key] = _cone(np.vstack([gens[j] for j in sorted(key)]), tol, vertices=len(key) == 1)
+        X = np.vstack([gens[j] for j in sorted(key)])
+        vertices = len(key) == 1
+        cache[key] = _cone(X, tol, vertices) if memo is None else _memo_cone(memo, X, tol, vertices)
     return cache[key]
 
 
 class _PaperRegion:
     """Search region of one finger: E_i, D_i (comb cones) or CH(M'_i), and its inclusion test."""
 
-    def __init__(self, i, n, gens, cone_cache, tol, directions):
+    def __init__(self, i, n, gens, cone_cache, tol, directions, memo=None):
         self.tol = tol
         others = [j for j in range(n) if j != i]
         Mp = np.vstack([gens[j] for j in others])
         owner = np.concatenate([np.full(len(gens[j]), j) for j in others])
-        self.E = _cached_cone(cone_cache, frozenset(others), gens, tol)
+        self.E = _cached_cone(cone_cache, frozenset(others), gens, tol, memo)
         self.D = []
         self.H = None
         self.Mp = _unique_rows(Mp, tol)
@@ -575,7 +613,7 @@ class _PaperRegion:
             combs = {frozenset(owner[on[:, f]].tolist()) for f in range(on.shape[1])}
             for cset in sorted(combs, key=sorted):
                 if cset:
-                    self.D.append(_cached_cone(cone_cache, cset, gens, tol))
+                    self.D.append(_cached_cone(cone_cache, cset, gens, tol, memo))
         self.n_comb = len(self.D)
 
     def _in_D(self, X):
@@ -599,6 +637,23 @@ class _PaperRegion:
         # no discard region: a convex combination of the wrenches inside S (relative interior)
         V = self.E.gens if self.case == "cone" else self.Mp
         hull = self.case == "hull"
+        if hull and self.gauge is None:
+            self.gauge = _HullGauge(V, self.tol, self.directions[-defaults.EXT_REJECT_DIRECTIONS :])
+        if not (hull and self.gauge.usable):
+            return self._test_combination(Wc, V, hull)
+        # the gauge decides most candidates outright (batched simplex); a decided candidate gets
+        # the answer every later stage would give (an accepted one has g_p < 1, so no direction
+        # separates it and the LPs accept it; a rejected one has g_p > 1, so no inner point and no
+        # LP accepts it), so only the open ones run through them
+        out, reject = self.gauge.quick(Wc)
+        rest = np.flatnonzero(~out & ~reject)
+        if len(rest):
+            out[rest] = self._test_combination(Wc[rest], V, hull)
+        return out
+
+    def _test_combination(self, Wc: np.ndarray, V: np.ndarray, hull: bool) -> np.ndarray:
+        """Interpretation 4: exact quick rejection and acceptance, then the gauge and the LPs."""
+        B, m, w = Wc.shape
         out = np.zeros(B, bool)
         # exact quick rejection: a direction u separating CH(W_p) from -S (h_p(u) + h_V(u) < 0)
         U = self.directions
@@ -620,8 +675,6 @@ class _PaperRegion:
                 inside &= False
             out |= inside & maybe
         rest = np.flatnonzero(maybe & ~out)
-        if len(rest) and hull and self.gauge is None:
-            self.gauge = _HullGauge(V, self.tol, self.directions[-defaults.EXT_REJECT_DIRECTIONS :])
         if len(rest) and hull and self.gauge.usable:
             acc, undecided = self.gauge.decide(Wc[rest])
             out[rest] = acc
@@ -771,21 +824,17 @@ class _HullGauge:
                 li, mi = cols[cols < m], cols[cols >= m] - m
                 g[idx[t]] = min(g[idx[t]], self._certify(Wc[idx[t] : idx[t] + 1], [(li, mi)])[0])
 
+    def quick(self, Wc: np.ndarray):
+        """``(accepted (B,), rejected (B,))`` for candidates ``Wc (B, m, w)`` from the batched
+        simplex :func:`_gauge_simplex`: accepted when a checked certificate has ``g <=``
+        the acceptance level, rejected when the dual bound is ``>= 1 + _GAUGE_MARGIN`` (the same
+        levels as :meth:`decide`); neither for the rest."""
+        g, lb = _gauge_simplex(Wc, self.V)
+        accept = g <= self.accept_below
+        return accept, ~accept & (lb >= 1.0 + _GAUGE_MARGIN)
+
     def decide(self, Wc: np.ndarray):
         """``(accepted (B,), undecided (B,))`` for candidates ``Wc (B, m, w)``."""
-        B = Wc.shape[0]
-        accept = np.zeros(B, bool)
-        undecided = np.zeros(B, bool)
-        g, lb = _gauge_simplex(Wc, self.V)  # batched simplex: checked certificates, most candidates
-        accept[:] = g <= self.accept_below
-        reject = lb >= 1.0 + _GAUGE_MARGIN
-        rest = np.flatnonzero(~accept & ~reject)
-        if len(rest):
-            accept[rest], undecided[rest] = self._decide_lp(Wc[rest])
-        return accept, undecided
-
-    def _decide_lp(self, Wc: np.ndarray):
-        """:meth:`decide` with basis certificates and HiGHS LPs (candidates the simplex left open)."""
         B = Wc.shape[0]
         g = self._certify(Wc, self.pool[::-1][:_GAUGE_POOL])
         reject = np.zeros(B, bool)
@@ -885,23 +934,27 @@ def _gauge_simplex(Wc: np.ndarray, V: np.ndarray, max_iter: int = defaults.EXT_S
             if len(act) == 0:
                 break
             Bi = Binv[act]
-            pi = np.matmul(c[basis[act]][:, None, :], Bi)  # (a, 1, nr)
-            red = c[None] - np.matmul(pi, A[act])[:, 0]  # reduced costs (a, nc)
+            pi = np.matmul(c[basis[act]][:, None, :], Bi)[:, 0]  # duals (a, nr)
+            red = np.empty((len(act), nc))  # reduced costs: lam, mu, artificial columns
+            red[:, :m] = -np.matmul(part[act], pi[:, :w, None])[..., 0] - pi[:, w : w + 1]
+            red[:, m : m + k] = 1.0 - pi[:, :w] @ V.T
+            red[:, m + k :] = big - pi
             q = red.argmin(axis=1)
-            ar = np.arange(len(act))
-            moving = red[ar, q] < -1e-10
+            moving = red[np.arange(len(act)), q] < -1e-10
             act, q, Bi = act[moving], q[moving], Bi[moving]
             if len(act) == 0:
                 break
-            ar = np.arange(len(act))
             d = np.matmul(Bi, A[act, :, q][..., None])[..., 0]  # entering column in the basis
             xb = xB[act]
             with np.errstate(divide="ignore", invalid="ignore"):
                 ratio = np.where(d > 1e-9, xb / d, np.inf)
             lr = ratio.argmin(axis=1)
+            ar = np.arange(len(act))
             theta = ratio[ar, lr]
             ok = np.isfinite(theta)  # the objective is bounded below: unbounded rays are round-off
-            act, q, Bi, d, xb, lr, theta, ar = act[ok], q[ok], Bi[ok], d[ok], xb[ok], lr[ok], theta[ok], ar[: ok.sum()]
+            if not ok.all():
+                act, q, Bi, d, xb, lr, theta = act[ok], q[ok], Bi[ok], d[ok], xb[ok], lr[ok], theta[ok]
+                ar = np.arange(len(act))
             xb = xb - theta[:, None] * d
             xb[ar, lr] = theta
             rowp = Bi[ar, lr] / d[ar, lr][:, None]  # eta update of the basis inverse
@@ -997,10 +1050,12 @@ def _extend_paper(icr, mask, tol, update_m=True):
         inside[i][reg] = True
     levels, gens = [], []
     cone_cache: dict = {}
+    memo: dict = {}  # cones by input array: equal inputs (a region whose M_i did not change) built once
+    msets = [_MasksByPoint(W, planes[i], r) for i in range(n)]
     for i in range(n):
-        M, lvl = _m_set(W[icr.regions[i]], planes[i], r)
+        M, lvl = msets[i].m_set(np.asarray(icr.regions[i], np.int64))
         levels.append(lvl)
-        cone_cache[frozenset([i])] = c = _cone(M, tol) if len(M) else None
+        cone_cache[frozenset([i])] = c = _memo_cone(memo, M, tol) if len(M) else None
         gens.append(c.gens if c is not None else M)
     t1 = time.perf_counter()
     order = sorted(range(n), key=lambda j: (len(icr.regions[j]), j))
@@ -1011,7 +1066,7 @@ def _extend_paper(icr, mask, tol, update_m=True):
     excluded_all = np.zeros(N, bool) if mask is None else None
     for step, i in enumerate(order):
         tc = time.perf_counter()
-        region = _PaperRegion(i, n, gens, cone_cache, tol, dirs)
+        region = _PaperRegion(i, n, gens, cone_cache, tol, dirs, memo)
         t_cones += time.perf_counter() - tc
         cases[i], n_comb[i] = region.case, region.n_comb
         excluded = excluded_all if mask is None else ~mask[i]
@@ -1029,9 +1084,9 @@ def _extend_paper(icr, mask, tol, update_m=True):
             frontier = nb[~marked[nb]]
         if update_m and grown and step < n - 1:  # M_i of the region as it stands, for the later fingers
             tc = time.perf_counter()
-            M, lvl = _m_set(W[np.flatnonzero(inside[i])], planes[i], r)
+            M, lvl = msets[i].m_set(np.flatnonzero(inside[i]))
             levels[i] = lvl
-            c = _cone(M, tol) if len(M) else None
+            c = _memo_cone(memo, M, tol) if len(M) else None
             gens[i] = c.gens if c is not None else M
             cone_cache = {k: v for k, v in cone_cache.items() if i not in k}
             cone_cache[frozenset([i])] = c
