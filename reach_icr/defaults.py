@@ -182,6 +182,8 @@ GS_SEED_LINES: dict = {2: True, 3: False, 4: False}
 EXT_REJECT_CHUNK: int = 200_000
 #: Entries of the (points, wrenches, planes) block of Eq. 1 evaluated at once.
 EXT_M_SET_CHUNK: int = 4_000_000
+#: Facets of a cone tested against every row first (then 4x more per round, on the rows still inside).
+EXT_CONTAINS_FIRST: int = 64
 #: Hull-case decisions of :class:`_HullGauge` keep this relative distance from the boundary
 #: (gauge ``1``); closer candidates go to the reference LP :func:`_lp_relint`.
 EXT_GAUGE_MARGIN: float = 1e-4

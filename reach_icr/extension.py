@@ -276,10 +276,24 @@ class _Cone:
         inspan = np.linalg.norm(X - Y @ self.basis, axis=1) <= self.tol * np.maximum(nx, 1.0)
         if self.kind == "full":
             return inspan & (nx > self.tol) if strict else inspan
-        d = Y @ self.normals.T
-        lim = self.tol * np.maximum(nx, 1e-300)[:, None]
-        ok = (d < -lim).all(axis=1) if strict else (d <= lim).all(axis=1)
-        return inspan & ok
+        lim = self.tol * np.maximum(nx, 1e-300)
+        alive = inspan.copy()  # facets in chunks; a row outside one facet is settled
+        F, s0, step = len(self.normals), 0, _CONTAINS_FIRST
+        while s0 < F:
+            rows = np.flatnonzero(alive)
+            if len(rows) == 0:
+                break
+            d = Y[rows] @ self.normals[s0 : s0 + step].T
+            lr = lim[rows, None]
+            ok = (d < -lr).all(axis=1) if strict else (d <= lr).all(axis=1)
+            alive[rows[~ok]] = False
+            s0, step = s0 + step, step * 4
+        return alive
+
+
+#: Facets of a cone tested against all rows first by :meth:`_Cone.contains` (then 4x more per
+#: round, on the rows still inside).
+_CONTAINS_FIRST = defaults.EXT_CONTAINS_FIRST
 
 
 def _span(X: np.ndarray, tol: float):
@@ -587,6 +601,7 @@ class _PaperRegion:
         self.E = _cached_cone(cone_cache, frozenset(others), gens, tol, memo)
         self.D = []
         self.H = None
+        self._H_pending = False
         self.Mp = _unique_rows(Mp, tol)
         self.directions = directions
         self.gauge = None
@@ -595,14 +610,7 @@ class _PaperRegion:
             self.case = "empty"
         elif self.E.kind == "full":
             self.case = "hull"  # O inside CH(M'_i): S = -CH(M'_i), kept as its points (V-rep)
-            # inner approximation for exact quick acceptance: hull of the points of M' extreme in
-            # a few directions (a subset, so its hull lies inside CH(M'_i))
-            D = np.vstack([np.eye(Mp.shape[1]), -np.eye(Mp.shape[1]), directions[: defaults.EXT_HREP_DIRECTIONS]])
-            sub = self.Mp[np.unique((self.Mp @ D.T).argmax(axis=0))]
-            try:
-                self.H = _hull(sub, tol) if len(sub) > Mp.shape[1] else None
-            except (QhullError, ValueError):
-                self.H = None
+            self._H_pending = True  # its inner hull: built when a candidate needs it (:meth:`_inner`)
         elif n == 2:
             self.case = "cone"  # S = -E_i
         else:
@@ -610,16 +618,37 @@ class _PaperRegion:
             Y = Mp @ self.E.basis.T
             scale = max(float(np.abs(Y).max()), 1.0)
             on = np.abs(Y @ self.E.normals.T) <= tol * scale * 10  # (k, F)
-            combs = {frozenset(owner[on[:, f]].tolist()) for f in range(on.shape[1])}
+            regs = np.array(others)  # per facet, the set of regions with a point on it (as a bit mask)
+            bits = np.zeros(on.shape[1], np.int64)
+            for t, j in enumerate(regs):
+                bits |= on[owner == j].any(axis=0).astype(np.int64) << t
+            combs = {frozenset(regs[(code >> np.arange(len(regs))) & 1 == 1].tolist()) for code in np.unique(bits)}
             for cset in sorted(combs, key=sorted):
                 if cset:
                     self.D.append(_cached_cone(cone_cache, cset, gens, tol, memo))
         self.n_comb = len(self.D)
 
+    def _inner(self):
+        """Inner approximation of ``CH(M'_i)`` for the exact quick acceptance: hull of the points
+        of ``M'`` extreme in a few directions (a subset, so its hull lies inside), or None."""
+        if self._H_pending:
+            self._H_pending = False
+            w = self.Mp.shape[1]
+            D = np.vstack([np.eye(w), -np.eye(w), self.directions[: defaults.EXT_HREP_DIRECTIONS]])
+            sub = self.Mp[np.unique((self.Mp @ D.T).argmax(axis=0))]
+            try:
+                self.H = _hull(sub, self.tol) if len(sub) > w else None
+            except (QhullError, ValueError):
+                self.H = None
+        return self.H
+
     def _in_D(self, X):
         out = np.zeros(len(X), bool)
-        for c in self.D:
-            out |= c.contains(X, strict=False)
+        for c in self.D:  # rows already in one comb cone need no other
+            rest = np.flatnonzero(~out)
+            if len(rest) == 0:
+                break
+            out[rest] = c.contains(X[rest], strict=False)
         return out
 
     def test(self, Wc: np.ndarray) -> np.ndarray:
@@ -630,7 +659,12 @@ class _PaperRegion:
         neg = -Wc.reshape(-1, w)
         if self.case in ("fingers3", "fingers4+"):
             inE = self.E.contains(neg, strict=True).reshape(B, m)
-            inD = self._in_D(neg).reshape(B, m)
+            # D only where it can change the answer: candidates with a wrench in E (3 fingers),
+            # with all wrenches in E (4+)
+            live = np.flatnonzero(inE.any(axis=1) if self.case == "fingers3" else inE.all(axis=1))
+            inD = np.zeros((B, m), bool)
+            if len(live):
+                inD[live] = self._in_D(neg.reshape(B, m, w)[live].reshape(-1, w)).reshape(len(live), m)
             if self.case == "fingers3":
                 return inE.any(axis=1) & ~inD.any(axis=1)
             return (inE & ~inD).all(axis=1)
@@ -667,7 +701,7 @@ class _PaperRegion:
             hp = (Wc[s0 : s0 + step] @ U.T).max(axis=1)
             maybe[s0 : s0 + step] = ~((hp + hV[None]) < -self.tol).any(axis=1)
         # exact quick acceptance for the hull: a wrench or the centroid strictly inside -CH(V)
-        if hull and self.H is not None:
+        if hull and self._inner() is not None:
             X = np.concatenate([Wc, Wc.mean(axis=1, keepdims=True)], axis=1)  # (B, m+1, w)
             Y = -X @ self.H.basis.T
             inside = (Y @ self.H.A.T < self.H.b - self.tol).all(axis=2).any(axis=1)
@@ -895,7 +929,7 @@ def _gauge_simplex(Wc: np.ndarray, V: np.ndarray, max_iter: int = defaults.EXT_S
     """Bounds on the gauge ``g_p = min {sum mu : W_p^T lam + V^T mu = 0, sum lam = 1, lam, mu >= 0}``
     of each candidate ``Wc[b] (m, w)``, by a batched dense primal simplex (one ``(w+1)``-row
     tableau per candidate, big-M start from artificial columns, Dantzig pricing, at most
-    ``max_iter`` pivots).
+    ``max_iter`` pivots; warm starts from neighbours' optimal bases did not pay off).
 
     Returns ``(g (B,), lb (B,))``, both rigorous whatever the pivots did:
 
@@ -910,9 +944,9 @@ def _gauge_simplex(Wc: np.ndarray, V: np.ndarray, max_iter: int = defaults.EXT_S
     k = len(V)
     g = np.full(B, np.inf)
     lb = np.full(B, -np.inf)
+    nr, big = w + 1, defaults.EXT_SIMPLEX_BIG_M
     if B == 0 or k == 0:
         return g, lb
-    nr, big = w + 1, defaults.EXT_SIMPLEX_BIG_M
     nc = m + k + nr
     c = np.r_[np.zeros(m), np.ones(k), np.full(nr, big)]
     b = np.zeros(nr)
