@@ -180,8 +180,8 @@ GS_SEED_LINES: dict = {2: True, 3: False, 4: False}
 #     reference LP) ------------------------------------------------------------------------
 #: Entries of the (candidates, wrenches, directions) block of the quick rejection evaluated at once.
 EXT_REJECT_CHUNK: int = 200_000
-#: Entries of the (points, wrenches, planes) block of Eq. 1 evaluated at once.
-EXT_M_SET_CHUNK: int = 4_000_000
+#: Planes of Eq. 1 checked at once on the wrenches that passed the earlier ones.
+EXT_M_SET_FIRST: int = 32
 #: Facets of a cone tested against every row first (then 4x more per round, on the rows still inside).
 EXT_CONTAINS_FIRST: int = 64
 #: Hull-case decisions of :class:`_HullGauge` keep this relative distance from the boundary

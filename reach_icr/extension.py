@@ -514,22 +514,31 @@ def _frontier(obj, inside: np.ndarray, excluded: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 # paper method
 def _m_masks(W_reg: np.ndarray, fp: _FingerPlanes, r: float):
-    """Per wrench of ``W_reg (P, m, w)``: ``(level 1, level 2)`` membership of Eq. 1, ``(P, m)`` bool each."""
-    P, m, _ = W_reg.shape
-    lvl1 = np.zeros((P, m), bool)
-    lvl2 = np.zeros((P, m), bool)
-    n_groups = len(fp.v_starts)
-    if n_groups:  # group incidence: a wrench passes group g when it fails none of its facets
-        inc = np.zeros((fp.normals.shape[0], n_groups), np.float32)
-        inc[fp.v_cols, np.repeat(np.arange(n_groups), np.diff(np.r_[fp.v_starts, len(fp.v_cols)]))] = 1.0
-    step = max(1, _M_SET_CHUNK // max(1, m * fp.normals.shape[0]))
-    for s0 in range(0, P, step):
-        passes = (W_reg[s0 : s0 + step] @ fp.normals.T) >= r  # (p, m, K)
-        lvl1[s0 : s0 + step] = passes.all(axis=2)
-        if n_groups:
-            fails = (~passes).reshape(-1, passes.shape[2]).astype(np.float32) @ inc  # exact small counts
-            lvl2[s0 : s0 + step] = (fails == 0).any(axis=1).reshape(-1, m)
-    return lvl1, lvl2
+    """Per wrench of ``W_reg (P, m, w)``: ``(level 1, level 2)`` membership of Eq. 1, ``(P, m)`` bool each.
+
+    A wrench is in level 1 when ``a_k . w >= r`` for every plane ``k``, in level 2 when that holds
+    for every plane of some group (hull vertex). Planes are checked a chunk at a time on the
+    wrenches that passed all earlier ones (most fail within the first chunk)."""
+    P, m, w = W_reg.shape
+    X = W_reg.reshape(-1, w)
+
+    def passing(cols) -> np.ndarray:
+        alive = np.arange(len(X))
+        step = _M_SET_FIRST
+        for s0 in range(0, len(cols), step):
+            if len(alive) == 0:
+                break
+            c = cols[s0 : s0 + step]
+            alive = alive[(X[alive] @ fp.normals[c].T >= r).all(axis=1)]
+        out = np.zeros(len(X), bool)
+        out[alive] = True
+        return out
+
+    lvl1 = passing(np.arange(fp.normals.shape[0])).reshape(P, m)
+    lvl2 = np.zeros(P * m, bool)
+    for cols in fp.v_lists:  # one pass per group (hull vertex of the finger), not per wrench
+        lvl2 |= passing(np.asarray(cols, np.int64))
+    return lvl1, lvl2.reshape(P, m)
 
 
 def _m_set(W_reg: np.ndarray, fp: _FingerPlanes, r: float, masks=None):
@@ -567,8 +576,8 @@ class _MasksByPoint:
 
 #: Entries of the (candidates, wrenches, directions) block of the quick rejection evaluated at once.
 _REJECT_CHUNK = defaults.EXT_REJECT_CHUNK
-#: Entries of the (points, wrenches, planes) block of Eq. 1 evaluated at once.
-_M_SET_CHUNK = defaults.EXT_M_SET_CHUNK
+#: Planes of Eq. 1 checked at once on the wrenches still passing (see :func:`_m_masks`).
+_M_SET_FIRST = defaults.EXT_M_SET_FIRST
 
 
 def _memo_cone(memo: dict, points: np.ndarray, tol: float, vertices: bool = True) -> _Cone:
