@@ -17,8 +17,11 @@ span), *degenerate* (the points span a subspace: the cone is computed in that su
 membership means "in the span and inside there") or *proper*. Before two regions' sets are
 combined, each set is reduced to the generators of its own cone (the points on its facets through
 the origin, or the hull vertices of a full cone), and the cones of the ``comb`` sets are cached by
-the set of regions they combine, so a cone shared by several facets is built once. A cone of
-several regions that an LP proves full skips Qhull (only its kind is used, :func:`_surely_full`).
+the set of regions they combine, so a cone shared by several facets is built once; every cone is
+also memoized by its input array (an ``M_i`` recomputed unchanged, or equal sets of two regions,
+cost one build). A cone of several regions that an LP proves full skips Qhull (only its kind is
+used, :func:`_surely_full`). The Eq. 1 test of a wrench is computed once per surface point and
+finger, so recomputing ``M_i`` after a growth only evaluates the new points.
 
 Interpretations, each with its reason:
 
@@ -74,7 +77,11 @@ Interpretations, each with its reason:
    full-dimensional with the origin inside, the LP's answer is obtained faster and identically
    away from the boundary through the gauge of ``CH(V)`` (:class:`_HullGauge`: exact re-solved
    basis certificates shared between neighbouring points, small LPs for the rest, the reference
-   LP only within ``_GAUGE_MARGIN`` of the boundary).
+   LP only within ``_GAUGE_MARGIN`` of the boundary). Before all of these, a batched dense simplex
+   on the gauge LP (:func:`_gauge_simplex`, one small tableau per candidate of the wave) settles
+   almost every candidate at the same levels: accepted on a re-solved, checked certificate with
+   gauge ``<=`` the acceptance level, rejected on a weak-duality bound ``>= 1 + _GAUGE_MARGIN``
+   (a separating direction); only the others go through the steps above.
 10. **The quality level.** The paper's test only aims at force closure; ``alpha`` enters through
    the shifted planes of Eq. 1. Under ``criterion='quality'`` the result is audited against
    ``alpha * Q0``, under ``'fc'`` against ``Q > 0``. Neither is guaranteed: audit it.
