@@ -198,8 +198,12 @@ EXT_GAUGE_PROBES: int = 8
 #: the random rejection directions (a sub-problem whose solutions are full-problem certificates).
 EXT_GAUGE_SUB_ABOVE: int = 200
 #: Batched simplex of the hull-case gauge (checked certificates and dual bounds; candidates it
-#: leaves open go to the basis certificates and HiGHS): pivot cap, candidates per tableau batch,
-#: and the cost of the artificial start columns.
+#: leaves open go to the basis certificates and HiGHS, so the answers do not depend on these):
+#: pivot cap per candidate.
 EXT_SIMPLEX_MAX_ITER: int = 60
+#: Candidates per tableau batch, and at most this many tableau entries per batch
+#: (candidates x (w + 1) x (m + |V| + w + 1) floats).
 EXT_SIMPLEX_CHUNK: int = 256
+EXT_SIMPLEX_ENTRIES: int = 4_000_000
+#: Cost of the artificial start columns (big-M start).
 EXT_SIMPLEX_BIG_M: float = 1e3

@@ -968,6 +968,7 @@ def _gauge_simplex(Wc: np.ndarray, V: np.ndarray, max_iter: int = defaults.EXT_S
     b = np.zeros(nr)
     b[w] = 1.0
     eye = np.eye(nr)
+    chunk = max(1, min(chunk, defaults.EXT_SIMPLEX_ENTRIES // (nr * nc)))  # tableaux of bounded size
     for s0 in range(0, B, chunk):
         part = Wc[s0 : s0 + chunk]
         R = len(part)

@@ -7,7 +7,7 @@ import pytest
 
 from reach_icr.closure import grasp_quality
 from reach_icr.errors import InvalidParameterError, ReachICRError, UncertifiedRegionsError
-from reach_icr.extension import ExtensionResult, _cone, _lp_relint, extend_icr
+from reach_icr.extension import ExtensionResult, _cone, _gauge_simplex, _lp_relint, extend_icr
 from reach_icr.objects import get_object
 from reach_icr.regions import audit_regions, compute_icr, random_grasp
 from reach_icr.wrenches import primitive_wrenches
@@ -86,6 +86,26 @@ def test_lp_relint_against_direct():
 
 
 # --- API ------------------------------------------------------------------------------------
+def test_gauge_simplex_bounds_against_highs():
+    """The batched simplex's certified value and dual bound bracket HiGHS's gauge optimum."""
+    from scipy.optimize import linprog
+
+    rng = np.random.default_rng(3)
+    w, m, k = 6, 5, 40
+    V = rng.normal(size=(k, w))
+    V -= V.mean(axis=0)  # the origin inside CH(V)
+    Wc = rng.normal(size=(25, m, w)) * rng.uniform(0.1, 2.0, size=(25, 1, 1))
+    g, lb = _gauge_simplex(Wc, V)
+    for b in range(len(Wc)):
+        A = np.zeros((w + 1, m + k))
+        A[:w, :m], A[:w, m:], A[w, :m] = Wc[b].T, V.T, 1.0
+        res = linprog(np.r_[np.zeros(m), np.ones(k)], A_eq=A, b_eq=np.r_[np.zeros(w), 1.0], bounds=(0, None),
+                      method="highs")
+        assert res.status == 0
+        assert lb[b] <= res.fun + 1e-9 and g[b] >= res.fun - 1e-9
+        assert np.isfinite(g[b]) and abs(g[b] - lb[b]) < 1e-7  # converged on these small problems
+
+
 def test_bad_input(planar):
     ws = planar["ellipse"]
     icr = compute_icr(ws, random_grasp(ws, 3, seed=1), test="vertex")
