@@ -180,8 +180,10 @@ GS_SEED_LINES: dict = {2: True, 3: False, 4: False}
 #     reference LP) ------------------------------------------------------------------------
 #: Entries of the (candidates, wrenches, directions) block of the quick rejection evaluated at once.
 EXT_REJECT_CHUNK: int = 200_000
-#: Entries of the (points, wrenches, planes) block of Eq. 1 evaluated at once.
-EXT_M_SET_CHUNK: int = 4_000_000
+#: Planes of Eq. 1 checked at once on the wrenches that passed the earlier ones.
+EXT_M_SET_FIRST: int = 32
+#: Facets of a cone tested against every row first (then 4x more per round, on the rows still inside).
+EXT_CONTAINS_FIRST: int = 64
 #: Hull-case decisions of :class:`_HullGauge` keep this relative distance from the boundary
 #: (gauge ``1``); closer candidates go to the reference LP :func:`_lp_relint`.
 EXT_GAUGE_MARGIN: float = 1e-4
@@ -195,3 +197,13 @@ EXT_GAUGE_PROBES: int = 8
 #: Above this many points of ``V`` the gauge LPs are tried first on the points of ``V`` extreme in
 #: the random rejection directions (a sub-problem whose solutions are full-problem certificates).
 EXT_GAUGE_SUB_ABOVE: int = 200
+#: Batched simplex of the hull-case gauge (checked certificates and dual bounds; candidates it
+#: leaves open go to the basis certificates and HiGHS, so the answers do not depend on these):
+#: pivot cap per candidate.
+EXT_SIMPLEX_MAX_ITER: int = 60
+#: Candidates per tableau batch, and at most this many tableau entries per batch
+#: (candidates x (w + 1) x (m + |V| + w + 1) floats).
+EXT_SIMPLEX_CHUNK: int = 256
+EXT_SIMPLEX_ENTRIES: int = 4_000_000
+#: Cost of the artificial start columns (big-M start).
+EXT_SIMPLEX_BIG_M: float = 1e3

@@ -17,8 +17,11 @@ span), *degenerate* (the points span a subspace: the cone is computed in that su
 membership means "in the span and inside there") or *proper*. Before two regions' sets are
 combined, each set is reduced to the generators of its own cone (the points on its facets through
 the origin, or the hull vertices of a full cone), and the cones of the ``comb`` sets are cached by
-the set of regions they combine, so a cone shared by several facets is built once. A cone of
-several regions that an LP proves full skips Qhull (only its kind is used, :func:`_surely_full`).
+the set of regions they combine, so a cone shared by several facets is built once; every cone is
+also memoized by its input array (an ``M_i`` recomputed unchanged, or equal sets of two regions,
+cost one build). A cone of several regions that an LP proves full skips Qhull (only its kind is
+used, :func:`_surely_full`). The Eq. 1 test of a wrench is computed once per surface point and
+finger, so recomputing ``M_i`` after a growth only evaluates the new points.
 
 Interpretations, each with its reason:
 
@@ -74,7 +77,11 @@ Interpretations, each with its reason:
    full-dimensional with the origin inside, the LP's answer is obtained faster and identically
    away from the boundary through the gauge of ``CH(V)`` (:class:`_HullGauge`: exact re-solved
    basis certificates shared between neighbouring points, small LPs for the rest, the reference
-   LP only within ``_GAUGE_MARGIN`` of the boundary).
+   LP only within ``_GAUGE_MARGIN`` of the boundary). Before all of these, a batched dense simplex
+   on the gauge LP (:func:`_gauge_simplex`, one small tableau per candidate of the wave) settles
+   almost every candidate at the same levels: accepted on a re-solved, checked certificate with
+   gauge ``<=`` the acceptance level, rejected on a weak-duality bound ``>= 1 + _GAUGE_MARGIN``
+   (a separating direction); only the others go through the steps above.
 10. **The quality level.** The paper's test only aims at force closure; ``alpha`` enters through
    the shifted planes of Eq. 1. Under ``criterion='quality'`` the result is audited against
    ``alpha * Q0``, under ``'fc'`` against ``Q > 0``. Neither is guaranteed: audit it.
@@ -287,10 +294,24 @@ class _Cone:
         inspan = np.linalg.norm(X - Y @ self.basis, axis=1) <= self.tol * np.maximum(nx, 1.0)
         if self.kind == "full":
             return inspan & (nx > self.tol) if strict else inspan
-        d = Y @ self.normals.T
-        lim = self.tol * np.maximum(nx, 1e-300)[:, None]
-        ok = (d < -lim).all(axis=1) if strict else (d <= lim).all(axis=1)
-        return inspan & ok
+        lim = self.tol * np.maximum(nx, 1e-300)
+        alive = inspan.copy()  # facets in chunks; a row outside one facet is settled
+        F, s0, step = len(self.normals), 0, _CONTAINS_FIRST
+        while s0 < F:
+            rows = np.flatnonzero(alive)
+            if len(rows) == 0:
+                break
+            d = Y[rows] @ self.normals[s0 : s0 + step].T
+            lr = lim[rows, None]
+            ok = (d < -lr).all(axis=1) if strict else (d <= lr).all(axis=1)
+            alive[rows[~ok]] = False
+            s0, step = s0 + step, step * 4
+        return alive
+
+
+#: Facets of a cone tested against all rows first by :meth:`_Cone.contains` (then 4x more per
+#: round, on the rows still inside).
+_CONTAINS_FIRST = defaults.EXT_CONTAINS_FIRST
 
 
 def _span(X: np.ndarray, tol: float):
@@ -510,24 +531,40 @@ def _frontier(obj, inside: np.ndarray, excluded: np.ndarray) -> np.ndarray:
 
 # ---------------------------------------------------------------------------------------------
 # paper method
-def _m_set(W_reg: np.ndarray, fp: _FingerPlanes, r: float):
-    """Eq. 1 with the documented fallbacks: ``(M (k, w), level)``."""
+def _m_masks(W_reg: np.ndarray, fp: _FingerPlanes, r: float):
+    """Per wrench of ``W_reg (P, m, w)``: ``(level 1, level 2)`` membership of Eq. 1, ``(P, m)`` bool each.
+
+    A wrench is in level 1 when ``a_k . w >= r`` for every plane ``k``, in level 2 when that holds
+    for every plane of some group (hull vertex). Planes are checked a chunk at a time on the
+    wrenches that passed all earlier ones (most fail within the first chunk)."""
+    P, m, w = W_reg.shape
+    X = W_reg.reshape(-1, w)
+
+    def passing(cols) -> np.ndarray:
+        alive = np.arange(len(X))
+        step = _M_SET_FIRST
+        for s0 in range(0, len(cols), step):
+            if len(alive) == 0:
+                break
+            c = cols[s0 : s0 + step]
+            alive = alive[(X[alive] @ fp.normals[c].T >= r).all(axis=1)]
+        out = np.zeros(len(X), bool)
+        out[alive] = True
+        return out
+
+    lvl1 = passing(np.arange(fp.normals.shape[0])).reshape(P, m)
+    lvl2 = np.zeros(P * m, bool)
+    for cols in fp.v_lists:  # one pass per group (hull vertex of the finger), not per wrench
+        lvl2 |= passing(np.asarray(cols, np.int64))
+    return lvl1, lvl2.reshape(P, m)
+
+
+def _m_set(W_reg: np.ndarray, fp: _FingerPlanes, r: float, masks=None):
+    """Eq. 1 with the documented fallbacks: ``(M (k, w), level)``. ``masks``: the
+    :func:`_m_masks` of ``W_reg`` when already known (they are per wrench)."""
     if len(W_reg) == 0:
         return np.zeros((0, W_reg.shape[-1])), 3
-    P, m, _ = W_reg.shape
-    lvl1 = np.zeros((P, m), bool)
-    lvl2 = np.zeros((P, m), bool)
-    n_groups = len(fp.v_starts)
-    if n_groups:  # group incidence: a wrench passes group g when it fails none of its facets
-        inc = np.zeros((fp.normals.shape[0], n_groups), np.float32)
-        inc[fp.v_cols, np.repeat(np.arange(n_groups), np.diff(np.r_[fp.v_starts, len(fp.v_cols)]))] = 1.0
-    step = max(1, _M_SET_CHUNK // max(1, m * fp.normals.shape[0]))
-    for s0 in range(0, P, step):
-        passes = (W_reg[s0 : s0 + step] @ fp.normals.T) >= r  # (p, m, K)
-        lvl1[s0 : s0 + step] = passes.all(axis=2)
-        if n_groups:
-            fails = (~passes).reshape(-1, passes.shape[2]).astype(np.float32) @ inc  # exact small counts
-            lvl2[s0 : s0 + step] = (fails == 0).any(axis=1).reshape(-1, m)
+    lvl1, lvl2 = _m_masks(W_reg, fp, r) if masks is None else masks
     if lvl1.any():
         return W_reg[lvl1], 1
     if lvl2.any():
@@ -535,31 +572,63 @@ def _m_set(W_reg: np.ndarray, fp: _FingerPlanes, r: float):
     return W_reg.reshape(-1, W_reg.shape[-1]), 3
 
 
+class _MasksByPoint:
+    """:func:`_m_masks` of one finger, computed once per surface point (a grown region only
+    evaluates its new points)."""
+
+    def __init__(self, W: np.ndarray, fp: _FingerPlanes, r: float):
+        self.W, self.fp, self.r = W, fp, r
+        N, m, _ = W.shape
+        self.known = np.zeros(N, bool)
+        self.lvl1 = np.zeros((N, m), bool)
+        self.lvl2 = np.zeros((N, m), bool)
+
+    def m_set(self, pts: np.ndarray):
+        """:func:`_m_set` of the points ``pts`` (sorted indices)."""
+        new = pts[~self.known[pts]]
+        if len(new):
+            self.lvl1[new], self.lvl2[new] = _m_masks(self.W[new], self.fp, self.r)
+            self.known[new] = True
+        return _m_set(self.W[pts], self.fp, self.r, (self.lvl1[pts], self.lvl2[pts]))
+
+
 #: Entries of the (candidates, wrenches, directions) block of the quick rejection evaluated at once.
 _REJECT_CHUNK = defaults.EXT_REJECT_CHUNK
-#: Entries of the (points, wrenches, planes) block of Eq. 1 evaluated at once.
-_M_SET_CHUNK = defaults.EXT_M_SET_CHUNK
+#: Planes of Eq. 1 checked at once on the wrenches still passing (see :func:`_m_masks`).
+_M_SET_FIRST = defaults.EXT_M_SET_FIRST
 
 
-def _cached_cone(cache: dict, key: frozenset, gens, tol) -> _Cone:
+def _memo_cone(memo: dict, points: np.ndarray, tol: float, vertices: bool = True) -> _Cone:
+    """:func:`_cone`, built once per distinct input (the same array bytes give the same cone)."""
+    X = np.ascontiguousarray(points, dtype=float)
+    key = (X.shape, X.tobytes(), float(tol), bool(vertices))
+    if key not in memo:
+        memo[key] = _cone(X, tol, vertices)
+    return memo[key]
+
+
+def _cached_cone(cache: dict, key: frozenset, gens, tol, memo=None) -> _Cone:
     """``CC(union of M_j, j in key)``, built once per set of regions (``cache`` is cleared when
-    some ``M_j`` changes)."""
+    some ``M_j`` changes) and, with ``memo``, once per distinct input array."""
     if key not in cache:  # only a single region's cone needs its generators (full cones too)
-        cache[key] = _cone(np.vstack([gens[j] for j in sorted(key)]), tol, vertices=len(key) == 1)
+        X = np.vstack([gens[j] for j in sorted(key)])
+        vertices = len(key) == 1
+        cache[key] = _cone(X, tol, vertices) if memo is None else _memo_cone(memo, X, tol, vertices)
     return cache[key]
 
 
 class _PaperRegion:
     """Search region of one finger: E_i, D_i (comb cones) or CH(M'_i), and its inclusion test."""
 
-    def __init__(self, i, n, gens, cone_cache, tol, directions):
+    def __init__(self, i, n, gens, cone_cache, tol, directions, memo=None):
         self.tol = tol
         others = [j for j in range(n) if j != i]
         Mp = np.vstack([gens[j] for j in others])
         owner = np.concatenate([np.full(len(gens[j]), j) for j in others])
-        self.E = _cached_cone(cone_cache, frozenset(others), gens, tol)
+        self.E = _cached_cone(cone_cache, frozenset(others), gens, tol, memo)
         self.D = []
         self.H = None
+        self._H_pending = False
         self.Mp = _unique_rows(Mp, tol)
         self.directions = directions
         self.gauge = None
@@ -568,14 +637,7 @@ class _PaperRegion:
             self.case = "empty"
         elif self.E.kind == "full":
             self.case = "hull"  # O inside CH(M'_i): S = -CH(M'_i), kept as its points (V-rep)
-            # inner approximation for exact quick acceptance: hull of the points of M' extreme in
-            # a few directions (a subset, so its hull lies inside CH(M'_i))
-            D = np.vstack([np.eye(Mp.shape[1]), -np.eye(Mp.shape[1]), directions[: defaults.EXT_HREP_DIRECTIONS]])
-            sub = self.Mp[np.unique((self.Mp @ D.T).argmax(axis=0))]
-            try:
-                self.H = _hull(sub, tol) if len(sub) > Mp.shape[1] else None
-            except (QhullError, ValueError):
-                self.H = None
+            self._H_pending = True  # its inner hull: built when a candidate needs it (:meth:`_inner`)
         elif n == 2:
             self.case = "cone"  # S = -E_i
         else:
@@ -583,16 +645,37 @@ class _PaperRegion:
             Y = Mp @ self.E.basis.T
             scale = max(float(np.abs(Y).max()), 1.0)
             on = np.abs(Y @ self.E.normals.T) <= tol * scale * 10  # (k, F)
-            combs = {frozenset(owner[on[:, f]].tolist()) for f in range(on.shape[1])}
+            regs = np.array(others)  # per facet, the set of regions with a point on it (as a bit mask)
+            bits = np.zeros(on.shape[1], np.int64)
+            for t, j in enumerate(regs):
+                bits |= on[owner == j].any(axis=0).astype(np.int64) << t
+            combs = {frozenset(regs[(code >> np.arange(len(regs))) & 1 == 1].tolist()) for code in np.unique(bits)}
             for cset in sorted(combs, key=sorted):
                 if cset:
-                    self.D.append(_cached_cone(cone_cache, cset, gens, tol))
+                    self.D.append(_cached_cone(cone_cache, cset, gens, tol, memo))
         self.n_comb = len(self.D)
+
+    def _inner(self):
+        """Inner approximation of ``CH(M'_i)`` for the exact quick acceptance: hull of the points
+        of ``M'`` extreme in a few directions (a subset, so its hull lies inside), or None."""
+        if self._H_pending:
+            self._H_pending = False
+            w = self.Mp.shape[1]
+            D = np.vstack([np.eye(w), -np.eye(w), self.directions[: defaults.EXT_HREP_DIRECTIONS]])
+            sub = self.Mp[np.unique((self.Mp @ D.T).argmax(axis=0))]
+            try:
+                self.H = _hull(sub, self.tol) if len(sub) > w else None
+            except (QhullError, ValueError):
+                self.H = None
+        return self.H
 
     def _in_D(self, X):
         out = np.zeros(len(X), bool)
-        for c in self.D:
-            out |= c.contains(X, strict=False)
+        for c in self.D:  # rows already in one comb cone need no other
+            rest = np.flatnonzero(~out)
+            if len(rest) == 0:
+                break
+            out[rest] = c.contains(X[rest], strict=False)
         return out
 
     def test(self, Wc: np.ndarray) -> np.ndarray:
@@ -603,13 +686,35 @@ class _PaperRegion:
         neg = -Wc.reshape(-1, w)
         if self.case in ("fingers3", "fingers4+"):
             inE = self.E.contains(neg, strict=True).reshape(B, m)
-            inD = self._in_D(neg).reshape(B, m)
+            # D only where it can change the answer: candidates with a wrench in E (3 fingers),
+            # with all wrenches in E (4+)
+            live = np.flatnonzero(inE.any(axis=1) if self.case == "fingers3" else inE.all(axis=1))
+            inD = np.zeros((B, m), bool)
+            if len(live):
+                inD[live] = self._in_D(neg.reshape(B, m, w)[live].reshape(-1, w)).reshape(len(live), m)
             if self.case == "fingers3":
                 return inE.any(axis=1) & ~inD.any(axis=1)
             return (inE & ~inD).all(axis=1)
         # no discard region: a convex combination of the wrenches inside S (relative interior)
         V = self.E.gens if self.case == "cone" else self.Mp
         hull = self.case == "hull"
+        if hull and self.gauge is None:
+            self.gauge = _HullGauge(V, self.tol, self.directions[-defaults.EXT_REJECT_DIRECTIONS :])
+        if not (hull and self.gauge.usable):
+            return self._test_combination(Wc, V, hull)
+        # the gauge decides most candidates outright (batched simplex); a decided candidate gets
+        # the answer every later stage would give (an accepted one has g_p < 1, so no direction
+        # separates it and the LPs accept it; a rejected one has g_p > 1, so no inner point and no
+        # LP accepts it), so only the open ones run through them
+        out, reject = self.gauge.quick(Wc)
+        rest = np.flatnonzero(~out & ~reject)
+        if len(rest):
+            out[rest] = self._test_combination(Wc[rest], V, hull)
+        return out
+
+    def _test_combination(self, Wc: np.ndarray, V: np.ndarray, hull: bool) -> np.ndarray:
+        """Interpretation 4: exact quick rejection and acceptance, then the gauge and the LPs."""
+        B, m, w = Wc.shape
         out = np.zeros(B, bool)
         # exact quick rejection: a direction u separating CH(W_p) from -S (h_p(u) + h_V(u) < 0)
         U = self.directions
@@ -623,7 +728,7 @@ class _PaperRegion:
             hp = (Wc[s0 : s0 + step] @ U.T).max(axis=1)
             maybe[s0 : s0 + step] = ~((hp + hV[None]) < -self.tol).any(axis=1)
         # exact quick acceptance for the hull: a wrench or the centroid strictly inside -CH(V)
-        if hull and self.H is not None:
+        if hull and self._inner() is not None:
             X = np.concatenate([Wc, Wc.mean(axis=1, keepdims=True)], axis=1)  # (B, m+1, w)
             Y = -X @ self.H.basis.T
             inside = (Y @ self.H.A.T < self.H.b - self.tol).all(axis=2).any(axis=1)
@@ -631,8 +736,6 @@ class _PaperRegion:
                 inside &= False
             out |= inside & maybe
         rest = np.flatnonzero(maybe & ~out)
-        if len(rest) and hull and self.gauge is None:
-            self.gauge = _HullGauge(V, self.tol, self.directions[-defaults.EXT_REJECT_DIRECTIONS :])
         if len(rest) and hull and self.gauge.usable:
             acc, undecided = self.gauge.decide(Wc[rest])
             out[rest] = acc
@@ -782,6 +885,15 @@ class _HullGauge:
                 li, mi = cols[cols < m], cols[cols >= m] - m
                 g[idx[t]] = min(g[idx[t]], self._certify(Wc[idx[t] : idx[t] + 1], [(li, mi)])[0])
 
+    def quick(self, Wc: np.ndarray):
+        """``(accepted (B,), rejected (B,))`` for candidates ``Wc (B, m, w)`` from the batched
+        simplex :func:`_gauge_simplex`: accepted when a checked certificate has ``g <=``
+        the acceptance level, rejected when the dual bound is ``>= 1 + _GAUGE_MARGIN`` (the same
+        levels as :meth:`decide`); neither for the rest."""
+        g, lb = _gauge_simplex(Wc, self.V)
+        accept = g <= self.accept_below
+        return accept, ~accept & (lb >= 1.0 + _GAUGE_MARGIN)
+
     def decide(self, Wc: np.ndarray):
         """``(accepted (B,), undecided (B,))`` for candidates ``Wc (B, m, w)``."""
         B = Wc.shape[0]
@@ -837,6 +949,101 @@ class _HullGauge:
             resid = np.abs(np.einsum("bij,bj->bi", blk, x) - rhs).max(axis=1)
             out[s0 : s0 + R] = np.where(resid <= 1e-9, x[:, m + k], 0.0)
         return out
+
+
+def _gauge_simplex(Wc: np.ndarray, V: np.ndarray, max_iter: int = defaults.EXT_SIMPLEX_MAX_ITER,
+                   chunk: int = defaults.EXT_SIMPLEX_CHUNK):
+    """Bounds on the gauge ``g_p = min {sum mu : W_p^T lam + V^T mu = 0, sum lam = 1, lam, mu >= 0}``
+    of each candidate ``Wc[b] (m, w)``, by a batched dense primal simplex (one ``(w+1)``-row
+    tableau per candidate, big-M start from artificial columns, Dantzig pricing, at most
+    ``max_iter`` pivots; warm starts from neighbours' optimal bases did not pay off).
+
+    Returns ``(g (B,), lb (B,))``, both rigorous whatever the pivots did:
+
+    * ``g``: ``sum mu`` of the final basis re-solved and checked (``lam, mu >= 0`` after clearing
+      degenerate values above ``-1e-14``; the equations' residual without the artificial columns
+      ``<= 1e-11``, as in :meth:`_HullGauge._certify`), so ``g_p <= g``; ``inf`` where it fails.
+    * ``lb``: the weak-duality bound ``-h_p(y) / h_V(y)`` of the final dual ``y`` (for every
+      feasible point ``0 = y . (W^T lam + V^T mu)`` gives ``-h_p(y) <= h_V(y) sum mu``), so
+      ``g_p >= lb``; ``-inf`` where ``h_V(y) <= 0``.
+    """
+    B, m, w = Wc.shape
+    k = len(V)
+    g = np.full(B, np.inf)
+    lb = np.full(B, -np.inf)
+    nr, big = w + 1, defaults.EXT_SIMPLEX_BIG_M
+    if B == 0 or k == 0:
+        return g, lb
+    nc = m + k + nr
+    c = np.r_[np.zeros(m), np.ones(k), np.full(nr, big)]
+    b = np.zeros(nr)
+    b[w] = 1.0
+    eye = np.eye(nr)
+    chunk = max(1, min(chunk, defaults.EXT_SIMPLEX_ENTRIES // (nr * nc)))  # tableaux of bounded size
+    for s0 in range(0, B, chunk):
+        part = Wc[s0 : s0 + chunk]
+        R = len(part)
+        A = np.zeros((R, nr, nc))
+        A[:, :w, :m] = np.transpose(part, (0, 2, 1))
+        A[:, w, :m] = 1.0
+        A[:, :w, m : m + k] = V.T
+        A[:, :, m + k :] = eye
+        basis = np.tile(np.arange(m + k, nc), (R, 1))
+        Binv = np.tile(eye, (R, 1, 1))
+        xB = np.tile(b, (R, 1))
+        act = np.arange(R)
+        for _ in range(max_iter):
+            if len(act) == 0:
+                break
+            Bi = Binv[act]
+            pi = np.matmul(c[basis[act]][:, None, :], Bi)[:, 0]  # duals (a, nr)
+            red = np.empty((len(act), nc))  # reduced costs: lam, mu, artificial columns
+            red[:, :m] = -np.matmul(part[act], pi[:, :w, None])[..., 0] - pi[:, w : w + 1]
+            red[:, m : m + k] = 1.0 - pi[:, :w] @ V.T
+            red[:, m + k :] = big - pi
+            q = red.argmin(axis=1)
+            moving = red[np.arange(len(act)), q] < -1e-10
+            act, q, Bi = act[moving], q[moving], Bi[moving]
+            if len(act) == 0:
+                break
+            d = np.matmul(Bi, A[act, :, q][..., None])[..., 0]  # entering column in the basis
+            xb = xB[act]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(d > 1e-9, xb / d, np.inf)
+            lr = ratio.argmin(axis=1)
+            ar = np.arange(len(act))
+            theta = ratio[ar, lr]
+            ok = np.isfinite(theta)  # the objective is bounded below: unbounded rays are round-off
+            if not ok.all():
+                act, q, Bi, d, xb, lr, theta = act[ok], q[ok], Bi[ok], d[ok], xb[ok], lr[ok], theta[ok]
+                ar = np.arange(len(act))
+            xb = xb - theta[:, None] * d
+            xb[ar, lr] = theta
+            rowp = Bi[ar, lr] / d[ar, lr][:, None]  # eta update of the basis inverse
+            Bi = Bi - d[:, :, None] * rowp[:, None, :]
+            Bi[ar, lr] = rowp
+            Binv[act], xB[act] = Bi, xb
+            basis[act, lr] = q
+        Bm = np.take_along_axis(A, basis[:, None, :], axis=2)  # (R, nr, nr), re-solved from scratch
+        try:
+            x = np.linalg.solve(Bm, np.broadcast_to(b, (R, nr))[..., None])[..., 0]
+            pi = np.linalg.solve(np.transpose(Bm, (0, 2, 1)), c[basis][..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            P = np.linalg.pinv(Bm)
+            x = np.einsum("bij,j->bi", P, b)
+            pi = np.einsum("bi,bij->bj", c[basis], P)
+        real = basis < m + k
+        with np.errstate(invalid="ignore"):
+            xr = np.where(real & (x < 0) & (x >= -1e-14), 0.0, x)
+            xr = np.where(real, xr, 0.0)
+            resid = np.abs(np.einsum("bij,bj->bi", Bm, xr) - b).max(axis=1)
+            valid = np.isfinite(xr).all(axis=1) & (xr >= 0).all(axis=1) & (resid <= 1e-11)
+            g[s0 : s0 + R] = np.where(valid, np.where(basis >= m, xr, 0.0).sum(axis=1), np.inf)
+            y = pi[:, :w]
+            hp = np.matmul(part, y[..., None])[..., 0].max(axis=1)
+            hV = (y @ V.T).max(axis=1)
+            lb[s0 : s0 + R] = np.where(np.isfinite(y).all(axis=1) & (hV > 0), -hp / np.where(hV > 0, hV, 1.0), -np.inf)
+    return g, lb
 
 
 def _lp_relint(Wc: np.ndarray, V: np.ndarray, hull: bool, tol: float, chunk: int = 256) -> np.ndarray:
@@ -905,10 +1112,12 @@ def _extend_paper(icr, mask, tol, update_m=True):
         inside[i][reg] = True
     levels, gens = [], []
     cone_cache: dict = {}
+    memo: dict = {}  # cones by input array: equal inputs (a region whose M_i did not change) built once
+    msets = [_MasksByPoint(W, planes[i], r) for i in range(n)]
     for i in range(n):
-        M, lvl = _m_set(W[icr.regions[i]], planes[i], r)
+        M, lvl = msets[i].m_set(np.asarray(icr.regions[i], np.int64))
         levels.append(lvl)
-        cone_cache[frozenset([i])] = c = _cone(M, tol) if len(M) else None
+        cone_cache[frozenset([i])] = c = _memo_cone(memo, M, tol) if len(M) else None
         gens.append(c.gens if c is not None else M)
     t1 = time.perf_counter()
     order = sorted(range(n), key=lambda j: (len(icr.regions[j]), j))
@@ -919,7 +1128,7 @@ def _extend_paper(icr, mask, tol, update_m=True):
     excluded_all = np.zeros(N, bool) if mask is None else None
     for step, i in enumerate(order):
         tc = time.perf_counter()
-        region = _PaperRegion(i, n, gens, cone_cache, tol, dirs)
+        region = _PaperRegion(i, n, gens, cone_cache, tol, dirs, memo)
         t_cones += time.perf_counter() - tc
         cases[i], n_comb[i] = region.case, region.n_comb
         excluded = excluded_all if mask is None else ~mask[i]
@@ -937,9 +1146,9 @@ def _extend_paper(icr, mask, tol, update_m=True):
             frontier = nb[~marked[nb]]
         if update_m and grown and step < n - 1:  # M_i of the region as it stands, for the later fingers
             tc = time.perf_counter()
-            M, lvl = _m_set(W[np.flatnonzero(inside[i])], planes[i], r)
+            M, lvl = msets[i].m_set(np.flatnonzero(inside[i]))
             levels[i] = lvl
-            c = _cone(M, tol) if len(M) else None
+            c = _memo_cone(memo, M, tol) if len(M) else None
             gens[i] = c.gens if c is not None else M
             cone_cache = {k: v for k, v in cone_cache.items() if i not in k}
             cone_cache[frozenset([i])] = c
