@@ -64,7 +64,8 @@ def run_table2(
         alpha: quality fraction of the regions.
         tests: initial inclusion tests.
         methods: extension methods.
-        audit_samples: placements sampled per audit (0: no audit). A 6D hull costs ~20 ms.
+        audit_samples: placements sampled per audit (0: no audit); every placement is checked
+            when there are at most that many. A 6D hull costs ~5-10 ms.
         progress: stream for progress lines (None: silent).
 
     Returns:
@@ -90,13 +91,13 @@ def run_table2(
                     res = compute_icr(ws, g, alpha=alpha, test=t)
                     init[t] = res
                     _add(rows[f"initial/{t}"], res.volume, res.timing_s["icr"],
-                         res.audit(audit_samples, seed + k) if audit_samples else None,
+                         res.audit(audit_samples, seed + k, exhaustive_limit=audit_samples) if audit_samples else None,
                          parts=(res.timing_s["hull"], res.timing_s["growth"]))
                 for m, t in ext_rows:
                     base = init.get(t) or compute_icr(ws, g, alpha=alpha, test=t)
                     ext = extend_icr(base, method=m)
                     _add(rows[_ext_key(m, t)], ext.volume, ext.timing_s["extension"],
-                         ext.audit(audit_samples, seed + k) if audit_samples else None,
+                         ext.audit(audit_samples, seed + k, exhaustive_limit=audit_samples) if audit_samples else None,
                          ratio=ext.volume / max(base.volume, 1))
                 if progress:
                     el = time.perf_counter() - t_start
