@@ -36,13 +36,14 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
     is the whole hull boundary), and every listed vertex is an extreme point (so ``vertices``
     matches the merged build, which never lists points inside a face). Otherwise, or when Qhull
     reports a precision error (coplanar wrenches, e.g. points of one box face), the default
-    merged build is returned.
+    merged build is returned. Sets of more than ``UNMERGED_HULL_MAX_POINTS`` points (mostly
+    interior, where the check costs more than it saves) go to the merged build directly.
 
     Raises:
         QhullError: the default build fails too (degenerate input).
     """
     pts = np.asarray(points, dtype=float)
-    if pts.shape[1] >= 5:
+    if pts.shape[1] >= 5 and len(pts) <= defaults.UNMERGED_HULL_MAX_POINTS:
         try:
             hull = ConvexHull(pts, qhull_options="Q0")
         except QhullError:
@@ -64,10 +65,11 @@ def _vertices_extreme(pts: np.ndarray, hull: ConvexHull, tol: float) -> bool:
     vertex) ties with that face's vertices."""
     eq = hull.equations
     n, d = pts.shape
-    inc = np.zeros((n, len(eq)))
-    inc[hull.simplices.ravel(), np.repeat(np.arange(len(eq)), d)] = 1.0
+    rows = hull.simplices.ravel()
+    normals = np.repeat(eq[:, :d], hull.simplices.shape[1], axis=0)
+    U_all = np.column_stack([np.bincount(rows, weights=normals[:, c], minlength=n) for c in range(d)])
     verts = np.asarray(hull.vertices)
-    U = inc[verts] @ eq[:, :d]
+    U = U_all[verts]
     U /= np.linalg.norm(U, axis=1, keepdims=True)
     vals = U @ pts.T
     rows = np.arange(len(verts))

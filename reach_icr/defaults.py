@@ -22,6 +22,9 @@ TESTS: tuple[str, ...] = ("paper", "vertex", "convex")
 #: A point lies on a hull facet when its signed distance to the facet plane is within this
 #: tolerance, relative to the largest wrench norm.
 FACET_TOL: float = 1e-9
+#: Largest point count for which a 5D+ hull is first built without facet merging and verified
+#: (:func:`reach_icr.closure.convex_hull`); above it the verification costs more than it saves.
+UNMERGED_HULL_MAX_POINTS: int = 400
 #: Relative slack when comparing a quality against ``alpha * Q0`` in audits.
 QUALITY_RTOL: float = 1e-9
 #: A linear-programming force-closure margin above this counts as force closure.
