@@ -1330,8 +1330,12 @@ def _extend_certified(icr, mask, criterion, tol, rounds, max_depth, max_cones, c
             "certified extension can contain them; compute them with test='vertex' or 'convex'")
     for i, reg in enumerate(icr.regions):  # certified by the initial test's proof (vertex cover)
         inside[i][reg] = True
+    if grasp_space not in (True, False, "auto"):
+        raise InvalidParameterError(f"grasp_space must be True, False or 'auto', got {grasp_space!r}")
     if grasp_space == "auto":
         grasp_space = obj.dim == 2 and mask is None and 2 <= n <= 4
+    elif grasp_space and mask is not None:
+        raise InvalidParameterError("the grasp-space box cannot honour a candidate mask; use grasp_space='auto'")
     if grasp_space:
         return _extend_grasp_space(icr, criterion, t0)
     if convex == "auto":

@@ -216,6 +216,10 @@ def test_certified_respects_candidate_mask(planar):
             assert mask[i, reg].all(), method
     with pytest.raises(InvalidParameterError, match="candidate mask"):
         extend_icr(compute_icr(ws, g, test="convex"), candidate_mask=np.zeros((3, N), bool))
+    with pytest.raises(InvalidParameterError, match="candidate mask"):
+        extend_icr(icr, candidate_mask=mask, grasp_space=True)
+    with pytest.raises(InvalidParameterError, match="grasp_space"):
+        extend_icr(icr, grasp_space="yes")
 
 
 # --- paper method: contains the initial regions, audited (not asserted sound) ---------------
