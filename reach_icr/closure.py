@@ -49,15 +49,15 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
         except QhullError:
             hull = None
         if hull is not None and hull.neighbors.size and hull.neighbors.min() >= 0:
-            scale = max(float(np.abs(pts).max()), 1.0)
+            margin = tol * max(float(np.abs(pts).max()), 1.0)
             eq = hull.equations
-            if float((pts @ eq[:, :-1].T + eq[:, -1]).max()) <= tol * scale and _vertices_extreme(pts, hull, tol):
+            if float((pts @ eq[:, :-1].T + eq[:, -1]).max()) <= margin and _vertices_extreme(pts, hull, margin):
                 return hull
     return ConvexHull(pts)
 
 
-def _vertices_extreme(pts: np.ndarray, hull: ConvexHull, tol: float) -> bool:
-    """Every listed vertex of an unmerged hull is an extreme point, with margin ``tol * scale``.
+def _vertices_extreme(pts: np.ndarray, hull: ConvexHull, margin: float) -> bool:
+    """Every listed vertex of an unmerged hull is an extreme point, by more than ``margin``.
 
     For vertex ``v`` the sum ``u`` of its facets' normals lies inside its normal cone when
     ``v`` is extreme, so ``v`` is then the unique maximizer of ``u . x`` over the points; a
@@ -75,8 +75,7 @@ def _vertices_extreme(pts: np.ndarray, hull: ConvexHull, tol: float) -> bool:
     rows = np.arange(len(verts))
     own = vals[rows, verts].copy()
     vals[rows, verts] = -np.inf
-    scale = max(float(np.abs(pts).max()), 1.0)
-    return bool((own - vals.max(axis=1)).min() > tol * scale)
+    return bool((own - vals.max(axis=1)).min() > margin)
 
 
 @dataclass(frozen=True, eq=False)

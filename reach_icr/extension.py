@@ -167,6 +167,7 @@ from . import defaults
 from .closure import convex_hull, grasp_quality
 from .errors import InvalidParameterError, UncertifiedRegionsError
 from .regions import Audit, ICRResult, _pair_certificates, audit_regions, gather_neighbors
+from .regions import _finger_planes as _region_planes
 
 __all__ = ["ExtensionResult", "extend_icr"]
 
@@ -235,13 +236,10 @@ def _groups(normals: np.ndarray, lists) -> _FingerPlanes:
 
 
 def _finger_planes(hull, finger: int) -> _FingerPlanes:
-    """Facets touching a wrench of ``finger`` and, per hull vertex it owns, its incident facets."""
-    own = hull.owner == finger
-    touching = np.flatnonzero(hull.incidence[:, own].any(axis=1))
-    col_of = -np.ones(hull.n_facets, np.int64)
-    col_of[touching] = np.arange(len(touching))
-    verts = hull.vertices[own[hull.vertices]]
-    return _groups(hull.normals[touching], [col_of[np.flatnonzero(hull.incidence[:, v])] for v in verts])
+    """Facets touching a wrench of ``finger`` and, per hull vertex it owns, its incident facets
+    (the inclusion tests' structure, :func:`reach_icr.regions._finger_planes`, as reduceat groups)."""
+    fp = _region_planes(hull, finger)
+    return _groups(fp.normals, fp.v_lists)
 
 
 def _group_min(S: np.ndarray, fp: _FingerPlanes) -> np.ndarray:
@@ -1322,14 +1320,10 @@ def _extend_certified(icr, mask, criterion, tol, rounds, max_depth, max_cones, c
     W = ws.wrenches
     r = icr.threshold if criterion == "quality" else defaults.EXT_FC_MARGIN * icr.quality
     t0 = time.perf_counter()
-    cover = _Cover(icr.hull)
-    inside = [np.zeros(N, bool) for _ in range(n)]
     if not icr.sound_by_construction:
         raise UncertifiedRegionsError(
             f"the initial regions come from the '{icr.test}' inclusion test, which carries no proof, so no "
             "certified extension can contain them; compute them with test='vertex' or 'convex'")
-    for i, reg in enumerate(icr.regions):  # certified by the initial test's proof (vertex cover)
-        inside[i][reg] = True
     if grasp_space not in (True, False, "auto"):
         raise InvalidParameterError(f"grasp_space must be True, False or 'auto', got {grasp_space!r}")
     if grasp_space == "auto":
@@ -1338,6 +1332,10 @@ def _extend_certified(icr, mask, criterion, tol, rounds, max_depth, max_cones, c
         raise InvalidParameterError("the grasp-space box cannot honour a candidate mask; use grasp_space='auto'")
     if grasp_space:
         return _extend_grasp_space(icr, criterion, t0)
+    cover = _Cover(icr.hull)
+    inside = [np.zeros(N, bool) for _ in range(n)]
+    for i, reg in enumerate(icr.regions):  # certified by the initial test's proof (vertex cover)
+        inside[i][reg] = True
     if convex == "auto":
         convex = W.shape[2] <= 3
     rejected = [np.zeros(N, bool) for _ in range(n)]

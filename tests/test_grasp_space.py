@@ -81,6 +81,17 @@ def _brute_best(valid, seed, contains=None):
     return best
 
 
+def _grown_by_one(regions, N):
+    """Each box one point larger than ``regions`` on one side of one axis (full axes skipped)."""
+    for i, reg in enumerate(regions):
+        if len(reg) == N:
+            continue
+        for grown in ((reg[0] - 1) % N, (reg[-1] + 1) % N):
+            regs = list(regions)
+            regs[i] = np.r_[reg, grown]
+            yield regs
+
+
 def _dense_valid(ws, p, threshold, criterion):
     N = ws.obj.n_points
     cells = np.indices((N,) * p).reshape(p, -1).T
@@ -165,13 +176,8 @@ def test_box_valid_by_qhull_on_benchmark_object():
     assert _qhull_valid(ws, cells, res.threshold, "quality").all()
     # it is maximal: growing any side by one point breaks it
     N = ws.obj.n_points
-    for i, reg in enumerate(res.regions):
-        if len(reg) == N:
-            continue
-        for grown in ((reg[0] - 1) % N, (reg[-1] + 1) % N):
-            regs = list(res.regions)
-            regs[i] = np.r_[reg, grown]
-            assert not _qhull_valid(ws, box_cells(regs), res.threshold, "quality").all()
+    for regs in _grown_by_one(res.regions, N):
+        assert not _qhull_valid(ws, box_cells(regs), res.threshold, "quality").all()
     for i, reg in enumerate(res.regions):  # contiguous, in cyclic order, contains the seed
         assert g[i] in reg
         assert np.all(np.diff(reg) % N == 1)
@@ -362,16 +368,11 @@ def test_four_fingers_benchmark_box_is_valid_and_maximal():
     assert _qhull_valid(ws, sample, res.threshold, "quality").all()
     space, _ = _space(ws, 4, g, 0.5, "quality")
     assert check_box(space, res.regions).valid
-    for i, reg in enumerate(res.regions):
-        if len(reg) == N:
-            continue
-        for grown in ((reg[0] - 1) % N, (reg[-1] + 1) % N):
-            regs = list(res.regions)
-            regs[i] = np.r_[reg, grown]
-            chk = check_box(space, regs)
-            assert chk.valid is False
-            assert not _qhull_valid(ws, chk.failing[None], res.threshold, "quality")[0]
-            assert all(np.isin(chk.failing[j], regs[j]) for j in range(4))
+    for regs in _grown_by_one(res.regions, N):
+        chk = check_box(space, regs)
+        assert chk.valid is False
+        assert not _qhull_valid(ws, chk.failing[None], res.threshold, "quality")[0]
+        assert all(np.isin(chk.failing[j], regs[j]) for j in range(4))
 
 
 @pytest.mark.parametrize("obj,p", [(ellipse(20), 2), (polar(24), 2), (polar(12), 3), (ellipse(12), 3)],

@@ -90,15 +90,13 @@ def run_table2(
                 for t in tests:
                     res = compute_icr(ws, g, alpha=alpha, test=t)
                     init[t] = res
-                    _add(rows[f"initial/{t}"], res.volume, res.timing_s["icr"],
-                         res.audit(audit_samples, seed + k, exhaustive_limit=audit_samples) if audit_samples else None,
+                    _add(rows[f"initial/{t}"], res.volume, res.timing_s["icr"], _audit(res, audit_samples, seed + k),
                          parts=(res.timing_s["hull"], res.timing_s["growth"]))
                 for m, t in ext_rows:
                     base = init.get(t) or compute_icr(ws, g, alpha=alpha, test=t)
                     ext = extend_icr(base, method=m)
                     _add(rows[_ext_key(m, t)], ext.volume, ext.timing_s["extension"],
-                         ext.audit(audit_samples, seed + k, exhaustive_limit=audit_samples) if audit_samples else None,
-                         ratio=ext.volume / max(base.volume, 1))
+                         _audit(ext, audit_samples, seed + k), ratio=ext.volume / max(base.volume, 1))
                 if progress:
                     el = time.perf_counter() - t_start
                     print(f"\rtable2 {name} {nf}f: {k + 1}/{trials} ({el:.0f} s)", end="", file=progress, flush=True)
@@ -118,6 +116,12 @@ def run_table2(
     out = {"benchmark": "table2", "trials": trials, "seed": seed, "alpha": alpha, "edges": edges, "layers": layers,
            "audit_samples": audit_samples, "cells": cells}
     return out, format_markdown(out)
+
+
+def _audit(result, samples: int, seed: int):
+    """Sampled audit of an initial or extended result (every placement when there are at most
+    ``samples``), or None when ``samples`` is 0."""
+    return result.audit(samples, seed, exhaustive_limit=samples) if samples else None
 
 
 def _acc() -> dict:
