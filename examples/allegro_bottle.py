@@ -11,9 +11,9 @@ import json
 import sys
 from pathlib import Path
 
-from reach_icr.hand import load_hand
-from reach_icr.objects import get_object
-from reach_icr.planner import plan
+from reach_icr.geometry.objects import get_object
+from reach_icr.hand.model import load_hand
+from reach_icr.planning.planner import plan
 
 OUT = Path(__file__).resolve().parent.parent / "out"
 
@@ -31,7 +31,7 @@ def main():
     OUT.mkdir(exist_ok=True)
     (OUT / "allegro_bottle.json").write_text(json.dumps(res.to_dict()))
     try:
-        from reach_icr.viz3d import plot_plan_png, write_plan_html
+        from reach_icr.viz.html import plot_plan_png, write_plan_html
 
         obj, hand = get_object("bottle"), load_hand("allegro")
         write_plan_html(res, obj, hand, OUT / "allegro_bottle.html")

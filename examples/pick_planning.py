@@ -10,7 +10,7 @@ the initial grasp, and a pre-grasp palm pose backed off along the approach direc
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from reach_icr.planner import plan
+from reach_icr.planning.planner import plan
 
 #: Where the object stands in the world: rotated 30 deg about the vertical, on a table.
 OBJECT_IN_WORLD = np.eye(4)

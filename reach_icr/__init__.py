@@ -8,8 +8,7 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from .closure import GraspHull, grasp_hull, grasp_quality, lp_force_closure
-from .database import GraspDatabase, open_database
+from .database.store import GraspDatabase, open_database
 from .errors import (
     DatabaseError,
     DegenerateMeshError,
@@ -25,13 +24,14 @@ from .errors import (
     ReachICRWarning,
     UnknownObjectError,
 )
-from .extension import ExtensionResult, extend_icr
-from .grasp_space import OptimalICR, optimal_icr
-from .hand import Hand, load_hand
-from .objects import SurfaceModel, get_object, load_mesh
-from .planner import FingerResult, PlannedGrasp, PlanResult, plan
-from .regions import Audit, ICRResult, audit_regions, compute_icr, random_grasp
-from .wrenches import WrenchSet, primitive_wrenches
+from .geometry.closure import GraspHull, grasp_hull, grasp_quality, lp_force_closure
+from .geometry.objects import SurfaceModel, get_object, load_mesh
+from .geometry.wrenches import WrenchSet, primitive_wrenches
+from .hand.model import Hand, load_hand
+from .icr.extension import ExtensionResult, extend_icr
+from .icr.grasp_space import OptimalICR, optimal_icr
+from .icr.regions import Audit, ICRResult, audit_regions, compute_icr, random_grasp
+from .planning.planner import FingerResult, PlannedGrasp, PlanResult, plan
 
 __all__ = [
     "Audit",

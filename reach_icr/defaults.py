@@ -16,14 +16,14 @@ N_LAYERS: int = 1
 ALPHA: float = 0.5
 #: Default inclusion test: a sound one.
 TEST: str = "vertex"
-#: Inclusion tests known to :func:`reach_icr.regions.compute_icr`.
+#: Inclusion tests known to :func:`reach_icr.icr.regions.compute_icr`.
 TESTS: tuple[str, ...] = ("paper", "vertex", "convex")
 
 #: A point lies on a hull facet when its signed distance to the facet plane is within this
 #: tolerance, relative to the largest wrench norm.
 FACET_TOL: float = 1e-9
 #: Largest point count for which a 5D+ hull is first built without facet merging and verified
-#: (:func:`reach_icr.closure.convex_hull`); above it the verification costs more than it saves.
+#: (:func:`reach_icr.geometry.closure.convex_hull`); above it the verification costs more than it saves.
 UNMERGED_HULL_MAX_POINTS: int = 400
 #: Relative slack when comparing a quality against ``alpha * Q0`` in audits.
 QUALITY_RTOL: float = 1e-9
@@ -40,7 +40,7 @@ RANDOM_GRASP_TRIES: int = 2000
 #: Seed used where the caller gives none.
 SEED: int = 0
 
-# --- hands: workspaces, reachability filter, IK, collision (reach_icr.hand ... collision) -----
+# --- hands: workspaces, reachability filter, IK, collision (reach_icr.hand.model ... collision) -----
 #: Joint-space samples per finger for a fingertip workspace (scrambled Sobol).
 WORKSPACE_SAMPLES: int = 20000
 #: Low-discrepancy sequence used to sample joint space: ``"sobol"`` or ``"halton"``.
@@ -73,8 +73,8 @@ ALWAYS_COLLIDING_FRACTION: float = 0.95
 #: Collision: random hand configurations used to find always-colliding pairs.
 ALWAYS_COLLIDING_SAMPLES: int = 64
 
-# --- extension (reach_icr.extension) ---------------------------------------------------------
-#: Extension methods known to :func:`reach_icr.extension.extend_icr`.
+# --- extension (reach_icr.icr.extension) ---------------------------------------------------------
+#: Extension methods known to :func:`reach_icr.icr.extension.extend_icr`.
 EXTENSION_METHODS: tuple[str, ...] = ("paper", "certified")
 #: Default extension method: the certified one.
 EXTENSION_METHOD: str = "certified"
@@ -109,7 +109,7 @@ EXT_REJECT_DIRECTIONS: int = 256
 #: Paper method: directions picking the points of the inner hull used for quick acceptance.
 EXT_HREP_DIRECTIONS: int = 36
 
-# --- grasp space and optimal ICRs (2D, reach_icr.grasp_space) ----------------------------------
+# --- grasp space and optimal ICRs (2D, reach_icr.icr.grasp_space) ----------------------------------
 #: Validity criterion of a grasp-space cell: ``quality`` (Q >= alpha*Q0) or ``fc`` (Q > 0).
 GRASP_SPACE_CRITERION: str = "quality"
 #: Table I reproduction: friction and rays of the paper (Section IV).
@@ -119,7 +119,7 @@ TABLE1_EDGES: int = 6
 #: the ICR modes use, so initial, extended and optimal regions carry the same guarantee.
 TABLE1_ALPHA: float = 0.5
 
-# --- planning: palm-pose search (reach_icr.planner) ------------------------------------------
+# --- planning: palm-pose search (reach_icr.planning.planner) ------------------------------------------
 #: Poses returned by a plan (top K).
 PLAN_TOP: int = 3
 #: Approach directions (Fibonacci sphere; evenly spaced in the plane for a planar hand).
@@ -163,7 +163,7 @@ PLAN_IK_SEEDS: int = 6
 PLAN_PROBE_POSES: int = 12
 PLAN_PROBE_POINTS: int = 6
 
-# --- optimal-ICR search settings (reach_icr.grasp_space) ---------------------------------------
+# --- optimal-ICR search settings (reach_icr.icr.grasp_space) ---------------------------------------
 #: Box check: settle a direction cone by evaluating its cells when at most this many can fail.
 GS_CONE_CELL_LIMIT: int = 16
 #: Box check: cone refinement levels before the remaining cones are settled by their cells.
@@ -178,7 +178,7 @@ GS_SEED_DIRECTION_LEVELS: dict = {2: -1, 3: 3, 4: 3}
 #: Optimal search, per finger count: also evaluate the lines through the grasp for witnesses.
 GS_SEED_LINES: dict = {2: True, 3: False, 4: False}
 
-# --- paper extension: performance settings (reach_icr.extension; results do not depend on them
+# --- paper extension: performance settings (reach_icr.icr.extension; results do not depend on them
 #     except EXT_GAUGE_MARGIN / EXT_GAUGE_DEPTH_FACTOR, which only route near-boundary cases to the
 #     reference LP) ------------------------------------------------------------------------
 #: Entries of the (candidates, wrenches, directions) block of the quick rejection evaluated at once.

@@ -59,7 +59,7 @@ class ReachICRWarning(UserWarning):
     """Warning category for recoverable input problems (repaired meshes, several bodies...)."""
 
 
-# --- hands (reach_icr.hand, workspace, reach, collision) --------------------------------------
+# --- hands (reach_icr.hand.model, workspace, reach, collision) --------------------------------------
 class UnknownHandError(ReachICRError, KeyError):
     """A hand name is neither a shipped description nor an existing ``.toml`` file."""
 
@@ -107,7 +107,7 @@ class MissingDependencyError(ReachICRError, ImportError):
     """An optional dependency is not installed (matplotlib for pictures: the ``viz`` extra)."""
 
 
-# --- planning (reach_icr.planner) -------------------------------------------------------------
+# --- planning (reach_icr.planning.planner) -------------------------------------------------------------
 class ObjectTooLargeError(ReachICRError, ValueError):
     """The object's thinnest part is far wider than the hand's fingertips can span."""
 

@@ -3,8 +3,9 @@ from itertools import combinations
 import numpy as np
 import pytest
 
-from reach_icr import closure, objects, regions
-from reach_icr.wrenches import primitive_wrenches
+from reach_icr.geometry import closure, objects
+from reach_icr.geometry.wrenches import primitive_wrenches
+from reach_icr.icr import regions
 
 
 def brute_force_quality(W):

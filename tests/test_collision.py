@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import trimesh
 
-from reach_icr.collision import CollisionChecker
-from reach_icr.hand import load_hand
-from reach_icr.objects import get_object
-from reach_icr.reach import candidate_mask, confirm_points
-from reach_icr.workspace import build_workspace
+from reach_icr.geometry.objects import get_object
+from reach_icr.hand.collision import CollisionChecker
+from reach_icr.hand.model import load_hand
+from reach_icr.hand.reach import candidate_mask, confirm_points
+from reach_icr.hand.workspace import build_workspace
 
 # palm_link collision box of the Allegro URDF: centre (-0.0093, 0, -0.0475), size
 # 0.0408 x 0.1130 x 0.095, so its -x face is at x = -0.0297.

@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reach_icr import database as dbm
-from reach_icr.database import (
+from reach_icr.database import store as dbm
+from reach_icr.database.store import (
     DatabaseBusyError,
     NotInDatabaseError,
     build,
@@ -134,7 +134,7 @@ def test_build_records_every_run_with_reasons(built, meshes):
         for name in ("cyl", "box"):
             path = meshes / f"{name}.stl"
             assert objs[name].object_hash == hashlib.sha256(path.read_bytes()).hexdigest()
-            from reach_icr.objects import load_mesh
+            from reach_icr.geometry.objects import load_mesh
 
             assert objs[name].n_points == load_mesh(path).n_points
         params = runs["cyl", "allegro"].parameters
@@ -144,8 +144,8 @@ def test_build_records_every_run_with_reasons(built, meshes):
 
 def test_query_matches_a_direct_plan_call(built, meshes, tmp_path):
     """The stored run, queried back, is the planner's own JSON (timings aside)."""
-    from reach_icr.objects import load_mesh
-    from reach_icr.planner import PlanResult, plan
+    from reach_icr.geometry.objects import load_mesh
+    from reach_icr.planning.planner import PlanResult, plan
 
     out, _ = built
     direct = json.loads(json.dumps(plan(load_mesh(meshes / "cyl.stl"), "allegro", **SMALL).to_dict()))
@@ -256,7 +256,7 @@ def test_kill_minus_9_then_rerun_gives_the_same_content(built, meshes, tmp_path)
 _WRITER_SCRIPT = textwrap.dedent("""
     import sys, time
     from pathlib import Path
-    from reach_icr import database as dbm
+    from reach_icr.database import store as dbm
     src, dst, n = sys.argv[1], Path(sys.argv[2]), int(sys.argv[3])
     with dbm.open_database(src) as db:
         stored = db.query("cyl", hand="allegro")
@@ -312,7 +312,7 @@ def test_second_build_of_the_same_file_refuses_or_waits(meshes, tmp_path):
         [sys.executable, "-c", textwrap.dedent(f"""
             import sys, time
             from pathlib import Path
-            from reach_icr.database import _BuildLock
+            from reach_icr.database.store import _BuildLock
             with _BuildLock(Path({str(target)!r}), wait=False):
                 print("locked", flush=True)
                 time.sleep(float(sys.argv[1]))
@@ -436,7 +436,7 @@ def test_module_has_no_pickle():
 
 def test_benchmark_shapes_are_varied_and_loadable(tmp_path):
     from reach_icr.bench.db import KINDS, generate_shapes
-    from reach_icr.objects import load_mesh
+    from reach_icr.geometry.objects import load_mesh
 
     paths = generate_shapes(tmp_path, 21, seed=3)
     assert len(paths) == 21 and {p.name.split("-", 1)[1].split(".")[0] for p in paths} == set(KINDS)

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reach_icr.closure import grasp_quality
 from reach_icr.errors import InvalidParameterError, ReachICRError, UncertifiedRegionsError
-from reach_icr.extension import ExtensionResult, _cone, _gauge_simplex, _lp_relint, extend_icr
-from reach_icr.objects import get_object
-from reach_icr.regions import audit_regions, compute_icr, random_grasp
-from reach_icr.wrenches import primitive_wrenches
+from reach_icr.geometry.closure import grasp_quality
+from reach_icr.geometry.objects import get_object
+from reach_icr.geometry.wrenches import primitive_wrenches
+from reach_icr.icr.extension import ExtensionResult, _cone, _gauge_simplex, _lp_relint, extend_icr
+from reach_icr.icr.regions import audit_regions, compute_icr, random_grasp
 
 
 @pytest.fixture(scope="module")

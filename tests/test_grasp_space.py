@@ -6,14 +6,16 @@ import numpy as np
 import pytest
 
 from reach_icr import defaults
-from reach_icr.closure import grasp_quality
 from reach_icr.errors import (
     GraspIndexError,
     InvalidParameterError,
     NotForceClosureError,
     ReachICRError,
 )
-from reach_icr.grasp_space import (
+from reach_icr.geometry.closure import grasp_quality
+from reach_icr.geometry.objects import circle, ellipse, get_object, polar
+from reach_icr.geometry.wrenches import primitive_wrenches
+from reach_icr.icr.grasp_space import (
     GraspSpace,
     batched_quality,
     box_cells,
@@ -24,9 +26,7 @@ from reach_icr.grasp_space import (
     optimal_icr,
     quality_and_normal,
 )
-from reach_icr.objects import circle, ellipse, get_object, polar
-from reach_icr.regions import random_grasp
-from reach_icr.wrenches import primitive_wrenches
+from reach_icr.icr.regions import random_grasp
 
 
 def _ws(obj, mu=0.45):
@@ -238,7 +238,7 @@ def test_errors():
 def test_pictures_and_table1_smoke(tmp_path):
     pytest.importorskip("matplotlib")
     from reach_icr.bench.table1 import run_table1
-    from reach_icr.cli_optimal import write_pictures
+    from reach_icr.cli.optimal import write_pictures
 
     ws = _ws(polar(40))
     g = random_grasp(ws, 2, seed=1)
@@ -379,7 +379,7 @@ def test_four_fingers_benchmark_box_is_valid_and_maximal():
                          ids=["ellipse20-2", "polar24-2", "polar12-3", "ellipse12-3"])
 def test_box_containing_given_regions_brute_force(obj, p):
     """``contains=``: the largest valid box that contains the initial ICRs, against brute force."""
-    from reach_icr.regions import compute_icr
+    from reach_icr.icr.regions import compute_icr
 
     ws = _ws(obj)
     for k in range(3):

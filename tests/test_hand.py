@@ -15,7 +15,7 @@ from reach_icr.errors import (
     UnknownHandError,
     URDFLoadError,
 )
-from reach_icr.hand import available_hands, example_robot_data_dir, load_hand, robots_dir
+from reach_icr.hand.model import available_hands, example_robot_data_dir, load_hand, robots_dir
 
 PLANAR_URDF = robots_dir() / "planar3.urdf"
 

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from reach_icr import errors, objects
+from reach_icr import errors
+from reach_icr.geometry import objects
 
 
 def test_builtin_sizes_match_the_spec():

@@ -7,12 +7,12 @@ import pinocchio as pin
 import pytest
 
 from reach_icr.errors import InvalidParameterError, ObjectTooLargeError, ReachICRError
-from reach_icr.hand import load_hand
-from reach_icr.objects import get_object
-from reach_icr.planner import PlanResult, candidate_palm_poses, plan
-from reach_icr.regions import audit_regions, compute_icr
-from reach_icr.workspace import build_workspace
-from reach_icr.wrenches import primitive_wrenches
+from reach_icr.geometry.objects import get_object
+from reach_icr.geometry.wrenches import primitive_wrenches
+from reach_icr.hand.model import load_hand
+from reach_icr.hand.workspace import build_workspace
+from reach_icr.icr.regions import audit_regions, compute_icr
+from reach_icr.planning.planner import PlanResult, candidate_palm_poses, plan
 
 FINGERS = "thumb,index,middle"
 SMALL = dict(fingers=FINGERS, directions=6, rolls=4, pose_budget=3, top=2, seed=3)
@@ -77,7 +77,7 @@ def test_configurations_are_collision_free_independent_check(bottle_plan, hand):
     lies deeper inside the object than the allowed tolerance (plus the tip's radius slack)."""
     import trimesh
 
-    from reach_icr.viz3d import hand_meshes
+    from reach_icr.viz.html import hand_meshes
 
     obj = get_object("bottle")
     mesh = obj.to_trimesh()
@@ -197,7 +197,7 @@ def test_planar_hand_plan_is_deterministic():
 
 
 def test_cli_plan_writes_json_and_exit_codes(tmp_path, capsys):
-    from reach_icr.cli import main
+    from reach_icr.cli.main import main
 
     out = tmp_path / "plan.json"
     rc = main(["plan", "circle", "--hand", "planar3", "--directions", "6", "--pose-budget", "2", "--top", "1",
@@ -219,7 +219,7 @@ def test_cli_plan_writes_json_and_exit_codes(tmp_path, capsys):
 def test_two_finger_hand_on_a_3d_object_is_a_plain_empty_result():
     # known answer: two point contacts with friction are never force closure in 3D
     # (see test_closure.test_two_fingers_on_a_sphere_are_never_force_closure)
-    from reach_icr.planner import plan
+    from reach_icr.planning.planner import plan
 
     res = plan("cylinder", "panda_hand")
     assert res.results == () and "cannot hold a 3D object in force closure" in res.reason

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from reach_icr.errors import InvalidParameterError
-from reach_icr.hand import load_hand
-from reach_icr.objects import get_object
-from reach_icr.reach import (
+from reach_icr.geometry.objects import get_object
+from reach_icr.hand.model import load_hand
+from reach_icr.hand.reach import (
     as_transform,
     candidate_mask,
     confirm_points,
@@ -16,7 +16,7 @@ from reach_icr.reach import (
     solve_tip_ik,
     surface_in_palm,
 )
-from reach_icr.workspace import build_workspace
+from reach_icr.hand.workspace import build_workspace
 
 N = 4096
 

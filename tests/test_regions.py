@@ -5,8 +5,10 @@ from hypothesis import strategies as st
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import breadth_first_order
 
-from reach_icr import closure, errors, objects, regions
-from reach_icr.wrenches import primitive_wrenches
+from reach_icr import errors
+from reach_icr.geometry import closure, objects
+from reach_icr.geometry.wrenches import primitive_wrenches
+from reach_icr.icr import regions
 
 CASES = [  # object, mu, fingers, layers
     ("ellipse", 0.45, 2, 1),

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from reach_icr.errors import InvalidParameterError
-from reach_icr.hand import load_hand
-from reach_icr.objects import get_object
-from reach_icr.planner import plan
+from reach_icr.geometry.objects import get_object
+from reach_icr.hand.model import load_hand
+from reach_icr.planning.planner import plan
 
 CHROMIUM = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome", "chrome")
                  if shutil.which(n)), None)
@@ -46,7 +46,7 @@ def _drawn_fraction(path, background=0.98):
 
 def test_png_is_written_and_not_blank(bottle_scene, tmp_path):
     pytest.importorskip("matplotlib")
-    from reach_icr.viz3d import plot_plan_png
+    from reach_icr.viz.html import plot_plan_png
 
     p = plot_plan_png(*bottle_scene, tmp_path / "plan.png")
     assert p.stat().st_size > 5000
@@ -54,7 +54,7 @@ def test_png_is_written_and_not_blank(bottle_scene, tmp_path):
 
 
 def test_scene_colours_regions_and_poses_the_hand(bottle_scene):
-    from reach_icr.viz3d import FINGER_COLOURS, plan_scene
+    from reach_icr.viz.html import FINGER_COLOURS, plan_scene
 
     res, obj, hand = bottle_scene
     sc = plan_scene(res, obj, hand)
@@ -69,7 +69,7 @@ def test_scene_colours_regions_and_poses_the_hand(bottle_scene):
 
 
 def test_empty_plan_cannot_be_drawn(tmp_path):
-    from reach_icr.viz3d import write_plan_html
+    from reach_icr.viz.html import write_plan_html
 
     res = plan("circle", "planar3", standoffs=(50.0,), directions=2)
     assert res.empty
@@ -78,7 +78,7 @@ def test_empty_plan_cannot_be_drawn(tmp_path):
 
 
 def test_html_is_self_contained(scene, tmp_path):
-    from reach_icr.viz3d import write_plan_html
+    from reach_icr.viz.html import write_plan_html
 
     p = write_plan_html(*scene, tmp_path / "plan.html")
     text = p.read_text()
@@ -89,7 +89,7 @@ def test_html_is_self_contained(scene, tmp_path):
 
 @pytest.mark.skipif(CHROMIUM is None, reason="no chromium binary: CI needs `apt-get install -y chromium`")
 def test_html_renders_in_headless_chromium(bottle_scene, tmp_path):
-    from reach_icr.viz3d import write_plan_html
+    from reach_icr.viz.html import write_plan_html
 
     page = write_plan_html(*bottle_scene, tmp_path / "plan.html")
     shot = tmp_path / "shot.png"

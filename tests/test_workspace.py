@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from reach_icr.errors import ReachICRWarning
-from reach_icr.hand import load_hand
-from reach_icr.workspace import build_workspace, cache_root, finger_workspace
+from reach_icr.hand.model import load_hand
+from reach_icr.hand.workspace import build_workspace, cache_root, finger_workspace
 
 N = 2048
 

@@ -1,8 +1,9 @@
 import numpy as np
 import pytest
 
-from reach_icr import errors, objects
-from reach_icr.wrenches import primitive_wrenches
+from reach_icr import errors
+from reach_icr.geometry import objects
+from reach_icr.geometry.wrenches import primitive_wrenches
 
 
 @pytest.mark.parametrize("layers", [1, 3])

@@ -107,8 +107,8 @@ def _busy(path: Path) -> tuple[float, float]:
 
 def _plan_wall(args) -> float:
     """Wall time of one plain planner call (no database code) [s]."""
-    from ..objects import load_mesh
-    from ..planner import plan
+    from ..geometry.objects import load_mesh
+    from ..planning.planner import plan
 
     path, hand = args
     t0 = time.perf_counter()
@@ -166,7 +166,7 @@ def writer_throughput(source_db: Path, target: Path, n: int) -> dict:
 def bench_db(count=24, hand="allegro", workers=(1, 2), seed=0, writer_runs=2000, keep=None,
              progress=sys.stderr) -> dict:
     """Run the benchmark (see the module docstring); returns the figures."""
-    from ..database import build, content_rows
+    from ..database.store import build, content_rows
     from ..errors import InvalidParameterError
 
     if count < 20:
@@ -235,7 +235,7 @@ def run(args) -> int:
     res = bench_db(args.count, args.hand, workers, args.seed, args.writer_runs, args.keep)
     print(format_result(res))
     if args.json:
-        from ..cli import write_json
+        from ..cli.main import write_json
 
         write_json(args.json, res)
     return 0

@@ -37,9 +37,9 @@ def add_parser(subparsers) -> None:
 def bench_icr(trials=50, seed=0, alpha=0.5, edges=6, layers=1, normal_ray=False, tests=defaults.TESTS,
               audit=0, progress=sys.stderr) -> list[dict]:
     """Run the benchmark; returns one row per (case, test)."""
-    from ..objects import get_object
-    from ..regions import compute_icr, random_grasp
-    from ..wrenches import primitive_wrenches
+    from ..geometry.objects import get_object
+    from ..geometry.wrenches import primitive_wrenches
+    from ..icr.regions import compute_icr, random_grasp
 
     rows = []
     for label, name, mu, nf, peer in CASES:
@@ -95,7 +95,7 @@ def run(args) -> int:
           f"{args.edges} edges x {args.layers} layers{' + normal ray' if args.normal_ray else ''}")
     print(format_rows(rows))
     if args.json:
-        from ..cli import write_json
+        from ..cli.main import write_json
 
         write_json(args.json, {"rows": rows})
     return 0

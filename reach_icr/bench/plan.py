@@ -86,7 +86,7 @@ def run(args) -> int:
     r = bench_plan(args)
     print(format_result(r))
     if args.json:
-        from ..cli import write_json
+        from ..cli.main import write_json
 
         write_json(args.json, r)
     return 0

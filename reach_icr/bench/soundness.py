@@ -33,7 +33,7 @@ CASES = (
 
 
 def _object(name):
-    from ..objects import get_object, parallelepiped
+    from ..geometry.objects import get_object, parallelepiped
 
     if name == "box1500":  # the soundness note's box with about 1500 vertices
         return parallelepiped(divisions=(28, 14, 8))
@@ -55,8 +55,8 @@ def add_parser(subparsers) -> None:
 def bench_soundness(trials=20, samples=400, seed=0, alpha=0.5, tests=defaults.TESTS, cases=None,
                     progress=sys.stderr) -> list[dict]:
     """Run the benchmark; one row per (case, fingers, test)."""
-    from ..regions import compute_icr, random_grasp
-    from ..wrenches import primitive_wrenches
+    from ..geometry.wrenches import primitive_wrenches
+    from ..icr.regions import compute_icr, random_grasp
 
     rows = []
     for label, name, mu, nf, layers in CASES:
@@ -110,7 +110,7 @@ def run(args) -> int:
     text = format_rows(rows, args.alpha)
     print(text)
     if args.json:
-        from ..cli import write_json
+        from ..cli.main import write_json
 
         write_json(args.json, {"alpha": args.alpha, "rows": rows})
     if args.markdown:

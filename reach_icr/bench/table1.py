@@ -3,8 +3,8 @@
 Random force-closure initial grasps (seeded) on ``ellipse`` (60 points) and ``polar`` (129
 points), ``mu = 0.45`` and 6 rays, as in the paper. Per object and finger count it reports the
 mean volume and the median time of the initial ICRs (each inclusion test), of the extended ICRs
-(each extension method, when :mod:`reach_icr.extension` is present) and of the optimal ICRs
-(:func:`reach_icr.grasp_space.optimal_icr`), each mode's percentage of the optimal volume (ratio
+(each extension method, when :mod:`reach_icr.icr.extension` is present) and of the optimal ICRs
+(:func:`reach_icr.icr.grasp_space.optimal_icr`), each mode's percentage of the optimal volume (ratio
 of the mean volumes, as the paper's percentages are), and each mode's audit: the mean fraction of
 placements that are force closure and that reach ``alpha * Q0``.
 
@@ -43,7 +43,7 @@ PAPER_TABLE1 = {
 
 def _extension():
     try:
-        from ..extension import extend_icr
+        from ..icr.extension import extend_icr
     except ImportError:
         return None, ()
     methods = getattr(defaults, "EXTENSION_METHODS", ("paper", "certified"))
@@ -82,10 +82,10 @@ def run_table1(trials: int = 400, seed: int = 0, fingers=(2, 3, 4), objects=("el
     Returns:
         ``(results dict (JSON-ready), markdown str)``.
     """
-    from ..grasp_space import optimal_icr
-    from ..objects import get_object
-    from ..regions import audit_regions, check_alpha, compute_icr, random_grasp
-    from ..wrenches import primitive_wrenches
+    from ..geometry.objects import get_object
+    from ..geometry.wrenches import primitive_wrenches
+    from ..icr.grasp_space import optimal_icr
+    from ..icr.regions import audit_regions, check_alpha, compute_icr, random_grasp
 
     a = check_alpha(alpha)
     if int(trials) < 1:

@@ -71,10 +71,10 @@ def run_table2(
     Returns:
         ``(result dict (JSON-ready), markdown table)``.
     """
-    from ..extension import extend_icr
-    from ..objects import get_object
-    from ..regions import compute_icr, random_grasp
-    from ..wrenches import primitive_wrenches
+    from ..geometry.objects import get_object
+    from ..geometry.wrenches import primitive_wrenches
+    from ..icr.extension import extend_icr
+    from ..icr.regions import compute_icr, random_grasp
 
     cells = []
     t_start = time.perf_counter()

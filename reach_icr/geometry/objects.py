@@ -46,7 +46,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .errors import (
+from ..errors import (
     DegenerateMeshError,
     InvalidParameterError,
     MeshLoadError,
@@ -138,7 +138,7 @@ class SurfaceModel:
         Raises:
             GraspIndexError: an index is out of range, not an integer, or repeated.
         """
-        from .errors import GraspIndexError
+        from ..errors import GraspIndexError
 
         arr = np.asarray(indices)
         if arr.ndim != 1 or arr.size == 0:

@@ -3,7 +3,7 @@
 Frames and poses
 ----------------
 - Surface points and normals are in the **object frame** (``SurfaceModel.points``).
-- Workspaces, tip points and pad normals are in the **palm frame** (see :mod:`reach_icr.hand`).
+- Workspaces, tip points and pad normals are in the **palm frame** (see :mod:`reach_icr.hand.model`).
 - A palm pose is given as ``transform_object_to_palm``: the ``(4, 4)`` homogeneous matrix that
   maps object coordinates to palm coordinates, ``x_palm = R x_object + t``. It is the inverse of
   the palm's pose in the object frame (``palm_in_object``); :func:`palm_pose_inverse` converts
@@ -40,9 +40,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import defaults
-from .errors import InvalidParameterError, NonFiniteInputError
-from .hand import Finger, Hand
+from .. import defaults
+from ..errors import InvalidParameterError, NonFiniteInputError
+from .model import Finger, Hand
 from .workspace import FingerWorkspace, HandWorkspace
 
 __all__ = [
@@ -217,7 +217,7 @@ def candidate_mask(
 
     Args:
         hand: the hand.
-        workspace: its workspaces (from :func:`reach_icr.workspace.build_workspace`).
+        workspace: its workspaces (from :func:`reach_icr.hand.workspace.build_workspace`).
         surface: ``SurfaceModel`` or ``(points (N, d), normals (N, d))``, object frame.
         transform_object_to_palm: palm pose (module docstring).
         tolerance: distance from a tip target to the nearest usable sample [m]; the hand's
@@ -529,9 +529,9 @@ def confirm_points(
         n_seeds: seeds tried per point (nearest samples passing the pad test first, then the
             nearest samples by tip position).
         ik_tolerance, max_iterations, damping, align_pad: see :func:`solve_tip_ik`.
-        checker: a :class:`~reach_icr.collision.CollisionChecker` of the hand and this object
+        checker: a :class:`~reach_icr.hand.collision.CollisionChecker` of the hand and this object
             (optional). With it, a point is confirmed only by an IK solution whose finger is
-            clear of the object (:meth:`~reach_icr.collision.CollisionChecker.finger_free`); an
+            clear of the object (:meth:`~reach_icr.hand.collision.CollisionChecker.finger_free`); an
             IK solution that collides moves on to the next seed.
         extra_seeds: optional ``(n, S2, k)`` configurations tried first for each point (e.g. a
             confirmed neighbour's solution); NaN rows are ignored.

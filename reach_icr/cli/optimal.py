@@ -12,12 +12,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import defaults
+from .. import defaults
 
 
 def add_parser(subparsers) -> None:
     """Register the ``optimal`` subcommand."""
-    from .cli import add_contact_args, add_grasp_args
+    from .main import add_contact_args, add_grasp_args
 
     p = subparsers.add_parser("optimal", help="optimal ICRs of a 2D contour (grasp-space box)")
     p.add_argument("object", help="built-in 2D object (ellipse, polar, circle)")
@@ -34,8 +34,8 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     """Handler of ``reach-icr optimal``."""
-    from .cli import load_wrenches, resolve_grasp, write_json
-    from .grasp_space import optimal_icr
+    from ..icr.grasp_space import optimal_icr
+    from .main import load_wrenches, resolve_grasp, write_json
 
     ws = load_wrenches(args)
     g = resolve_grasp(args, ws)
@@ -55,10 +55,10 @@ def run(args) -> int:
 
 
 def write_pictures(ws, res, path) -> list[Path]:
-    """Pictures of an :class:`~reach_icr.grasp_space.OptimalICR` (see the module docstring)."""
-    from .grasp_space import evaluate_grasp_space
-    from .regions import compute_icr
-    from .viz import plot_contour_regions, plot_grasp_space_2f
+    """Pictures of an :class:`~reach_icr.icr.grasp_space.OptimalICR` (see the module docstring)."""
+    from ..icr.grasp_space import evaluate_grasp_space
+    from ..icr.regions import compute_icr
+    from ..viz.png import plot_contour_regions, plot_grasp_space_2f
 
     path = Path(path)
     initial = compute_icr(ws, res.grasp, alpha=res.alpha).regions

@@ -32,9 +32,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.stats import qmc
 
-from . import defaults
-from .errors import InvalidParameterError, ReachICRWarning
-from .hand import Finger, Hand
+from .. import defaults
+from ..errors import InvalidParameterError, ReachICRWarning
+from .model import Finger, Hand
 
 __all__ = [
     "CACHE_FORMAT_VERSION",

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InvalidParameterError, MissingDependencyError
+from ..errors import InvalidParameterError, MissingDependencyError
 
 __all__ = ["MissingDependencyError", "plot_contour_regions", "plot_grasp_space_2f"]
 

@@ -44,9 +44,9 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import defaults
-from .errors import InvalidParameterError, URDFLoadError
-from .hand import Finger, Hand
+from .. import defaults
+from ..errors import InvalidParameterError, URDFLoadError
+from .model import Finger, Hand
 from .reach import as_transform
 
 __all__ = ["CollisionChecker", "CollisionCounts", "LinkGeometry", "resolve_mesh_uri"]
@@ -370,7 +370,7 @@ class CollisionChecker:
         Args:
             finger: a finger of the hand (or its name).
             q_finger: ``(k,)`` joint values [rad or m].
-            transform_object_to_palm: palm pose (see :mod:`reach_icr.reach`).
+            transform_object_to_palm: palm pose (see :mod:`reach_icr.hand.reach`).
         """
         t0 = time.perf_counter()
         f = self.hand.finger(finger) if isinstance(finger, str) else finger

@@ -7,7 +7,7 @@
 - ``reach-icr db stats grasps.db [--json PATH]``: runs per status and per hand, run-time
   percentiles, failure reasons.
 
-Planner options left out take :func:`reach_icr.planner.plan`'s own defaults; ``--plan-option
+Planner options left out take :func:`reach_icr.planning.planner.plan`'s own defaults; ``--plan-option
 KEY=VALUE`` passes any other keyword of ``plan`` (VALUE is read as JSON when it parses, else as a
 string).
 """
@@ -35,7 +35,7 @@ _PLAN_FLAGS = (
 
 def add_parser(subparsers) -> None:
     """Register ``db`` with its ``build``, ``query`` and ``stats`` subcommands."""
-    from .cli import _Parser
+    from .main import _Parser
 
     p = subparsers.add_parser("db", help="offline grasp databases: build, query, stats")
     dsub = p.add_subparsers(dest="db_command", required=True, parser_class=_Parser)
@@ -55,7 +55,7 @@ def add_parser(subparsers) -> None:
     for flag, _, typ, hlp in _PLAN_FLAGS:
         b.add_argument(flag, type=typ, default=None, help=hlp + " (default: the planner's)")
     b.add_argument("--plan-option", action="append", default=[], metavar="KEY=VALUE",
-                   help="any other keyword of reach_icr.planner.plan (repeatable)")
+                   help="any other keyword of reach_icr.planning.planner.plan (repeatable)")
     b.add_argument("--json", metavar="PATH", help="write the build report as JSON")
     b.set_defaults(func=run_build)
 
@@ -76,7 +76,7 @@ def add_parser(subparsers) -> None:
 
 def plan_options(args) -> dict:
     """``plan()`` keywords from parsed ``db build`` options (only those given)."""
-    from .errors import InvalidParameterError
+    from ..errors import InvalidParameterError
 
     out = {kw: getattr(args, kw) for _, kw, _, _ in _PLAN_FLAGS if getattr(args, kw) is not None}
     for item in args.plan_option:
@@ -93,8 +93,8 @@ def plan_options(args) -> dict:
 
 def run_build(args) -> int:
     """Handler of ``reach-icr db build``."""
-    from .cli import write_json
-    from .database import build
+    from ..database.store import build
+    from .main import write_json
 
     rep = build(
         args.objects, args.hand, args.out, workers=args.workers, scheduler=args.scheduler,
@@ -118,8 +118,8 @@ def run_build(args) -> int:
 
 def run_query(args) -> int:
     """Handler of ``reach-icr db query``; exits 3 for a stored failed run (like ``plan``)."""
-    from .cli import EXIT_NOT_FOUND, write_json
-    from .database import open_database
+    from ..database.store import open_database
+    from .main import EXIT_NOT_FOUND, write_json
 
     with open_database(args.database) as db:
         stored = db.query(args.object, hand=args.hand, top=args.top, param_hash=args.params)
@@ -139,8 +139,8 @@ def run_query(args) -> int:
 
 def run_stats(args) -> int:
     """Handler of ``reach-icr db stats``."""
-    from .cli import write_json
-    from .database import open_database
+    from ..database.store import open_database
+    from .main import write_json
 
     with open_database(args.database) as db:
         st = db.stats()

@@ -73,10 +73,10 @@ from itertools import combinations
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from . import defaults
-from .closure import grasp_quality
-from .errors import InvalidParameterError, NotForceClosureError, UncertifiedRegionsError
-from .wrenches import WrenchSet
+from .. import defaults
+from ..errors import InvalidParameterError, NotForceClosureError, UncertifiedRegionsError
+from ..geometry.closure import grasp_quality
+from ..geometry.wrenches import WrenchSet
 
 __all__ = [
     "CRITERIA",
@@ -145,7 +145,7 @@ def batched_quality(wrenches, n_fingers: int, chunk: int = 32,
         facet_tol: a wrench within this distance of a plane counts as on it.
 
     Returns:
-        ``(Q (B,) float, normal (B, 3) float)``: ``Q`` as :func:`reach_icr.closure.grasp_quality`
+        ``(Q (B,) float, normal (B, 3) float)``: ``Q`` as :func:`reach_icr.geometry.closure.grasp_quality`
         (distance to the nearest facet, ``<= 0`` when not force closure, 0 when degenerate) and
         the outward unit normal of the nearest facet (NaN when there is none).
     """

@@ -4,7 +4,7 @@
 --alpha --test ...] [--extend paper|certified] [--top K] [--seed S] [--score volume|min_region|
 quality] --json PATH [--png PATH] [--html PATH]``
 
-Writes the plan JSON (:meth:`reach_icr.planner.PlanResult.to_dict`), a one-line summary per
+Writes the plan JSON (:meth:`reach_icr.planning.planner.PlanResult.to_dict`), a one-line summary per
 result on stdout and progress on stderr. When no pose gives an attainable force-closure grasp the
 JSON still holds the empty result with its ``reason``, the reason goes to stderr as one line, and
 the exit status is 3.
@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import sys
 
-from . import defaults
+from .. import defaults
 
 
 def add_parser(subparsers) -> None:
     """Register the ``plan`` subcommand."""
-    from .cli import add_contact_args
+    from .main import add_contact_args
 
     p = subparsers.add_parser("plan", help="plan palm poses with reachable ICRs for a hand")
     p.add_argument("object", help="built-in object name or mesh file")
@@ -50,7 +50,7 @@ def add_parser(subparsers) -> None:
 
 
 def _standoffs(text):
-    from .errors import InvalidParameterError
+    from ..errors import InvalidParameterError
 
     if text is None:
         return None
@@ -65,8 +65,8 @@ def _standoffs(text):
 
 def run(args) -> int:
     """Handler of ``reach-icr plan``."""
-    from .cli import EXIT_NOT_FOUND, write_json
-    from .planner import plan
+    from ..planning.planner import plan
+    from .main import EXIT_NOT_FOUND, write_json
 
     res = plan(
         args.object, args.hand, fingers=args.fingers, object_scale=args.object_scale, mu=args.mu,
@@ -95,19 +95,19 @@ def run(args) -> int:
           f"{c['collision_checks']} object collision checks, {c['finger_pair_checks']} finger checks; "
           f"time [s]: {stages}, total {t.get('total', 0.0):.2f}")
     if args.png or args.html:
-        from .hand import load_hand
-        from .objects import get_object
+        from ..geometry.objects import get_object
+        from ..hand.model import load_hand
 
         obj = get_object(args.object)
         if args.object_scale != 1.0:
             obj = obj.moved(scale=args.object_scale)
         hand = load_hand(args.hand, fingers=args.fingers)
         if args.png:
-            from .viz3d import plot_plan_png
+            from ..viz.html import plot_plan_png
 
             plot_plan_png(res, obj, hand, args.png)
         if args.html:
-            from .viz3d import write_plan_html
+            from ..viz.html import write_plan_html
 
             write_plan_html(res, obj, hand, args.html)
     return 0

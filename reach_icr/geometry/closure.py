@@ -20,7 +20,7 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 
-from . import defaults
+from .. import defaults
 
 __all__ = ["GraspHull", "convex_hull", "grasp_hull", "grasp_quality", "lp_force_closure", "qualities"]
 

@@ -35,10 +35,10 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
-from . import defaults
-from .closure import GraspHull, grasp_hull, grasp_quality, lp_force_closure
-from .errors import InvalidParameterError, NoGraspFoundError, NotForceClosureError
-from .wrenches import WrenchSet
+from .. import defaults
+from ..errors import InvalidParameterError, NoGraspFoundError, NotForceClosureError
+from ..geometry.closure import GraspHull, grasp_hull, grasp_quality, lp_force_closure
+from ..geometry.wrenches import WrenchSet
 
 __all__ = [
     "Audit",

@@ -1,6 +1,6 @@
 """Extending independent contact regions: the seed paper's Algorithms 3-5, and a certified method.
 
-Both methods start from an :class:`~reach_icr.regions.ICRResult` and return regions that contain
+Both methods start from an :class:`~reach_icr.icr.regions.ICRResult` and return regions that contain
 the initial ones (``R_i subset R_i+``). Notation: ``W`` the primitive wrenches of the initial
 grasp, ``CH(W)`` their hull with facets ``a_k . x <= b_k`` (``a_k`` unit), ``Q0 = min b_k``,
 ``r = alpha * Q0``; ``W_p`` the ``m`` primitive wrenches of surface point ``p``; ``CC(X)`` the
@@ -67,7 +67,7 @@ Interpretations, each with its reason:
 8. **Growth.** Every point of the initial region is kept without a test (Algorithm 4 line 2
    initializes ``ICR+`` with ``ICR``) and its neighbours are enqueued; only new points are tested,
    and only accepted points are grown through. Points outside the candidate mask are never tested
-   nor grown through, as in :func:`~reach_icr.regions.compute_icr`.
+   nor grown through, as in :func:`~reach_icr.icr.regions.compute_icr`.
 9. **``CH(M'_i)`` in the hull case** is the hull of the points kept by the per-region cone
    reduction (the points on the facets of ``CC(M_j)``), a subset of ``M'_i``; its hull lies inside
    the exact ``CH(M'_i)``, so the search region is, if anything, smaller. Reason: the exact 6D hull
@@ -132,9 +132,9 @@ construction runs with ``r = EXT_FC_MARGIN * Q0`` (any ``r > 0`` proves force cl
 **Planar objects: the grasp-space box (default there).** On a 2D contour the regions of every
 variant below are cyclic intervals containing the initial ones, so every certified result is a
 valid box of the grasp space containing the initial box. The largest such box is computed
-exactly by :func:`~reach_icr.grasp_space.optimal_icr` with ``contains=`` the initial regions
+exactly by :func:`~reach_icr.icr.grasp_space.optimal_icr` with ``contains=`` the initial regions
 (branch and bound over boxes, each proposed box decided in direction space with certified cone
-bounds and exact Qhull cells; see :mod:`reach_icr.grasp_space`), so on planar objects with 2 to 4
+bounds and exact Qhull cells; see :mod:`reach_icr.icr.grasp_space`), so on planar objects with 2 to 4
 fingers and no candidate mask the certified extension *is* that box (``details['variant'] =
 'grasp_space'``): no other sound box containing the initial regions is larger. Its proof is the
 box check's: every direction of wrench space has an axis whose whole interval covers it, which is
@@ -163,9 +163,9 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 
-from . import defaults
-from .closure import convex_hull, grasp_quality
-from .errors import InvalidParameterError, UncertifiedRegionsError
+from .. import defaults
+from ..errors import InvalidParameterError, UncertifiedRegionsError
+from ..geometry.closure import convex_hull, grasp_quality
 from .regions import Audit, ICRResult, _pair_certificates, audit_regions, gather_neighbors
 from .regions import _finger_planes as _region_planes
 
@@ -204,7 +204,7 @@ class ExtensionResult:
         return int(np.prod([int(s) for s in self.sizes], dtype=object))
 
     def audit(self, samples: int = defaults.AUDIT_SAMPLES, seed: int = defaults.SEED, **kw) -> Audit:
-        """Audit the regions against :attr:`threshold` (see :func:`~reach_icr.regions.audit_regions`)."""
+        """Audit the regions against :attr:`threshold` (see :func:`~reach_icr.icr.regions.audit_regions`)."""
         return audit_regions(self.initial.wrench_set, self.regions, self.threshold, samples, seed, **kw)
 
     def to_dict(self) -> dict:
@@ -237,7 +237,7 @@ def _groups(normals: np.ndarray, lists) -> _FingerPlanes:
 
 def _finger_planes(hull, finger: int) -> _FingerPlanes:
     """Facets touching a wrench of ``finger`` and, per hull vertex it owns, its incident facets
-    (the inclusion tests' structure, :func:`reach_icr.regions._finger_planes`, as reduceat groups)."""
+    (the inclusion tests' structure, :func:`reach_icr.icr.regions._finger_planes`, as reduceat groups)."""
     fp = _region_planes(hull, finger)
     return _groups(fp.normals, fp.v_lists)
 
@@ -1456,7 +1456,7 @@ def extend_icr(
     """Extend independent contact regions beyond the initial ones.
 
     Args:
-        icr: initial regions (:func:`~reach_icr.regions.compute_icr`).
+        icr: initial regions (:func:`~reach_icr.icr.regions.compute_icr`).
         method: ``paper`` (Algorithms 3-5 of the seed paper, not certified: audit it) or
             ``certified`` (every placement keeps the promise; needs a sound initial test).
         candidate_mask: optional ``(n, N)`` bool: points each finger may use (reachability);
@@ -1474,7 +1474,7 @@ def extend_icr(
         exact_max_tests: cap on candidates checked exhaustively.
         n_dirs: directions sampled for the quick rejection of the exact phase.
         grasp_space: ``certified``: on a planar object, return the largest valid grasp-space
-            box containing the initial regions (exact, :func:`~reach_icr.grasp_space.optimal_icr`),
+            box containing the initial regions (exact, :func:`~reach_icr.icr.grasp_space.optimal_icr`),
             ``True``, ``False`` (cone and exhaustive phases instead) or ``'auto'`` (planar object,
             2 to 4 fingers, no candidate mask).
 

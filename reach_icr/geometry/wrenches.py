@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import defaults
-from .errors import InvalidParameterError
+from .. import defaults
+from ..errors import InvalidParameterError
 from .objects import SurfaceModel
 
 __all__ = ["WrenchSet", "check_cone_parameters", "primitive_forces", "primitive_wrenches"]

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import defaults
-from .errors import InvalidParameterError, ReachICRError
+from .. import defaults
+from ..errors import InvalidParameterError, ReachICRError
 
 EXIT_INPUT = 2
 EXIT_NOT_FOUND = 3
@@ -85,7 +85,7 @@ def add_grasp_args(p: argparse.ArgumentParser) -> None:
 
 def resolve_grasp(args, ws) -> np.ndarray:
     """The initial grasp from parsed ``--grasp`` / ``--random-grasp`` options."""
-    from .regions import random_grasp
+    from ..icr.regions import random_grasp
 
     if args.grasp is not None:
         return ws.obj.check_indices(parse_index_list(args.grasp))
@@ -94,8 +94,8 @@ def resolve_grasp(args, ws) -> np.ndarray:
 
 def load_wrenches(args):
     """Object and primitive wrenches from parsed options."""
-    from .objects import get_object
-    from .wrenches import primitive_wrenches
+    from ..geometry.objects import get_object
+    from ..geometry.wrenches import primitive_wrenches
 
     obj = get_object(args.object)
     return primitive_wrenches(
@@ -105,7 +105,7 @@ def load_wrenches(args):
 
 # ---------------------------------------------------------------------------------------------
 def cmd_object(args) -> int:
-    from .objects import get_object
+    from ..geometry.objects import get_object
 
     obj = get_object(args.object)
     out = {
@@ -132,7 +132,7 @@ def cmd_object(args) -> int:
 
 
 def cmd_icr(args) -> int:
-    from .regions import compute_icr
+    from ..icr.regions import compute_icr
 
     ws = load_wrenches(args)
     t0 = time.perf_counter()
@@ -152,7 +152,7 @@ def cmd_icr(args) -> int:
         out["audit"] = a.to_dict()
         print(_audit_line("initial", a))
     if args.extend:
-        from .extension import extend_icr
+        from ..icr.extension import extend_icr
 
         ext = extend_icr(res, method=args.extend)
         e = ext.to_dict()
@@ -188,7 +188,7 @@ def cmd_bench(args) -> int:
 # ---------------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     """The ``reach-icr`` argument parser."""
-    from . import __version__
+    from .. import __version__
 
     parser = _Parser(prog="reach-icr", description="Independent contact regions for grasp planning.")
     parser.add_argument("--version", action="version", version=f"reach-icr {__version__}")
@@ -212,7 +212,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write results as JSON")
     p.set_defaults(func=cmd_icr)
 
-    from . import cli_db, cli_optimal, cli_plan
+    from . import db as cli_db
+    from . import optimal as cli_optimal
+    from . import plan as cli_plan
 
     cli_optimal.add_parser(sub)
     cli_plan.add_parser(sub)
@@ -220,7 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmarks that print tables")
     bsub = p.add_subparsers(dest="bench", required=True, parser_class=_Parser)
-    from .bench import add_bench_parsers
+    from ..bench import add_bench_parsers
 
     add_bench_parsers(bsub)
     p.set_defaults(func=cmd_bench)

@@ -1,8 +1,8 @@
 """Hand-aware planning: a palm-pose search for reachable independent contact regions.
 
-This is where the hand half (:mod:`~reach_icr.hand`, :mod:`~reach_icr.workspace`,
-:mod:`~reach_icr.reach`, :mod:`~reach_icr.collision`) meets the geometry half
-(:mod:`~reach_icr.regions`, :mod:`~reach_icr.extension`). The geometry layer only ever sees the
+This is where the hand half (:mod:`~reach_icr.hand.model`, :mod:`~reach_icr.hand.workspace`,
+:mod:`~reach_icr.hand.reach`, :mod:`~reach_icr.hand.collision`) meets the geometry half
+(:mod:`~reach_icr.icr.regions`, :mod:`~reach_icr.icr.extension`). The geometry layer only ever sees the
 hand as a boolean candidate mask per finger.
 
 Frames
@@ -29,7 +29,7 @@ stand-off ``s``:
 Per pose (stages, timed separately)
 -----------------------------------
 1. ``filter``: palm and resting fingers against the object (FCL), then the reachability filter
-   (:func:`~reach_icr.reach.candidate_mask`). Poses where a finger has no candidate are dropped.
+   (:func:`~reach_icr.hand.reach.candidate_mask`). Poses where a finger has no candidate are dropped.
 2. ``initial_grasp``: one point per finger from its candidates, maximising ``Q``. ``Q`` is the
    smallest value over directions ``u`` of the grasp's support function ``max_w u . w``; during
    the search it is evaluated over a fixed set of ``PLAN_SEARCH_DIRECTIONS`` unit directions
@@ -39,8 +39,8 @@ Per pose (stages, timed separately)
    rings, candidates only) climbs from each; the distinct end points are re-ranked by the exact
    ``Q`` (Qhull). The best one whose contacts are confirmed by IK, collision-free against the
    object, and free of finger-finger contact becomes the initial grasp.
-3. ``icr``: :func:`~reach_icr.regions.compute_icr` with the candidate mask; ``extension``
-   (optional): :func:`~reach_icr.extension.extend_icr` with the same mask.
+3. ``icr``: :func:`~reach_icr.icr.regions.compute_icr` with the candidate mask; ``extension``
+   (optional): :func:`~reach_icr.icr.extension.extend_icr` with the same mask.
 4. ``ik`` / ``collision``: every region point gets an IK solution that is collision-free
    against the object (seeds: a confirmed neighbour's configuration, then workspace samples).
    Points are confirmed by breadth-first waves from the initial contact, so each final region
@@ -68,8 +68,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import defaults
-from .errors import InvalidParameterError, ObjectTooLargeError
+from .. import defaults
+from ..errors import InvalidParameterError, ObjectTooLargeError
 
 __all__ = [
     "FingerResult",
@@ -590,7 +590,7 @@ def _search_directions(w: int, n: int, seed: int) -> np.ndarray:
 
 
 def _ring_neighbours(obj, point: int, rings: int) -> np.ndarray:
-    from .regions import gather_neighbors
+    from ..icr.regions import gather_neighbors
 
     seen = np.array([point])
     frontier = seen
@@ -633,7 +633,7 @@ def search_grasps(
         ``[(Q, grasp (n,) int)]`` for the distinct force-closure end points, by exact ``Q``
         (Qhull), best first; empty when none is force closure.
     """
-    from .closure import grasp_quality
+    from ..geometry.closure import grasp_quality
 
     obj = wrench_set.obj
     mask = np.asarray(mask, dtype=bool)
@@ -745,7 +745,7 @@ class _Ctx:
 
     def confirm(self, T, finger, indices, cm, extra_seeds=None):
         """IK + object collision for points of one finger; timing split into ik/collision."""
-        from .reach import confirm_points
+        from ..hand.reach import confirm_points
 
         c0 = self.cc.counts.time_s
         b = confirm_points(
@@ -950,7 +950,7 @@ def plan(
         ik_seeds: workspace seeds per point for IK.
         finger_pair_budget: sampled finger-finger checks per returned pose.
         workspace_samples: joint-space samples per finger for the workspaces.
-        use_cache, cache_dir: workspace disk cache (see :mod:`reach_icr.workspace`).
+        use_cache, cache_dir: workspace disk cache (see :mod:`reach_icr.hand.workspace`).
         check_size: raise :class:`~reach_icr.errors.ObjectTooLargeError` up front for an
             object whose thinnest part is far wider than the hand opens.
 
@@ -960,16 +960,16 @@ def plan(
 
     Raises:
         ObjectTooLargeError: the object is too large for the hand (checked first).
-        InvalidParameterError: bad parameters. Errors of :func:`~reach_icr.hand.load_hand` and
-        :func:`~reach_icr.objects.get_object` for bad hands and objects.
+        InvalidParameterError: bad parameters. Errors of :func:`~reach_icr.hand.model.load_hand` and
+        :func:`~reach_icr.geometry.objects.get_object` for bad hands and objects.
     """
-    from .collision import CollisionChecker
-    from .hand import Hand, load_hand
-    from .objects import get_object
-    from .reach import candidate_mask
-    from .regions import check_alpha, compute_icr
-    from .workspace import build_workspace
-    from .wrenches import primitive_wrenches
+    from ..geometry.objects import get_object
+    from ..geometry.wrenches import primitive_wrenches
+    from ..hand.collision import CollisionChecker
+    from ..hand.model import Hand, load_hand
+    from ..hand.reach import candidate_mask
+    from ..hand.workspace import build_workspace
+    from ..icr.regions import check_alpha, compute_icr
 
     t_start = time.perf_counter()
     say = _Progress(progress)
@@ -1171,7 +1171,7 @@ def plan(
             continue
         regions = icr.regions
         if extend is not None:
-            from .extension import extend_icr
+            from ..icr.extension import extend_icr
 
             t0 = time.perf_counter()
             ext = extend_icr(icr, method=extend, candidate_mask=mask)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InvalidParameterError, MissingDependencyError
+from ..errors import InvalidParameterError, MissingDependencyError
 
 __all__ = ["FINGER_COLOURS", "hand_meshes", "plan_scene", "plot_plan_png", "write_plan_html"]
 
@@ -41,7 +41,7 @@ def hand_meshes(hand, finger_q: dict | None, palm_in_object) -> list[tuple[np.nd
     import trimesh
     import yourdfpy
 
-    from .collision import resolve_mesh_uri
+    from ..hand.collision import resolve_mesh_uri
 
     robot = yourdfpy.URDF.load(str(hand.urdf_path), build_scene_graph=False, load_meshes=False,
                                load_collision_meshes=False)
@@ -87,7 +87,7 @@ def plan_scene(result, obj, hand, rank: int = 1) -> dict:
     """Everything a picture of one plan result needs, object frame.
 
     Args:
-        result: a :class:`~reach_icr.planner.PlanResult` (non-empty).
+        result: a :class:`~reach_icr.planning.planner.PlanResult` (non-empty).
         obj: the object it was planned for (same scale).
         hand: the hand (same finger subset).
         rank: which result (1 = best).

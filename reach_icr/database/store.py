@@ -1,7 +1,7 @@
 """Offline grasp databases: batch planning into SQLite, resumable, parallel.
 
 A grasp database holds, for many objects and one or more hands, the ranked results of
-:func:`reach_icr.planner.plan`. It is built once, offline (:func:`build`, ``reach-icr db build``),
+:func:`reach_icr.planning.planner.plan`. It is built once, offline (:func:`build`, ``reach-icr db build``),
 and queried at run time (:func:`open_database`, ``reach-icr db query``).
 
 Storage
@@ -22,7 +22,7 @@ the same rows whatever order their runs finished in:
 ``runs(run_id, object_hash, hand_key, param_hash, parameters, status, error, n_results, counts,
 extra, software_version, timing, started_at, finished_at, duration_s, worker)``
     One row per (object, hand, parameters). ``parameters``: canonical JSON of every
-    :func:`~reach_icr.planner.plan` keyword (defaults filled in); ``param_hash``: its SHA-256;
+    :func:`~reach_icr.planning.planner.plan` keyword (defaults filled in); ``param_hash``: its SHA-256;
     ``run_id``: SHA-256 of ``"<object_hash>:<hand_key>:<param_hash>"``. ``status`` is ``done``
     or ``failed``; ``error`` the reason of a failed run (a broken mesh, no force-closure grasp,
     ...). ``counts``: JSON counts of the planner (candidates, IK calls, collision checks);
@@ -71,7 +71,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import (
+from ..errors import (
     DatabaseBusyError,
     DatabaseError,
     InvalidParameterError,
@@ -107,7 +107,7 @@ SCHEMA_VERSION = 1
 #: File suffixes taken as meshes when a folder is searched (case-insensitive).
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf")
 
-#: Keywords of :func:`reach_icr.planner.plan` that do not change its results (not hashed).
+#: Keywords of :func:`reach_icr.planning.planner.plan` that do not change its results (not hashed).
 _NON_RESULT_KEYWORDS = ("progress", "cache_dir", "use_cache", "verbose")
 
 SCHEMA = """
@@ -231,7 +231,7 @@ class RunRecord:
     param_hash: str
     """SHA-256 of :attr:`parameters` as canonical JSON."""
     parameters: dict
-    """Every keyword of :func:`reach_icr.planner.plan` the run used."""
+    """Every keyword of :func:`reach_icr.planning.planner.plan` the run used."""
     status: str
     """``"done"`` or ``"failed"``."""
     error: str | None
@@ -274,8 +274,8 @@ class StoredPlan:
         return out
 
     def to_plan_result(self):
-        """The run as a :class:`reach_icr.planner.PlanResult` (via ``PlanResult.from_dict``)."""
-        from .planner import PlanResult
+        """The run as a :class:`reach_icr.planning.planner.PlanResult` (via ``PlanResult.from_dict``)."""
+        from ..planning.planner import PlanResult
 
         return PlanResult.from_dict(self.data)
 
@@ -434,7 +434,7 @@ def _unpack(blob, dtype, shape) -> np.ndarray | None:
 
 
 def _software_version() -> str:
-    from . import __version__
+    from .. import __version__
 
     return __version__
 
@@ -494,7 +494,7 @@ def collect_mesh_paths(specs: Iterable) -> list[Path]:
 
 
 def plan_parameters(**options) -> dict:
-    """Every keyword of :func:`reach_icr.planner.plan` that shapes its results, defaults filled in.
+    """Every keyword of :func:`reach_icr.planning.planner.plan` that shapes its results, defaults filled in.
 
     Keywords that do not change results (``progress``...) are left out. The returned dict,
     as canonical JSON, is what a run's ``param_hash`` hashes.
@@ -502,7 +502,7 @@ def plan_parameters(**options) -> dict:
     Raises:
         InvalidParameterError: an option that ``plan`` does not take.
     """
-    from .planner import plan
+    from ..planning.planner import plan
 
     sig = inspect.signature(plan)
     known = {
@@ -530,8 +530,8 @@ def plan_parameters(**options) -> dict:
 
 def _check_parameters(params: dict) -> None:
     """Reject, before any run starts, the settings every run would fail on."""
-    from . import defaults
-    from .regions import check_alpha
+    from .. import defaults
+    from ..icr.regions import check_alpha
 
     def one_of(key, allowed):
         if key in params and params[key] not in allowed:
@@ -564,7 +564,7 @@ _HANDS: dict = {}
 def _worker_hand(spec: str, fingers):
     key = (spec, tuple(fingers) if fingers else None)
     if key not in _HANDS:
-        from .hand import load_hand
+        from ..hand.model import load_hand
 
         _HANDS[key] = load_hand(spec, fingers=fingers)
     return _HANDS[key]
@@ -595,8 +595,8 @@ def run_job(job: dict) -> dict:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            from .objects import load_mesh
-            from .planner import plan
+            from ..geometry.objects import load_mesh
+            from ..planning.planner import plan
 
             with tempfile.TemporaryDirectory(prefix="reach-icr-db-") as tmp:
                 path = Path(tmp) / f"mesh{job['suffix']}"
@@ -902,7 +902,7 @@ def _local_pool(workers: int):
     methods = mp.get_all_start_methods()
     if "forkserver" in methods:
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["reach_icr.database", "reach_icr.planner"])
+        ctx.set_forkserver_preload(["reach_icr.database.store", "reach_icr.planning.planner"])
     else:  # pragma: no cover - Windows
         ctx = mp.get_context("spawn")
     # one BLAS thread per worker process: the workers already fill the cores
@@ -983,7 +983,7 @@ def _iter_dask(jobs: Iterator[dict], scheduler) -> Iterator[tuple[dict, dict]]:
     try:
         from distributed import Client, as_completed
     except ImportError:
-        from .errors import MissingDependencyError
+        from ..errors import MissingDependencyError
 
         raise MissingDependencyError(
             "--scheduler needs Dask distributed: pip install 'reach-icr[dask]'"
@@ -1037,7 +1037,7 @@ def _failed(job: dict, why: str) -> dict:
 # build
 def _hand_info(spec: str, fingers) -> tuple:
     """(hand name, hand row) of a hand spec, loaded in this process (checks it up front)."""
-    from .hand import load_hand
+    from ..hand.model import load_hand
 
     hand = load_hand(spec, fingers=fingers)
     desc_bytes = Path(hand.description_path).read_bytes()
@@ -1077,7 +1077,7 @@ def build(
         retry: recompute failed runs too (finished runs are always skipped).
         wait: wait for another build of the same file to finish instead of refusing.
         progress: a stream (``sys.stderr``) for the progress bar, or ``None``.
-        **plan_options: keywords of :func:`reach_icr.planner.plan` (``mu``, ``top``, ``seed``...).
+        **plan_options: keywords of :func:`reach_icr.planning.planner.plan` (``mu``, ``top``, ``seed``...).
 
     Returns:
         A :class:`BuildReport`.

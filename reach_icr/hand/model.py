@@ -59,8 +59,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import defaults
-from .errors import (
+from .. import defaults
+from ..errors import (
     FingerWithoutJointsError,
     HandDescriptionError,
     MissingFrameError,
@@ -90,10 +90,10 @@ def robots_dir() -> Path:
     ``reach_icr.robots_data`` (the installed package-data copy of ``robots/``) when present,
     else the repository's ``robots/`` folder next to the package.
     """
-    installed = Path(__file__).resolve().parent / "robots_data"  # wheel: package data
+    installed = Path(__file__).resolve().parent.parent / "robots_data"  # wheel: package data
     if installed.is_dir():
         return installed
-    return Path(__file__).resolve().parent.parent / "robots"  # source checkout / editable
+    return Path(__file__).resolve().parents[2] / "robots"  # source checkout / editable
 
 
 @lru_cache(maxsize=1)
