@@ -12,6 +12,16 @@ MU: float = 0.5
 N_EDGES: int = 6
 #: Layers of the linearized friction cone (3D only); layer ``l`` has tangential part ``mu*l/n_l``.
 N_LAYERS: int = 1
+#: Contact models known to :func:`reach_icr.geometry.wrenches.primitive_wrenches`
+#: (``docs/contact-models.md``): hard point contacts with friction, or soft-finger contacts.
+CONTACT_KINDS: tuple[str, ...] = ("point", "soft")
+#: Default contact model.
+CONTACT: str = "point"
+#: Torsional friction of a soft contact [m]: the largest moment about the contact normal per
+#: newton of normal force. 0.005 m is MuJoCo's default torsional coefficient, and what a pad with a
+#: contact patch of about 1 cm radius resists at mu 0.5-0.75 (``(2/3) mu a`` for uniform pressure,
+#: Howe and Cutkosky 1996). Benchmarks run in MuJoCo often use 0.02 m beside mu 0.6.
+MU_TORSION: float = 0.005
 #: Minimum quality of the regions as a fraction of the initial quality, in (0, 1].
 ALPHA: float = 0.5
 #: Default inclusion test: a sound one.

@@ -24,6 +24,8 @@ _PLAN_FLAGS = (
     ("--mu", "mu", float, "friction coefficient"),
     ("--edges", "edges", int, "friction cone edges"),
     ("--layers", "layers", int, "friction cone layers"),
+    ("--contact", "contact", str, "contact model: point or soft"),
+    ("--mu-torsion", "mu_torsion", float, "soft contacts: torsional friction [m]"),
     ("--alpha", "alpha", float, "quality fraction of the regions"),
     ("--test", "test", str, "ICR inclusion test"),
     ("--extend", "extend", str, "extend the regions: paper or certified"),

@@ -72,6 +72,12 @@ def add_contact_args(p: argparse.ArgumentParser, layers: bool = True) -> None:
     if layers:
         p.add_argument("--layers", type=int, default=defaults.N_LAYERS, help="cone layers (3D)")
     p.add_argument("--normal-ray", action="store_true", help="add the pure normal force as a primitive")
+    p.add_argument("--contact", choices=defaults.CONTACT_KINDS, default=defaults.CONTACT,
+                   help="contact model: point (hard finger, default) or soft (also resists a moment about "
+                        "the normal; 3D only; docs/contact-models.md)")
+    p.add_argument("--mu-torsion", type=float, default=None, metavar="M",
+                   help=f"soft contacts: torsional friction [m], moment per newton of normal force "
+                        f"(default {defaults.MU_TORSION})")
 
 
 def add_grasp_args(p: argparse.ArgumentParser) -> None:
@@ -99,7 +105,8 @@ def load_wrenches(args):
 
     obj = get_object(args.object)
     return primitive_wrenches(
-        obj, mu=args.mu, n_edges=args.edges, n_layers=getattr(args, "layers", 1), normal_ray=args.normal_ray
+        obj, mu=args.mu, n_edges=args.edges, n_layers=getattr(args, "layers", 1), normal_ray=args.normal_ray,
+        contact=args.contact, mu_torsion=args.mu_torsion,
     )
 
 
@@ -124,6 +131,7 @@ def cmd_object(args) -> int:
         ws = load_wrenches(args)
         out["wrenches"] = ws.wrenches
         out["mu"], out["n_edges"], out["n_layers"], out["normal_ray"] = ws.mu, ws.n_edges, ws.n_layers, ws.normal_ray
+        out["contact"], out["mu_torsion"] = ws.contact, ws.mu_torsion
         line += f", {ws.n_per_point} primitive wrenches per point"
     print(line)
     if args.json:
@@ -141,6 +149,7 @@ def cmd_icr(args) -> int:
     res = compute_icr(ws, grasp, alpha=args.alpha, test=args.test)
     out = res.to_dict()
     out["object"] = ws.obj.name
+    out["contact_model"] = ws.contact_model
     out["timing_s"]["initial_grasp"] = t_grasp
     print(
         f"{ws.obj.name}: grasp {res.grasp.tolist()} Q0 = {res.quality:.4g}, alpha = {res.alpha}, "

@@ -40,7 +40,8 @@ def run(args) -> int:
     ws = load_wrenches(args)
     g = resolve_grasp(args, ws)
     res = optimal_icr(ws, g, alpha=args.alpha, criterion=args.criterion)
-    out = {"object": ws.obj.name, "n_points": ws.obj.n_points, "mu": ws.mu, "edges": ws.n_edges}
+    out = {"object": ws.obj.name, "n_points": ws.obj.n_points, "mu": ws.mu, "edges": ws.n_edges,
+           "contact_model": ws.contact_model}
     out.update(res.to_dict())
     print(
         f"optimal ICRs ({res.criterion}, alpha {res.alpha}): sides {res.sides.tolist()}, "

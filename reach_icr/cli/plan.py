@@ -70,7 +70,8 @@ def run(args) -> int:
 
     res = plan(
         args.object, args.hand, fingers=args.fingers, object_scale=args.object_scale, mu=args.mu,
-        edges=args.edges, layers=args.layers, normal_ray=args.normal_ray, alpha=args.alpha,
+        edges=args.edges, layers=args.layers, normal_ray=args.normal_ray, contact=args.contact,
+        mu_torsion=args.mu_torsion, alpha=args.alpha,
         test=args.test, extend=args.extend, top=args.top, seed=args.seed, score=args.score,
         progress=None if args.quiet else sys.stderr, directions=args.directions, rolls=args.rolls,
         standoffs=_standoffs(args.standoffs), pose_budget=args.pose_budget,

@@ -519,6 +519,7 @@ def plan_parameters(**options) -> dict:
     params.update(options)
     if isinstance(params.get("fingers"), str):
         params["fingers"] = [f.strip() for f in params["fingers"].split(",") if f.strip()]
+    _canonical_contact(params)
     out = _jsonable(params)
     try:
         _dumps(out)
@@ -526,6 +527,18 @@ def plan_parameters(**options) -> dict:
         raise InvalidParameterError(f"planner options must be plain numbers, strings or lists: {exc}") from None
     _check_parameters(out)
     return out
+
+
+def _canonical_contact(params: dict) -> None:
+    """Contact model keys in canonical form, in place: left out for point contacts (so runs
+    stored before soft contacts existed keep their hash), ``mu_torsion`` filled in for soft."""
+    from ..geometry.contact import check_contact_model
+
+    kind, mt = check_contact_model(params.get("contact") or "point", params.get("mu_torsion"))
+    params.pop("contact", None)
+    params.pop("mu_torsion", None)
+    if kind == "soft":
+        params["contact"], params["mu_torsion"] = kind, mt
 
 
 def _check_parameters(params: dict) -> None:

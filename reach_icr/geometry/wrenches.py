@@ -6,6 +6,10 @@ characteristic length). In 3D the cone has ``n_edges x n_layers`` forces (Fig. 7
 paper): layer ``l = 1..n_layers`` has tangential magnitude ``mu * l / n_layers`` added to the
 inward unit normal before normalizing. In 2D it has ``n_edges`` rays spread evenly over the cone,
 both boundary rays included. ``mu = 0`` gives one frictionless ray along the inward normal.
+
+With ``contact="soft"`` each point also gets two torsion primitives, the normal force paired with
+``+-mu_torsion`` times the normal as a moment (:mod:`reach_icr.geometry.contact`,
+``docs/contact-models.md``).
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import numpy as np
 
 from .. import defaults
 from ..errors import InvalidParameterError
+from .contact import check_contact_model, torsion_primitives
 from .objects import SurfaceModel
 
 __all__ = ["WrenchSet", "check_cone_parameters", "primitive_forces", "primitive_wrenches"]
@@ -107,7 +112,22 @@ class WrenchSet:
     forces: np.ndarray
     """``(N, m, d)`` float [-]: unit contact forces, into the object."""
     wrenches: np.ndarray
-    """``(N, m, w)`` float: ``(f, (p - c) x f / rho)``, ``w`` = 3 (2D) or 6 (3D)."""
+    """``(N, m, w)`` float: ``(f, (p - c) x f / rho)``, ``w`` = 3 (2D) or 6 (3D); a soft contact's
+    last two are the torsion primitives, whose torque also has ``+-c mu_torsion n / rho``."""
+    contact: str = "point"
+    """Contact model: ``"point"`` or ``"soft"`` (``docs/contact-models.md``)."""
+    mu_torsion: float = 0.0
+    """Torsional friction of a soft contact [m] (moment per newton of normal force); 0 for point."""
+
+    @property
+    def contact_model(self) -> dict:
+        """The contact model as a JSON-ready dict (``contact``, ``mu``, ``edges``, ``layers``,
+        ``normal_ray``, and ``mu_torsion`` for a soft contact)."""
+        out = {"contact": self.contact, "mu": self.mu, "edges": self.n_edges, "layers": self.n_layers,
+               "normal_ray": self.normal_ray}
+        if self.contact == "soft":
+            out["mu_torsion"] = self.mu_torsion
+        return out
 
     @property
     def n_per_point(self) -> int:
@@ -130,12 +150,28 @@ def primitive_wrenches(
     n_edges: int = defaults.N_EDGES,
     n_layers: int = defaults.N_LAYERS,
     normal_ray: bool = False,
+    contact: str = defaults.CONTACT,
+    mu_torsion: float | None = None,
 ) -> WrenchSet:
     """Primitive wrenches of every surface point (see the module docstring).
 
+    Args:
+        obj: the object.
+        mu, n_edges, n_layers, normal_ray: the friction cone (:func:`primitive_forces`).
+        contact: ``"point"`` (hard finger) or ``"soft"`` (soft finger, 3D only).
+        mu_torsion: torsional friction of a soft contact [m]; ``None`` for
+            ``defaults.MU_TORSION``. A soft contact with ``mu_torsion = 0`` gives exactly the
+            point-contact set (its torsion primitives would be interior to it).
+
     Returns:
-        A :class:`WrenchSet` with ``wrenches`` of shape ``(N, m, w)``.
+        A :class:`WrenchSet` with ``wrenches`` of shape ``(N, m, w)`` (``m`` two larger for a
+        soft contact with ``mu_torsion > 0``).
+
+    Raises:
+        InvalidParameterError: bad cone or contact parameters (:func:`check_cone_parameters`,
+            :func:`~reach_icr.geometry.contact.check_contact_model`).
     """
+    kind, mt = check_contact_model(contact, mu_torsion, obj.dim)
     f = primitive_forces(obj.normals, obj.tangents, mu, n_edges, n_layers, normal_ray)
     r = (obj.points - obj.center)[:, None, :]
     if obj.dim == 2:
@@ -143,7 +179,11 @@ def primitive_wrenches(
     else:
         tau = np.cross(np.broadcast_to(r, f.shape), f)
     w = np.concatenate([f, tau / obj.rho], axis=2)
+    mu_f, ne, nl = check_cone_parameters(mu, n_edges, n_layers, obj.dim)
+    if kind == "soft" and mt > 0:
+        extra = torsion_primitives(obj.points, obj.normals, obj.center, obj.rho, mu_f, mt, normal_ray)
+        w = np.concatenate([w, extra], axis=1)
+        f = np.concatenate([f, extra[:, :, :3]], axis=1)
     f.setflags(write=False)
     w.setflags(write=False)
-    mu_f, ne, nl = check_cone_parameters(mu, n_edges, n_layers, obj.dim)
-    return WrenchSet(obj, mu_f, ne, nl, bool(normal_ray), f, w)
+    return WrenchSet(obj, mu_f, ne, nl, bool(normal_ray), f, w, kind, mt)

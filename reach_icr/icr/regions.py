@@ -19,6 +19,10 @@ graph from the initial contact ``p_i``, through accepted points only. A point is
     smaller than ``vertex``. Decided exactly: single wrenches and pairs in closed form, the
     rest by one block-diagonal HiGHS LP per growth wave, whose solution is re-checked.
 
+The proofs use only that a placement's hull contains each placed point's primitive wrenches, so
+they hold for any finite primitive set per point, whatever the contact model (point or soft,
+``docs/contact-models.md``).
+
 Every result can audit itself (:meth:`ICRResult.audit`): finger placements are drawn from the
 regions (all of them when few enough), their quality is computed with Qhull and their force
 closure re-decided by linear programming.
@@ -470,6 +474,8 @@ def random_grasp(
     raise NoGraspFoundError(
         f"no force-closure {n}-finger grasp on '{wrench_set.obj.name}' in {tries} random draws; "
         "raise mu, or give a grasp with --grasp"
+        + ("; two point contacts cannot be force closure in 3D: use soft contacts (--contact soft)"
+           if n == 2 and wrench_set.wrench_dim == 6 and wrench_set.contact == "point" else "")
     )
 
 

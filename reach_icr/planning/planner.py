@@ -919,6 +919,8 @@ def plan(
     use_cache: bool = True,
     cache_dir=None,
     check_size: bool = True,
+    contact: str = defaults.CONTACT,
+    mu_torsion: float | None = None,
 ) -> PlanResult:
     """Plan grasps: palm poses with reachable, collision-free independent contact regions.
 
@@ -953,6 +955,9 @@ def plan(
         use_cache, cache_dir: workspace disk cache (see :mod:`reach_icr.hand.workspace`).
         check_size: raise :class:`~reach_icr.errors.ObjectTooLargeError` up front for an
             object whose thinnest part is far wider than the hand opens.
+        contact, mu_torsion: contact model, ``"point"`` or ``"soft"`` with its torsional
+            friction [m] (:mod:`reach_icr.geometry.contact`); soft contacts let 2 fingers grasp
+            a 3D object.
 
     Returns:
         A frozen :class:`PlanResult`; empty (with :attr:`PlanResult.reason`) when no pose gives
@@ -1018,10 +1023,12 @@ def plan(
     t0 = time.perf_counter()
     if check_size:
         check_object_size(obj, hand, ws)
-    wset = primitive_wrenches(obj, mu=mu, n_edges=edges, n_layers=layers, normal_ray=normal_ray)
+    wset = primitive_wrenches(obj, mu=mu, n_edges=edges, n_layers=layers, normal_ray=normal_ray,
+                              contact=contact, mu_torsion=mu_torsion)
     t_setup = time.perf_counter() - t0
     params = {
         "mu": float(mu), "edges": int(edges), "layers": int(layers), "normal_ray": bool(normal_ray),
+        "contact": wset.contact, "mu_torsion": wset.mu_torsion,
         "alpha": float(alpha), "test": test, "extend": extend, "score": score, "top": int(top),
         "seed": int(seed), "object_scale": scale, "pose_budget": int(pose_budget),
         "restarts": int(restarts), "grasp_tries": int(grasp_tries), "ik_seeds": int(ik_seeds),
@@ -1051,10 +1058,10 @@ def plan(
             reason=reason,
         )
 
-    if obj.dim == 3 and hand.n_fingers < 3:
+    if obj.dim == 3 and hand.n_fingers < 3 and wset.contact == "point":
         why = (f"{hand.n_fingers} point contacts cannot hold a 3D object in force closure (point contacts "
-               "with friction resist no torque about the line through them); choose a hand or finger subset "
-               "with at least 3 fingers")
+               "with friction resist no torque about the line through them); use soft contacts (--contact "
+               "soft) or a hand or finger subset with at least 3 fingers")
         say(why)
         return finish([], why)
 
