@@ -1,7 +1,7 @@
 """Golden outputs: fixed-seed ICR, extension and benchmark-table results, recorded before the
 issue-10 restructuring, so that any later change of results shows up as a test failure.
 
-The cases are defined here once; ``tests/test_golden.py`` recomputes them and compares them
+The cases are defined here once; ``tests/test_golden_icr.py`` recomputes them and compares them
 exactly with the JSON files under ``tests/golden/`` (timing fields excluded). Regenerate the
 files only when a result is *meant* to change, and say so in the commit::
 

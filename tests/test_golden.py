@@ -1,81 +1,57 @@
-"""Results do not change: fixed-seed ICR, extension and Table I/II outputs against the goldens
-recorded before the restructuring (``tests/golden/``, made by ``tests/golden_cases.py``).
+"""Golden outputs: the planner's results do not change under restructuring (tests/golden/record.py).
 
-Exact comparison (integers and floats alike), timing fields excluded. The default suite checks a
-representative subset; ``-m slow`` checks every case.
+Each case is re-run and compared with its recording exactly (``==`` on the parsed JSON, floats
+included), except timing fields and keys added since the recording: a value present in the
+recording must be present and equal in the new output.
 """
 
 from __future__ import annotations
 
-import golden_cases as gc
+import json
+import sys
+from pathlib import Path
+
 import pytest
 
+GOLDEN = Path(__file__).resolve().parent / "golden"
+sys.path.insert(0, str(GOLDEN))
 
-def _params(keys, fast, ids):
-    return [pytest.param(k, id=ids(k), marks=() if k in fast else pytest.mark.slow) for k in keys]
-
-
-_ICR_FAST = set(gc.icr_keys(fast_only=True))
+import record  # noqa: E402
 
 
-@pytest.fixture(scope="module")
-def golden_icr():
-    return gc.load("icr")
+def differences(old, new, path="$") -> list[str]:
+    """Where ``new`` differs from ``old`` (keys only in ``new`` and timing fields are ignored)."""
+    if isinstance(old, dict):
+        if not isinstance(new, dict):
+            return [f"{path}: was a dict, now {type(new).__name__}"]
+        out = []
+        for k, v in old.items():
+            if k in record.TIMING_KEYS:
+                continue
+            if k not in new:
+                out.append(f"{path}.{k}: missing")
+            else:
+                out.extend(differences(v, new[k], f"{path}.{k}"))
+        return out
+    if isinstance(old, list):
+        if not isinstance(new, list) or len(new) != len(old):
+            size = len(new) if isinstance(new, list) else "-"
+            return [f"{path}: list of {len(old)} became {type(new).__name__} of {size}"]
+        return [d for j, (a, b) in enumerate(zip(old, new)) for d in differences(a, b, f"{path}[{j}]")]
+    return [] if old == new and type(old) is type(new) else [f"{path}: {old!r} became {new!r}"]
 
 
-@pytest.fixture(scope="module")
-def golden_extension():
-    return gc.load("extension")
+def test_differences_sees_changes_and_ignores_timing_and_new_keys():
+    old = {"a": [1, 2.5], "timing_s": {"total": 1.0}, "b": {"c": "x"}}
+    assert differences(old, {"a": [1, 2.5], "timing_s": {"total": 9.0}, "b": {"c": "x", "new": 1}}) == []
+    assert differences(old, {"a": [1, 2.5000000001], "b": {"c": "x"}}) == ["$.a[1]: 2.5 became 2.5000000001"]
+    assert differences(old, {"a": [1, 2.5]}) == ["$.b: missing"]
+    assert differences({"n": 1}, {"n": 1.0}) == ["$.n: 1 became 1.0"]
 
 
-def test_golden_files_cover_every_case(golden_icr, golden_extension):
-    assert set(golden_icr) == {gc.icr_key_str(k) for k in gc.icr_keys()}
-    assert set(golden_extension) == {gc.extension_key_str(c) for c in gc.EXTENSION_CASES}
-    assert len(gc.icr_keys()) == 2 * 30 * 3  # 30 results per inclusion test on the box and the bottle
-
-
-@pytest.mark.parametrize("key", _params(gc.icr_keys(), _ICR_FAST, gc.icr_key_str))
-def test_icr_matches_golden(key, golden_icr):
-    assert gc.icr_case(*key) == golden_icr[gc.icr_key_str(key)]
-
-
-@pytest.mark.parametrize(
-    "key", _params(gc.audit_keys(), {k for k in gc.audit_keys() if k[3] in gc.AUDIT_FAST_SEEDS}, gc.icr_key_str))
-def test_audit_matches_golden(key):
-    assert gc.audit_case(*key) == gc.load("audit")[gc.icr_key_str(key)]
-
-
-_EXT_FAST = {gc.EXTENSION_CASES[i] for i in gc.EXTENSION_FAST}
-
-
-@pytest.mark.parametrize("case", _params(gc.EXTENSION_CASES, _EXT_FAST, gc.extension_key_str))
-def test_extension_matches_golden(case, golden_extension):
-    assert gc.extension_case(*case) == golden_extension[gc.extension_key_str(case)]
-
-
-def test_table1_rows_match_golden_fast():
-    assert gc.table1(gc.TABLE1_FAST) == gc.load("table1")["fast"]
-
-
-def test_table2_rows_match_golden_fast():
-    assert gc.table2(gc.TABLE2_FAST) == gc.load("table2")["fast"]
-
-
-@pytest.mark.slow
-def test_table1_rows_match_golden_3_trials():
-    assert gc.table1(gc.TABLE1_FULL) == gc.load("table1")["full"]
-
-
-@pytest.mark.slow
-def test_table2_rows_match_golden_3_trials():
-    assert gc.table2(gc.TABLE2_FULL) == gc.load("table2")["full"]
-
-
-def test_runs_encoding_round_trips():
-    import numpy as np
-
-    rng = np.random.default_rng(0)
-    a = np.unique(rng.integers(0, 500, 200))
-    back = np.concatenate([np.arange(s, e) for s, e in gc.runs(a)])
-    assert np.array_equal(back, a)
-    assert gc.runs([]) == []
+@pytest.mark.parametrize("name", record.CASES)
+def test_golden_output_unchanged(name, tmp_path):
+    expected = json.loads((GOLDEN / f"{name}.json").read_text())
+    got = json.loads(json.dumps(record.compute(name, tmp_path), sort_keys=True))
+    diffs = differences(expected, got)
+    assert not diffs, f"{len(diffs)} difference(s) from tests/golden/{name}.json, first: " + "; ".join(diffs[:8])
