@@ -179,8 +179,9 @@ def test_contact_model_defaults():
 
 def test_database_parameter_hash_records_the_contact_model():
     point = plan_parameters()
-    assert "contact" not in point and "mu_torsion" not in point  # hashes of stored point runs unchanged
-    assert plan_parameters(contact="point") == point
+    assert "contact" not in point and "mu_torsion" not in point  # hashes of stored runs unchanged
+    assert plan_parameters(contact="point")["contact"] == "point"
+    assert "mu_torsion" not in plan_parameters(contact="point")
     soft = plan_parameters(contact="soft")
     assert soft["contact"] == "soft" and soft["mu_torsion"] == check_contact_model("soft")[1]
     assert plan_parameters(contact="soft", mu_torsion=soft["mu_torsion"]) == soft

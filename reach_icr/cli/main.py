@@ -65,16 +65,18 @@ def parse_index_list(text: str, what: str = "--grasp") -> list[int]:
 
 
 # ---------------------------------------------------------------------------------------------
-def add_contact_args(p: argparse.ArgumentParser, layers: bool = True) -> None:
-    """Friction-cone options shared by commands."""
+def add_contact_args(p: argparse.ArgumentParser, layers: bool = True, contact_default=defaults.CONTACT) -> None:
+    """Friction-cone and contact-model options shared by commands (``contact_default=None``: the
+    hand's default, soft for parallel-jaw grippers)."""
     p.add_argument("--mu", type=float, default=defaults.MU, help=f"friction coefficient (default {defaults.MU})")
     p.add_argument("--edges", type=int, default=defaults.N_EDGES, help="cone edges (3D) / rays (2D)")
     if layers:
         p.add_argument("--layers", type=int, default=defaults.N_LAYERS, help="cone layers (3D)")
     p.add_argument("--normal-ray", action="store_true", help="add the pure normal force as a primitive")
-    p.add_argument("--contact", choices=defaults.CONTACT_KINDS, default=defaults.CONTACT,
-                   help="contact model: point (hard finger, default) or soft (also resists a moment about "
-                        "the normal; 3D only; docs/contact-models.md)")
+    p.add_argument("--contact", choices=defaults.CONTACT_KINDS, default=contact_default,
+                   help="contact model: point (hard finger) or soft (also resists a moment about the normal; "
+                        "3D only; docs/contact-models.md); default "
+                        + (contact_default or "soft for parallel-jaw grippers, else point"))
     p.add_argument("--mu-torsion", type=float, default=None, metavar="M",
                    help=f"soft contacts: torsional friction [m], moment per newton of normal force "
                         f"(default {defaults.MU_TORSION})")

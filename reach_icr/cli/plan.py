@@ -26,7 +26,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--hand", required=True, help="shipped hand name (allegro, panda_hand, planar3) or .toml file")
     p.add_argument("--fingers", help="finger subset, e.g. thumb,index,middle (default: all)")
     p.add_argument("--object-scale", type=float, default=1.0, help="uniform object scale (default 1)")
-    add_contact_args(p)
+    add_contact_args(p, contact_default=None)
     p.add_argument("--alpha", type=float, default=defaults.ALPHA, help=f"quality fraction (default {defaults.ALPHA})")
     p.add_argument("--test", choices=defaults.TESTS, default=defaults.TEST, help="inclusion test (default vertex)")
     p.add_argument("--extend", choices=defaults.EXTENSION_METHODS, help="extend the reachable regions")
@@ -63,6 +63,45 @@ def _standoffs(text):
     return vals
 
 
+def _print_jaw(res, args) -> int:
+    for r in res.results:
+        j = r.parallel_jaw
+        tol = j["palm_pose_tolerance"]
+        print(
+            f"#{r.rank}: {res.object_name} with {res.hand_name} (parallel jaw): contacts {r.grasp.tolist()} "
+            f"Q0 = {r.quality:.4g}, region sizes {list(r.sizes)}, jaw opening {1e3 * j['opening_m']:.1f} mm, "
+            f"palm-pose tolerance {tol['translation_mm']:.1f} mm and {tol['rotation_deg']:.1f} deg together "
+            f"({tol['translation_only_mm']:.1f} mm alone, {tol['rotation_only_deg']:.1f} deg alone)"
+        )
+    t = res.timing_s
+    c = res.counts
+    print(f"{c['poses']} palm poses, {c['poses_valid']} closing on two pad contacts, {c['poses_searched']} "
+          "searched; time [s]: " + ", ".join(f"{k} {t.get(k, 0.0):.2f}" for k in
+                                             ("filter", "initial_grasp", "icr", "tolerance", "collision"))
+          + f", total {t.get('total', 0.0):.2f}")
+    _pictures(res, args)
+    return 0
+
+
+def _pictures(res, args) -> None:
+    if args.png or args.html:
+        from ..geometry.objects import get_object
+        from ..hand.model import load_hand
+
+        obj = get_object(args.object)
+        if args.object_scale != 1.0:
+            obj = obj.moved(scale=args.object_scale)
+        hand = load_hand(args.hand, fingers=args.fingers)
+        if args.png:
+            from ..viz.html import plot_plan_png
+
+            plot_plan_png(res, obj, hand, args.png)
+        if args.html:
+            from ..viz.html import write_plan_html
+
+            write_plan_html(res, obj, hand, args.html)
+
+
 def run(args) -> int:
     """Handler of ``reach-icr plan``."""
     from ..planning.planner import plan
@@ -84,6 +123,8 @@ def run(args) -> int:
     if res.empty:
         print(f"reach-icr: nothing found: {' '.join(res.reason.split())}", file=sys.stderr)
         return EXIT_NOT_FOUND
+    if res.parameters.get("gripper") == "parallel_jaw":
+        return _print_jaw(res, args)
     for r in res.results:
         print(
             f"#{r.rank}: {res.object_name} with {res.hand_name} ({', '.join(res.finger_names)}): grasp "
@@ -95,20 +136,5 @@ def run(args) -> int:
     print(f"{c['poses']} poses, {c['candidates']} candidates, {c['ik_calls']} IK calls, "
           f"{c['collision_checks']} object collision checks, {c['finger_pair_checks']} finger checks; "
           f"time [s]: {stages}, total {t.get('total', 0.0):.2f}")
-    if args.png or args.html:
-        from ..geometry.objects import get_object
-        from ..hand.model import load_hand
-
-        obj = get_object(args.object)
-        if args.object_scale != 1.0:
-            obj = obj.moved(scale=args.object_scale)
-        hand = load_hand(args.hand, fingers=args.fingers)
-        if args.png:
-            from ..viz.html import plot_plan_png
-
-            plot_plan_png(res, obj, hand, args.png)
-        if args.html:
-            from ..viz.html import write_plan_html
-
-            write_plan_html(res, obj, hand, args.html)
+    _pictures(res, args)
     return 0

@@ -530,15 +530,20 @@ def plan_parameters(**options) -> dict:
 
 
 def _canonical_contact(params: dict) -> None:
-    """Contact model keys in canonical form, in place: left out for point contacts (so runs
-    stored before soft contacts existed keep their hash), ``mu_torsion`` filled in for soft."""
+    """Contact model keys in canonical form, in place: left out when not given (the hand's
+    default: runs stored before contact models existed keep their hash), ``contact`` alone for
+    point contacts, ``mu_torsion`` filled in for soft ones."""
     from ..geometry.contact import check_contact_model
 
-    kind, mt = check_contact_model(params.get("contact") or "point", params.get("mu_torsion"))
-    params.pop("contact", None)
-    params.pop("mu_torsion", None)
+    given, mt_given = params.pop("contact", None), params.pop("mu_torsion", None)
+    if given is None:
+        if mt_given is not None:
+            raise InvalidParameterError("mu_torsion needs contact='soft' (--contact soft)")
+        return
+    kind, mt = check_contact_model(given, mt_given)
+    params["contact"] = kind
     if kind == "soft":
-        params["contact"], params["mu_torsion"] = kind, mt
+        params["mu_torsion"] = mt
 
 
 def _check_parameters(params: dict) -> None:

@@ -183,6 +183,10 @@ class PlannedGrasp:
     """Placements checked for finger-finger / finger-palm contact (sampled, within budget)."""
     finger_pair_collisions: int
     """Of those, in contact."""
+    parallel_jaw: dict = field(default_factory=dict)
+    """Parallel-jaw grippers only (:mod:`~reach_icr.planning.parallel_jaw`): ``opening_m``,
+    ``joint_values``, ``tcp_in_palm`` and ``palm_pose_tolerance`` (``translation_mm``,
+    ``rotation_deg``...); empty for other hands."""
 
     @property
     def volume(self) -> int:
@@ -245,6 +249,7 @@ class PlannedGrasp:
                 "colliding": self.finger_pair_collisions,
             },
             "fingers": [f.to_dict() for f in self.fingers],
+            **({"parallel_jaw": dict(self.parallel_jaw)} if self.parallel_jaw else {}),
         }
 
     @classmethod
@@ -270,6 +275,7 @@ class PlannedGrasp:
             fingers=tuple(FingerResult.from_dict(f) for f in d["fingers"]),
             finger_pair_checks=int(fc.get("checked", 0)),
             finger_pair_collisions=int(fc.get("colliding", 0)),
+            parallel_jaw=dict(d.get("parallel_jaw", {})),
         )
 
 
@@ -919,7 +925,7 @@ def plan(
     use_cache: bool = True,
     cache_dir=None,
     check_size: bool = True,
-    contact: str = defaults.CONTACT,
+    contact: str | None = None,
     mu_torsion: float | None = None,
 ) -> PlanResult:
     """Plan grasps: palm poses with reachable, collision-free independent contact regions.
@@ -957,7 +963,8 @@ def plan(
             object whose thinnest part is far wider than the hand opens.
         contact, mu_torsion: contact model, ``"point"`` or ``"soft"`` with its torsional
             friction [m] (:mod:`reach_icr.geometry.contact`); soft contacts let 2 fingers grasp
-            a 3D object.
+            a 3D object. ``None``: ``"soft"`` for a parallel-jaw gripper
+            (:mod:`~reach_icr.planning.parallel_jaw`, ``docs/parallel-jaw.md``), else ``"point"``.
 
     Returns:
         A frozen :class:`PlanResult`; empty (with :attr:`PlanResult.reason`) when no pose gives
@@ -1016,6 +1023,30 @@ def plan(
             f"hand '{hand.name}' is {kind} but object '{obj.name}' is {obj.dim}D: plan 2D contours "
             "with a planar hand (e.g. planar3) and 3D objects with a 3D hand"
         )
+    from .jaw_model import jaw_geometry
+
+    jaw = jaw_geometry(hand) if obj.dim == 3 else None
+    if jaw is not None:  # a parallel-jaw gripper: its own planner (docs/parallel-jaw.md)
+        from .parallel_jaw import plan_parallel_jaw
+
+        if contact is None:
+            contact = "soft"
+        wset = primitive_wrenches(obj, mu=mu, n_edges=edges, n_layers=layers, normal_ray=normal_ray,
+                                  contact=contact, mu_torsion=mu_torsion)
+        params = {"mu": float(mu), "edges": int(edges), "layers": int(layers), "normal_ray": bool(normal_ray),
+                  "contact": wset.contact, "mu_torsion": wset.mu_torsion, "alpha": float(alpha), "test": test,
+                  "extend": extend, "score": score, "top": int(top), "seed": int(seed), "object_scale": scale}
+        if wset.contact == "point":
+            why = ("2 point contacts cannot hold a 3D object in force closure (point contacts with friction "
+                   "resist no torque about the line through them); use soft contacts (--contact soft, the "
+                   "default for parallel-jaw grippers)")
+            say(why)
+            return PlanResult(object_name=obj.name, hand_name=hand.name, finger_names=hand.finger_names,
+                              results=(), parameters=params, reason=why)
+        return plan_parallel_jaw(obj, hand, jaw, wset, alpha=alpha, test=test, extend=extend, top=top, seed=seed,
+                                 score=score, say=say, params=params, t_start=t_start, check_size=check_size)
+    if contact is None:
+        contact = defaults.CONTACT
     t0 = time.perf_counter()
     ws = build_workspace(hand, n_samples=workspace_samples, use_cache=use_cache, cache_dir=cache_dir)
     t_ws = time.perf_counter() - t0

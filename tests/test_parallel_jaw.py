@@ -1,0 +1,166 @@
+"""Parallel-jaw grippers (the Franka hand): jaw geometry, closing, the plan, the palm-pose tolerance."""
+
+import json
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from reach_icr.geometry import objects
+from reach_icr.geometry.closure import grasp_quality, lp_force_closure
+from reach_icr.geometry.wrenches import primitive_wrenches
+from reach_icr.hand.collision import CollisionChecker
+from reach_icr.hand.model import load_hand
+from reach_icr.planning.jaw_model import (
+    close_jaws,
+    inverse_transforms,
+    jaw_geometry,
+    perturbations,
+    perturbed_palms,
+)
+from reach_icr.planning.planner import PlanResult, plan
+
+YCB = Path(__file__).resolve().parents[2] / "shared" / "objects" / "ycb"
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_hand("panda_hand")
+
+
+@pytest.fixture(scope="module")
+def bottle_plan():
+    return plan("bottle", "panda_hand", top=1)
+
+
+def _urdf_mimic(hand):
+    """``{follower: (leader, multiplier, offset)}`` read straight from the URDF."""
+    out = {}
+    for j in ET.parse(str(hand.urdf_path)).getroot().iter("joint"):
+        m = j.find("mimic")
+        if m is not None:
+            out[j.get("name")] = (m.get("joint"), float(m.get("multiplier", 1)), float(m.get("offset", 0)))
+    return out
+
+
+def test_panda_is_a_coupled_parallel_jaw_and_the_allegro_is_not(panda):
+    jaw = jaw_geometry(panda)
+    assert jaw is not None and jaw.coupling is not None
+    assert jaw_geometry(load_hand("allegro")) is None
+    # the URDF's finger limits are 0..0.04 m each, and the pads meet at q = 0
+    assert jaw.max_opening == pytest.approx(0.08, abs=1e-3)
+    assert jaw.opening(jaw.lower) == pytest.approx(0.0, abs=1e-3)
+    assert abs(jaw.axis @ panda.approach_direction) < 1e-9
+
+
+def test_closing_on_a_sphere_touches_its_extreme_points_and_centres_the_jaws(panda):
+    jaw = jaw_geometry(panda)
+    ball = objects.sphere().moved(scale=0.6)  # radius 0.03 m
+    R = float(np.linalg.norm(ball.points - ball.center, axis=1).max())
+    for offset in (0.0, 0.006, -0.004):  # the open jaws (80 mm) clear the 60 mm ball
+        palm = np.eye(4)  # palm frame = object frame, ball centre at the TCP shifted along the axis
+        palm[:3, 3] = ball.center - jaw.tcp + offset * jaw.axis
+        cl = close_jaws(jaw, ball.points, inverse_transforms(palm[None]))
+        assert cl.valid[0]
+        p1, p2 = ball.points[cl.contacts[0]]
+        # brute force: the pads' rectangles see a cap of the sphere; its extreme points along a
+        assert cl.opening[0] == pytest.approx(2 * R, abs=2e-3)
+        assert (p2 - p1) @ jaw.axis == pytest.approx(cl.opening[0], abs=1e-12)
+        assert cl.shift[0] == pytest.approx(-offset, abs=2e-3)  # the jaws centre on the ball
+        assert cl.q[0, 0] == pytest.approx(cl.q[0, 1])  # mimic: both fingers equal
+
+
+def test_panda_plans_the_bottle_with_mimic_coupled_configurations_and_fk_on_the_contacts(panda, bottle_plan):
+    assert not bottle_plan.empty, bottle_plan.reason
+    best = bottle_plan.best
+    obj = objects.get_object("bottle")
+    mimic = _urdf_mimic(panda)
+    left, right = best.fingers
+    ql, qr = float(left.initial_configuration[0]), float(right.initial_configuration[0])
+    if right.joint_names == left.joint_names:  # the hand model shares the mimicked joint
+        assert ql == qr
+    else:
+        leader, k, o = mimic[right.joint_names[0]]
+        assert leader == left.joint_names[0]
+        assert qr == pytest.approx(k * ql + o, abs=1e-12)
+    jaw = jaw_geometry(panda)
+    for f, q, p in zip(panda.fingers, (ql, qr), best.grasp, strict=True):
+        tip, pad = panda.tip_in_palm(f, [q])  # independent FK (Pinocchio)
+        face_in_palm = tip + f.tip_radius * pad
+        face = best.palm_in_object[:3, :3] @ face_in_palm + best.palm_in_object[:3, 3]
+        d = obj.points[p] - face
+        axis = best.palm_in_object[:3, :3] @ jaw.axis
+        assert abs(d @ axis) < 1e-6  # the pad's face plane passes through its contact
+        lateral = d - (d @ axis) * axis
+        assert np.all(np.abs([lateral @ (best.palm_in_object[:3, :3] @ jaw.u),
+                              lateral @ (best.palm_in_object[:3, :3] @ jaw.v)]) <= jaw.half_size + 1e-9)
+    j = best.parallel_jaw
+    assert j["opening_m"] == pytest.approx(jaw.opening([ql, qr]), abs=1e-9)
+    assert 0 < j["opening_m"] <= 0.08
+    assert best.finger(left.name).region.size >= 1
+    # JSON round trip keeps the jaw entry
+    again = PlanResult.from_dict(json.loads(json.dumps(bottle_plan.to_dict())))
+    assert again.best.parallel_jaw == j
+
+
+def test_palm_pose_tolerance_holds_on_fresh_random_palm_errors(panda, bottle_plan):
+    best = bottle_plan.best
+    obj = objects.get_object("bottle")
+    p = bottle_plan.parameters
+    wset = primitive_wrenches(obj, mu=p["mu"], n_edges=p["edges"], n_layers=p["layers"], contact="soft",
+                              mu_torsion=p["mu_torsion"])
+    tol = best.parallel_jaw["palm_pose_tolerance"]
+    t, r = tol["translation_mm"] * 1e-3, np.radians(tol["rotation_deg"])
+    jaw = jaw_geometry(panda)
+    deltas = perturbations(300, t, r, seed=987654)
+    palms = perturbed_palms(best.palm_in_object, np.asarray(best.parallel_jaw["tcp_in_palm"]), deltas)
+    cl = close_jaws(jaw, obj.points, inverse_transforms(palms))
+    checker = CollisionChecker(panda, obj)
+    regions = [set(r.tolist()) for r in best.regions]
+    threshold = p["alpha"] * best.quality
+    pairs = set()
+    for b in range(len(palms)):
+        assert cl.valid[b]
+        i, k = cl.contacts[b]
+        assert i in regions[0] and k in regions[1]
+        pairs.add((int(i), int(k)))
+        if b < 20:  # FK + collision of the closed hand at the centred palm
+            T = palms[b].copy()
+            T[:3, 3] += T[:3, :3] @ (jaw.axis * cl.shift[b])
+            Tinv = np.linalg.inv(T)
+            assert checker.static_free(Tinv)
+            for f, q in zip(panda.fingers, cl.q[b], strict=True):
+                assert checker.finger_free(f, [q], Tinv)
+    W = np.array([wset.of(list(pr)) for pr in sorted(pairs)])
+    fc, _ = lp_force_closure(W)
+    assert fc.all()
+    assert min(grasp_quality(w) for w in W) >= threshold * (1 - 1e-9)
+
+
+def test_point_contacts_on_the_panda_explain_why_nothing_is_found():
+    res = plan("bottle", "panda_hand", contact="point")
+    assert res.empty and "soft" in res.reason
+
+
+def test_cli_plan_panda_reports_regions_tolerance_and_opening(tmp_path):
+    out = tmp_path / "p.json"
+    r = subprocess.run([sys.executable, "-m", "reach_icr", "plan", "bottle", "--hand", "panda_hand", "--top", "1",
+                        "--quiet", "--json", str(out)], capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr
+    assert "palm-pose tolerance" in r.stdout and "jaw opening" in r.stdout
+    d = json.loads(out.read_text())
+    res = d["results"][0]
+    assert set(res["parallel_jaw"]["palm_pose_tolerance"]) >= {"translation_mm", "rotation_deg", "samples"}
+    assert d["parameters"]["contact"] == "soft" and d["parameters"]["gripper"] == "parallel_jaw"
+    assert len(res["regions"]) == 2
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not YCB.is_dir(), reason="../shared/objects/ycb/ (YCB development objects) is absent")
+def test_panda_plans_a_ycb_object():
+    res = plan(str(YCB / "005_tomato_soup_can.obj"), "panda_hand", top=1)
+    assert not res.empty, res.reason
+    assert res.best.parallel_jaw["opening_m"] <= 0.08
