@@ -177,7 +177,8 @@ def test_region_blobs_are_plain_numpy_buffers(built):
     rows = con.execute(
         "SELECT g.run_id, g.rank, g.finger, g.indices, g.indices_dtype, g.indices_shape, "
         "g.configurations, g.configurations_dtype, g.configurations_shape, g.joint_names "
-        "FROM regions g").fetchall()
+        "FROM regions g JOIN runs r ON g.run_id = r.run_id JOIN hands h ON r.hand_key = h.hand_key "
+        "WHERE h.name = 'allegro'").fetchall()  # compared with the allegro run below
     con.close()
     assert rows
     with open_database(out) as db:

@@ -15,6 +15,7 @@ from reach_icr.geometry.wrenches import primitive_wrenches
 from reach_icr.hand.collision import CollisionChecker
 from reach_icr.hand.model import load_hand
 from reach_icr.planning.jaw_model import (
+    JAW_CONTACT_TOL,
     close_jaws,
     inverse_transforms,
     jaw_geometry,
@@ -68,7 +69,7 @@ def test_closing_on_a_sphere_touches_its_extreme_points_and_centres_the_jaws(pan
         p1, p2 = ball.points[cl.contacts[0]]
         # brute force: the pads' rectangles see a cap of the sphere; its extreme points along a
         assert cl.opening[0] == pytest.approx(2 * R, abs=2e-3)
-        assert (p2 - p1) @ jaw.axis == pytest.approx(cl.opening[0], abs=1e-12)
+        assert (p2 - p1) @ jaw.axis == pytest.approx(cl.opening[0], abs=2 * JAW_CONTACT_TOL)
         assert cl.shift[0] == pytest.approx(-offset, abs=2e-3)  # the jaws centre on the ball
         assert cl.q[0, 0] == pytest.approx(cl.q[0, 1])  # mimic: both fingers equal
 
@@ -93,7 +94,7 @@ def test_panda_plans_the_bottle_with_mimic_coupled_configurations_and_fk_on_the_
         face = best.palm_in_object[:3, :3] @ face_in_palm + best.palm_in_object[:3, 3]
         d = obj.points[p] - face
         axis = best.palm_in_object[:3, :3] @ jaw.axis
-        assert abs(d @ axis) < 1e-6  # the pad's face plane passes through its contact
+        assert abs(d @ axis) <= JAW_CONTACT_TOL + 1e-9  # the pad's face touches its contact
         lateral = d - (d @ axis) * axis
         assert np.all(np.abs([lateral @ (best.palm_in_object[:3, :3] @ jaw.u),
                               lateral @ (best.palm_in_object[:3, :3] @ jaw.v)]) <= jaw.half_size + 1e-9)

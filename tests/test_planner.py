@@ -221,6 +221,6 @@ def test_two_finger_hand_on_a_3d_object_is_a_plain_empty_result():
     # (see test_closure.test_two_fingers_on_a_sphere_are_never_force_closure)
     from reach_icr.planning.planner import plan
 
-    res = plan("cylinder", "panda_hand")
+    res = plan("cylinder", "panda_hand", contact="point")  # soft contacts (its default) can
     assert res.results == () and "cannot hold a 3D object in force closure" in res.reason
     assert res.to_dict()["results"] == []

@@ -8,7 +8,9 @@ translates its pad along the pad's own direction, and the two pads face each oth
 Closing model (``docs/parallel-jaw.md``). In the palm frame, ``a`` is the closing axis (from the
 first pad towards the second), ``s = a . x``. As the jaws close, pad 1 meets the object point of
 smallest ``s`` whose projection lies in its rectangle, pad 2 the point of largest ``s`` in its
-rectangle: that pair is *the* contact pair of a palm pose. When the fingers are coupled (a URDF
+rectangle. When several points lie within ``JAW_CONTACT_TOL`` of that extreme (a flat pad on a
+flat or ruled face touches a patch), the contact is the touched point nearest the pad's centre.
+That pair is *the* contact pair of a palm pose. When the fingers are coupled (a URDF
 mimic joint or one shared joint), the jaws close symmetrically and the object (or the compliant
 arm) slides along ``a`` until both pads touch: the palm ends up shifted along ``a`` by
 :attr:`Closing.shift`, and both fingers at :attr:`Closing.q`. So an error of the palm along ``a``
@@ -25,6 +27,12 @@ import numpy as np
 from ..errors import HandDescriptionError
 
 __all__ = ["Closing", "JawGeometry", "close_jaws", "jaw_geometry", "perturbations"]
+
+
+#: A pad touches the points of its rectangle within this distance of the extreme one [m]; the
+#: contact is the touched point nearest the pad's centre (a flat pad on a flat face touches a
+#: patch, whose pressure resultant acts near its centre).
+JAW_CONTACT_TOL: float = 0.0005
 
 
 @dataclass(frozen=True, eq=False)
@@ -176,7 +184,8 @@ class Closing:
     """``(B,)`` [m]: distance between the faces at contact."""
 
 
-def close_jaws(jaw: JawGeometry, points, transforms, chunk: int = 64) -> Closing:
+def close_jaws(jaw: JawGeometry, points, transforms, chunk: int = 64,
+               contact_tol: float = JAW_CONTACT_TOL) -> Closing:
     """Close the jaws on ``points`` from each of ``B`` palm poses.
 
     Args:
@@ -184,6 +193,9 @@ def close_jaws(jaw: JawGeometry, points, transforms, chunk: int = 64) -> Closing
         points: ``(n, 3)`` [m] surface points, object frame.
         transforms: ``(B, 4, 4)`` object-to-palm transforms (inverse palm poses).
         chunk: poses handled per array operation.
+        contact_tol: a pad touches every point of its rectangle within this distance [m] of the
+            extreme one (the pad's compression); the contact is the touched point nearest the
+            pad's centre (where the resultant of a patch's pressure acts). 0: the extreme point.
 
     Returns:
         A :class:`Closing` whose contacts index ``points``.
@@ -219,6 +231,10 @@ def close_jaws(jaw: JawGeometry, points, transforms, chunk: int = 64) -> Closing
                 idx = np.argmax(Sm, axis=0)
             val = Sm[idx, rows]
             hit = np.isfinite(val)
+            if contact_tol > 0:  # the touched points: the contact is the one nearest the pad's centre
+                touched = np.abs(Sm - val[None, :]) <= contact_tol
+                d2 = (X[..., 1] - centre[pad, 1]) ** 2 + (X[..., 2] - centre[pad, 2]) ** 2
+                idx = np.argmin(np.where(touched, d2, np.inf), axis=0)
             contacts[b0 : b0 + nb, pad] = np.where(hit, idx, -1)
             if pad == 0:
                 smin[b0 : b0 + nb] = val

@@ -51,8 +51,11 @@ JAW_TOL_TRANSLATION_CAP = 0.01
 JAW_TOL_ROTATION_CAP = math.radians(10.0)
 JAW_TOL_SAMPLES = 64
 JAW_TOL_STEPS = 6
-JAW_TOL_VERIFY = 512
+JAW_TOL_VERIFY = 1024
 JAW_TOL_FCL = 8
+#: Tolerance search: the joint bound found by bisection is scaled by this before its fresh
+#: re-check (sampling finds the boundary's larger cells; a margin keeps clear of the small ones).
+JAW_TOL_SAFETY = 0.7
 #: Tolerance search: palm errors closed per array operation (the check stops at the first failing chunk).
 JAW_TOL_CHUNK = 16
 
@@ -145,7 +148,7 @@ def _tolerance(jaw, obj, palm, regions_mask, local, seed, checker, hand):
     t_only = bisect(lambda t: holds(t, 0.0)[0], JAW_TOL_TRANSLATION_CAP)
     r_only = bisect(lambda r: holds(0.0, r)[0], JAW_TOL_ROTATION_CAP)
     lam = bisect(lambda x: holds(x * t_only, x * r_only)[0], 1.0)
-    t, r = lam * t_only, lam * r_only
+    t, r = JAW_TOL_SAFETY * lam * t_only, JAW_TOL_SAFETY * lam * r_only
     checked = 0
     for attempt in range(8):
         ok, palms, cl = holds(t, r, n=JAW_TOL_VERIFY, s=seed + 1000 + attempt)

@@ -1043,8 +1043,15 @@ def plan(
             say(why)
             return PlanResult(object_name=obj.name, hand_name=hand.name, finger_names=hand.finger_names,
                               results=(), parameters=params, reason=why)
-        return plan_parallel_jaw(obj, hand, jaw, wset, alpha=alpha, test=test, extend=extend, top=top, seed=seed,
-                                 score=score, say=say, params=params, t_start=t_start, check_size=check_size)
+        from .parallel_jaw import JAW_DIRECTIONS, JAW_ROLLS
+
+        return plan_parallel_jaw(
+            obj, hand, jaw, wset, alpha=alpha, test=test, extend=extend, top=top, seed=seed, score=score, say=say,
+            params=params, t_start=t_start, check_size=check_size,
+            directions=JAW_DIRECTIONS if np.ndim(directions) == 0 and directions == defaults.PLAN_DIRECTIONS
+            else directions,
+            rolls=JAW_ROLLS if np.ndim(rolls) == 0 and rolls == defaults.PLAN_ROLLS
+            else (int(rolls) if np.ndim(rolls) == 0 else len(rolls)))
     if contact is None:
         contact = defaults.CONTACT
     t0 = time.perf_counter()
