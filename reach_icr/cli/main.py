@@ -182,7 +182,7 @@ def _audit_line(label, a) -> str:
 def cmd_bench(args) -> int:
     import importlib
 
-    return importlib.import_module(f".bench.{args.bench}", __package__).run(args)
+    return importlib.import_module(f"..bench.{args.bench}", __package__).run(args)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -39,6 +39,7 @@ from .. import defaults
 from ..errors import InvalidParameterError, NoGraspFoundError, NotForceClosureError
 from ..geometry.closure import GraspHull, grasp_hull, grasp_quality, lp_force_closure
 from ..geometry.wrenches import WrenchSet
+from ..jit import numba_enabled
 
 __all__ = [
     "Audit",
@@ -433,6 +434,28 @@ def _component(indptr, indices, seed: int, allowed: np.ndarray) -> np.ndarray:
     return comp
 
 
+_KERNEL_TESTS = ("paper", "vertex")
+#: Relative room the kernel's inherited vertex certificates keep for rounding (a margin's
+#: float error is below 1e-14 of the wrench scale).
+_CERTIFICATE_SLACK = 1e-11
+
+
+def _grow_compiled(wrench_set: WrenchSet, g: np.ndarray, hull: GraspHull, r: float, test: str, mask):
+    """Regions and test count from the compiled kernel (:mod:`reach_icr.icr.growth_kernel`)."""
+    from . import growth_kernel
+
+    obj = wrench_set.obj
+    c = np.ascontiguousarray
+    accepted, tests_run = growth_kernel.grow(
+        c(wrench_set.wrenches, float), c(obj.neighbor_indptr, np.int64), c(obj.neighbor_indices, np.int64),
+        c(g, np.int64), c(hull.normals, float), c(hull.incidence, bool), c(hull.owner, np.int64),
+        c(hull.vertices, np.int64), float(r), growth_kernel.TEST_CODES[test],
+        np.zeros((0, 0), bool) if mask is None else c(mask, bool),
+        _CERTIFICATE_SLACK * max(1.0, float(np.abs(hull.wrenches).max())),
+    )
+    return tuple(np.flatnonzero(row) for row in accepted), int(tests_run)
+
+
 # ---------------------------------------------------------------------------------------------
 def random_grasp(
     wrench_set: WrenchSet,
@@ -521,6 +544,13 @@ def compute_icr(
             f"{hull.reason}); pick other points or raise mu"
         )
     r = a * hull.quality
+    if test in _KERNEL_TESTS and numba_enabled():  # compiled growth, same regions (planes built inside)
+        t1 = time.perf_counter()
+        regions, tests_run = _grow_compiled(wrench_set, g, hull, r, test, mask)
+        t2 = time.perf_counter()
+        return ICRResult(wrench_set=wrench_set, grasp=g, quality=float(hull.quality), alpha=a, test=test,
+                         regions=regions, hull=hull, tests_run=tests_run,
+                         timing_s={"hull": t1 - t0, "growth": t2 - t1, "icr": t2 - t0})
     planes = [_finger_planes(hull, i) for i in range(n)]
     t1 = time.perf_counter()
     regions, tests_run = [], 0

@@ -1,0 +1,93 @@
+"""The compiled growth kernel returns the numpy reference's regions, point for point."""
+
+import numpy as np
+import pytest
+
+from reach_icr import jit
+from reach_icr.geometry.objects import get_object
+from reach_icr.geometry.wrenches import primitive_wrenches
+from reach_icr.icr import regions
+
+pytest.importorskip("numba", reason="numba not installed: the numpy reference is the only path")
+
+CELLS = [  # the four cells of issue 13: object, mu, fingers (7 wrenches per contact)
+    ("parallelepiped", 0.2, 3),
+    ("parallelepiped", 0.2, 4),
+    ("bottle", 0.6, 3),
+    ("bottle", 0.6, 4),
+]
+PLANAR = [("ellipse", 0.45, 2), ("ellipse", 0.45, 3), ("polar", 0.45, 3), ("polar", 0.45, 4), ("circle", 0.3, 3)]
+
+
+def _same(ws, grasp, test, alpha=0.5, mask=None):
+    assert jit.numba_enabled()
+    fast = regions.compute_icr(ws, grasp, alpha=alpha, test=test, candidate_mask=mask)
+    with jit.reference_only():
+        assert not jit.numba_enabled()
+        ref = regions.compute_icr(ws, grasp, alpha=alpha, test=test, candidate_mask=mask)
+    assert len(fast.regions) == len(ref.regions)
+    for a, b in zip(fast.regions, ref.regions):
+        assert np.array_equal(a, b)
+    assert fast.tests_run == ref.tests_run
+    return fast
+
+
+def _check_cell(name, mu, n, trials, test, normal_ray=True, layers=1):
+    ws = primitive_wrenches(get_object(name), mu=mu, n_layers=layers, normal_ray=normal_ray)
+    sizes = []
+    for seed in range(trials):
+        sizes.append(sum(_same(ws, regions.random_grasp(ws, n, seed=seed), test).sizes))
+    assert max(sizes) > n  # the regions grew beyond the seeds: the comparison is not vacuous
+
+
+@pytest.mark.parametrize("test", ["vertex", "paper"])
+@pytest.mark.parametrize("name,mu,n", CELLS)
+def test_kernel_matches_reference_on_the_benchmark_cells(name, mu, n, test):
+    _check_cell(name, mu, n, 20, test)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("test", ["vertex", "paper"])
+@pytest.mark.parametrize("name,mu,n", CELLS)
+def test_kernel_matches_reference_on_200_grasps_per_cell(name, mu, n, test):
+    _check_cell(name, mu, n, 200, test)
+
+
+@pytest.mark.parametrize("test", ["vertex", "paper"])
+@pytest.mark.parametrize("name,mu,n", PLANAR)
+def test_kernel_matches_reference_on_planar_objects(name, mu, n, test):
+    ws = primitive_wrenches(get_object(name), mu=mu)
+    for seed in range(12):
+        _same(ws, regions.random_grasp(ws, n, seed=seed), test)
+
+
+@pytest.mark.parametrize("test", ["vertex", "paper"])
+def test_kernel_matches_reference_with_other_cones_and_alphas(test):
+    ws = primitive_wrenches(get_object("parallelepiped"), mu=0.2, n_layers=3)  # 18 wrenches, coplanar sets
+    for seed in range(4):
+        _same(ws, regions.random_grasp(ws, 3, seed=seed), test)
+    ws = primitive_wrenches(get_object("sphere"), mu=0.5)
+    for seed, alpha in enumerate((0.05, 0.3, 0.9, 1.0)):
+        _same(ws, regions.random_grasp(ws, 3, seed=seed), test, alpha=alpha)
+
+
+@pytest.mark.parametrize("test", ["vertex", "paper"])
+def test_kernel_matches_reference_with_candidate_masks(test):
+    ws = primitive_wrenches(get_object("bottle"), mu=0.6)
+    rng = np.random.default_rng(3)
+    for seed in range(6):
+        g = regions.random_grasp(ws, 3, seed=seed)
+        mask = rng.random((3, ws.obj.n_points)) < 0.7
+        mask[np.arange(3), g] = True
+        res = _same(ws, g, test, mask=mask)
+        for i, reg in enumerate(res.regions):
+            assert mask[i, reg].all()
+
+
+def test_reference_only_switch_restores_the_kernel():
+    before = jit.numba_enabled()
+    with jit.reference_only():
+        assert not jit.numba_enabled()
+        with jit.reference_only(False):
+            assert jit.numba_enabled() == before
+    assert jit.numba_enabled() == before
