@@ -121,3 +121,60 @@ def test_unmerged_hull_never_lists_a_point_inside_a_face():
             trapped += 1
             assert np.array_equal(np.sort(closure.convex_hull(W).vertices), np.sort(ref.vertices))
     assert trapped >= 1  # seed 10 is one such grasp
+
+
+def _hull_sets():
+    """Grasp wrench sets of every kind the hull meets: 3D (7 and 18 wrenches per contact, coplanar
+    box faces), planar, random, degenerate."""
+    rng = np.random.default_rng(7)
+    cases = [("parallelepiped", 0.2, 3, {"normal_ray": True}), ("parallelepiped", 0.2, 4, {"n_layers": 3}),
+             ("bottle", 0.6, 4, {"normal_ray": True}), ("ellipse", 0.45, 3, {}), ("polar", 0.45, 2, {})]
+    for name, mu, n, kw in cases:
+        ws = primitive_wrenches(objects.get_object(name), mu=mu, **kw)
+        for _ in range(10):
+            g = rng.choice(ws.obj.n_points, n, replace=False)
+            yield ws.of(g), np.repeat(np.arange(n), ws.n_per_point)
+    yield rng.normal(size=(30, 6)), None
+    yield np.ones((8, 6)), None  # rank 1
+    yield np.c_[rng.normal(size=(20, 5)), np.zeros(20)], None  # flat in 6D
+
+
+def test_compiled_hull_bookkeeping_matches_the_numpy_reference():
+    pytest.importorskip("numba")
+    from reach_icr import jit
+
+    for W, owner in _hull_sets():
+        fast = closure.grasp_hull(W, owner)
+        with jit.reference_only():
+            ref = closure.grasp_hull(W, owner)
+            q_ref = closure.grasp_quality(W)
+        assert (fast.force_closure, fast.reason, fast.quality) == (ref.force_closure, ref.reason, ref.quality)
+        assert np.array_equal(fast.normals, ref.normals) and np.array_equal(fast.offsets, ref.offsets)
+        assert np.array_equal(fast.incidence, ref.incidence) and np.array_equal(fast.vertices, ref.vertices)
+        assert closure.grasp_quality(W) == q_ref
+
+
+def test_qhull_facets_are_scipy_convexhull_s():
+    """The direct Qhull call (no area/volume pass) returns ConvexHull's facets, both builds."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    for W, _ in _hull_sets():
+        W = np.asarray(W, float)
+        for opt in ("Q0", "Qx" if W.shape[1] >= 5 else ""):
+            try:
+                ref = ConvexHull(W, qhull_options=opt or None)
+            except QhullError:
+                with pytest.raises(QhullError):
+                    closure._qhull_facets(W, opt)
+                continue
+            simplices, neighbors, equations = closure._qhull_facets(W, opt)
+            assert np.array_equal(simplices, ref.simplices) and np.array_equal(neighbors, ref.neighbors)
+            assert np.array_equal(equations, ref.equations)
+
+
+def test_grasp_hull_reports_its_qhull_time_and_degenerate_reasons():
+    ws = primitive_wrenches(objects.parallelepiped(), mu=0.2, normal_ray=True)
+    h = closure.grasp_hull(ws.of(regions.random_grasp(ws, 3, seed=0)))
+    assert h.force_closure and h.qhull_s > 0
+    flat = closure.grasp_hull(np.c_[np.random.default_rng(0).normal(size=(20, 5)), np.zeros(20)])
+    assert not flat.force_closure and "span only 5 of 6" in flat.reason

@@ -13,6 +13,7 @@ block-diagonal LP.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +22,7 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 
 from .. import defaults
+from ..jit import numba_enabled
 
 __all__ = ["GraspHull", "convex_hull", "grasp_hull", "grasp_quality", "lp_force_closure", "qualities"]
 
@@ -38,6 +40,8 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
     reports a precision error (coplanar wrenches, e.g. points of one box face), the default
     merged build is returned. Sets of more than ``UNMERGED_HULL_MAX_POINTS`` points (mostly
     interior, where the check costs more than it saves) go to the merged build directly.
+    Other Qhull options measured on the grasp sets of ``reach-icr bench icr`` (``Q3 Q5 Q8``,
+    ``Q10``, ``Q11``, ``Q12``, ``Pp``, ``QbB``, ``Qs``, ``C-0``) are no faster than ``Q0``.
 
     Raises:
         QhullError: the default build fails too (degenerate input).
@@ -48,27 +52,40 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
             hull = ConvexHull(pts, qhull_options="Q0")
         except QhullError:
             hull = None
-        if hull is not None and hull.neighbors.size and hull.neighbors.min() >= 0:
+        if hull is not None:
             margin = tol * max(float(np.abs(pts).max()), 1.0)
-            eq = hull.equations
-            if float((pts @ eq[:, :-1].T + eq[:, -1]).max()) <= margin and _vertices_extreme(pts, hull, margin):
+            if _unmerged_is_hull(pts, hull.simplices, hull.neighbors, hull.equations, margin):
                 return hull
     return ConvexHull(pts)
 
 
-def _vertices_extreme(pts: np.ndarray, hull: ConvexHull, margin: float) -> bool:
+def _unmerged_is_hull(pts, simplices, neighbors, equations, margin) -> bool:
+    """The check of :func:`convex_hull` on an unmerged build (compiled when numba is there)."""
+    if numba_enabled():
+        from . import hull_kernel
+
+        return bool(hull_kernel.verify_unmerged(pts, simplices, neighbors, equations, margin))
+    if not (neighbors.size and neighbors.min() >= 0):
+        return False
+    eq = equations
+    if float((pts @ eq[:, :-1].T + eq[:, -1]).max()) > margin:
+        return False
+    return _vertices_extreme(pts, simplices, equations, margin)
+
+
+def _vertices_extreme(pts: np.ndarray, simplices, equations, margin: float) -> bool:
     """Every listed vertex of an unmerged hull is an extreme point, by more than ``margin``.
 
     For vertex ``v`` the sum ``u`` of its facets' normals lies inside its normal cone when
     ``v`` is extreme, so ``v`` is then the unique maximizer of ``u . x`` over the points; a
     listed but non-extreme point (inside a face, which the unmerged build can report as a
     vertex) ties with that face's vertices."""
-    eq = hull.equations
+    eq = equations
     n, d = pts.shape
-    rows = hull.simplices.ravel()
-    normals = np.repeat(eq[:, :d], hull.simplices.shape[1], axis=0)
+    rows = simplices.ravel()
+    normals = np.repeat(eq[:, :d], simplices.shape[1], axis=0)
     U_all = np.column_stack([np.bincount(rows, weights=normals[:, c], minlength=n) for c in range(d)])
-    verts = np.asarray(hull.vertices)
+    verts = np.unique(rows)
     U = U_all[verts]
     U /= np.linalg.norm(U, axis=1, keepdims=True)
     vals = U @ pts.T
@@ -76,6 +93,63 @@ def _vertices_extreme(pts: np.ndarray, hull: ConvexHull, margin: float) -> bool:
     own = vals[rows, verts].copy()
     vals[rows, verts] = -np.inf
     return bool((own - vals.max(axis=1)).min() > margin)
+
+
+try:  # scipy's own Qhull wrapper, without ConvexHull's area and volume pass (15-20% of its time)
+    from scipy.spatial._qhull import _Qhull
+except ImportError:  # pragma: no cover - a scipy without it: the public class does the same
+    _Qhull = None
+
+
+def _qhull_facets(pts: np.ndarray, options: str):
+    """``(simplices, neighbors, equations)`` of Qhull (``i Qt`` + ``options``), as ``ConvexHull``.
+
+    Raises:
+        QhullError: Qhull failed (precision error or degenerate input).
+    """
+    global _Qhull
+    if _Qhull is not None:
+        try:
+            q = _Qhull(b"i", pts, options.encode(), required_options=b"Qt")
+        except (TypeError, AttributeError):  # pragma: no cover - the private signature changed
+            _Qhull = None
+        else:
+            try:
+                q.triangulate()
+                simplices, neighbors, equations, _, _ = q.get_simplex_facet_array()
+            finally:
+                q.close()
+            return simplices, neighbors, equations
+    h = ConvexHull(pts, qhull_options=options or None)
+    return h.simplices, h.neighbors, h.equations
+
+
+def _hull_facets(pts: np.ndarray, tol: float):
+    """``(simplices, equations, qhull_s)`` of the hull of ``pts``: the verified unmerged build
+    when it is the hull (see :func:`convex_hull`), else the merged one; ``qhull_s`` is the time
+    spent in Qhull.
+
+    Raises:
+        QhullError: the merged build fails too.
+    """
+    qhull_s = 0.0
+    if pts.shape[1] >= 5 and len(pts) <= defaults.UNMERGED_HULL_MAX_POINTS:
+        t = time.perf_counter()
+        try:
+            simplices, neighbors, equations = _qhull_facets(pts, "Q0")
+        except QhullError:
+            simplices = None
+        qhull_s += time.perf_counter() - t
+        if simplices is not None:
+            margin = tol * max(float(np.abs(pts).max()), 1.0)
+            if _unmerged_is_hull(pts, simplices, neighbors, equations, margin):
+                return simplices, equations, qhull_s
+    t = time.perf_counter()
+    try:
+        simplices, _, equations = _qhull_facets(pts, "Qx" if pts.shape[1] >= 5 else "")
+    finally:
+        qhull_s += time.perf_counter() - t
+    return simplices, equations, qhull_s
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,6 +174,8 @@ class GraspHull:
     """``(F, k)`` bool: wrench lies on the facet's plane (within tolerance)."""
     vertices: np.ndarray
     """``(V,)`` int: indices of the wrenches that are hull vertices (extreme points)."""
+    qhull_s: float = 0.0
+    """Seconds spent in Qhull building this hull (the floor that the other stages are measured by)."""
 
     @property
     def n_facets(self) -> int:
@@ -151,26 +227,52 @@ def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> G
     if k < w + 1:
         return _empty(wr, own, f"{k} primitive wrenches cannot enclose the origin in {w}D (need > {w})")
     scale = float(np.max(np.linalg.norm(wr, axis=1)))
-    rank = int(np.linalg.matrix_rank(wr, tol=1e-10 * max(scale, 1e-300)))
-    if rank < w:
-        return _empty(wr, own, f"wrenches span only {rank} of {w} wrench dimensions (too few or degenerate contacts)")
     try:
-        hull = convex_hull(wr, facet_tol)
+        simplices, eq, qhull_s = _hull_facets(wr, facet_tol)
     except QhullError as exc:
+        rank_reason = _rank_reason(wr, scale)
+        if rank_reason:
+            return _empty(wr, own, rank_reason)
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else "Qhull failed"
         return _empty(wr, own, f"degenerate wrench set: {msg}")
-    eq = hull.equations
-    # merge the triangulated pieces of one facet
-    eq = eq[_distinct_rows(np.round(eq / max(facet_tol, 1e-12) / 1e3))]
-    normals, offsets = eq[:, :w], -eq[:, w]
+    inc_tol = facet_tol * max(scale, 1.0)
+    key_scale = max(facet_tol, 1e-12)
+    if numba_enabled():
+        from . import hull_kernel
+
+        keep, incidence, vertices = hull_kernel.facets(
+            wr, np.ascontiguousarray(simplices, np.int64), eq, key_scale, inc_tol, _HASH_WEIGHTS[: eq.shape[1]]
+        )
+        eq = eq[keep]
+        normals, offsets = eq[:, :w], -eq[:, w]
+    else:
+        # merge the triangulated pieces of one facet
+        eq = eq[_distinct_rows(np.round(eq / key_scale / 1e3))]
+        normals, offsets = eq[:, :w], -eq[:, w]
+        dist = wr @ normals.T - offsets  # (k, F), <= 0 inside
+        incidence = (np.abs(dist) <= inc_tol).T
+        vertices = np.unique(simplices)
     quality = float(offsets.min())
-    dist = wr @ normals.T - offsets  # (k, F), <= 0 inside
-    incidence = (np.abs(dist) <= facet_tol * max(scale, 1.0)).T
     fc = quality > facet_tol * max(scale, 1.0)
+    if not fc:
+        # a hull with the ball of radius Q > tol * scale inside has rank w (sigma_min >= Q), so
+        # the rank is looked at only here
+        rank_reason = _rank_reason(wr, scale)
+        if rank_reason:
+            return _empty(wr, own, rank_reason)
     return GraspHull(
         wr, own, quality, bool(fc), "" if fc else "the origin is not strictly inside the wrench hull",
-        normals, offsets, incidence, np.asarray(hull.vertices, np.int64),
+        normals, offsets, incidence, np.asarray(vertices, np.int64), qhull_s,
     )
+
+
+def _rank_reason(wr: np.ndarray, scale: float) -> str:
+    """Why a wrench set is rank deficient (empty when it spans the wrench space)."""
+    w = wr.shape[1]
+    rank = int(np.linalg.matrix_rank(wr, tol=1e-10 * max(scale, 1e-300)))
+    if rank < w:
+        return f"wrenches span only {rank} of {w} wrench dimensions (too few or degenerate contacts)"
+    return ""
 
 
 def grasp_quality(wrenches) -> float:
@@ -180,10 +282,10 @@ def grasp_quality(wrenches) -> float:
     if k < w + 1 or not np.all(np.isfinite(wr)):
         return 0.0
     try:
-        hull = convex_hull(wr)
+        _, eq, _ = _hull_facets(wr, defaults.FACET_TOL)
     except QhullError:
         return 0.0
-    return float(-hull.equations[:, -1].max())
+    return float(-eq[:, -1].max())
 
 
 def qualities(wrench_sets) -> np.ndarray:

@@ -208,7 +208,8 @@ class ICRResult:
     hull: GraspHull = field(repr=False)
     """Hull of the initial grasp's wrenches."""
     timing_s: dict = field(default_factory=dict)
-    """Seconds: ``hull`` (hull and planes), ``growth``, ``icr`` (their sum, per grasp)."""
+    """Seconds: ``hull`` (hull and planes), ``growth``, ``icr`` (their sum, per grasp) and
+    ``qhull`` (the part of ``hull`` spent in Qhull itself)."""
     tests_run: int = 0
     """Point inclusion tests evaluated during growth."""
 
@@ -550,7 +551,7 @@ def compute_icr(
         t2 = time.perf_counter()
         return ICRResult(wrench_set=wrench_set, grasp=g, quality=float(hull.quality), alpha=a, test=test,
                          regions=regions, hull=hull, tests_run=tests_run,
-                         timing_s={"hull": t1 - t0, "growth": t2 - t1, "icr": t2 - t0})
+                         timing_s={"hull": t1 - t0, "growth": t2 - t1, "icr": t2 - t0, "qhull": hull.qhull_s})
     planes = [_finger_planes(hull, i) for i in range(n)]
     t1 = time.perf_counter()
     regions, tests_run = [], 0
@@ -602,6 +603,6 @@ def compute_icr(
         test=test,
         regions=tuple(regions),
         hull=hull,
-        timing_s={"hull": t1 - t0, "growth": t2 - t1, "icr": t2 - t0},
+        timing_s={"hull": t1 - t0, "growth": t2 - t1, "icr": t2 - t0, "qhull": hull.qhull_s},
         tests_run=tests_run,
     )
