@@ -1,47 +1,168 @@
-"""Optional compiled kernels (numba), loaded lazily, with the numpy code as the reference.
+"""Optional compiled kernels (numba), with the numpy code as the reference and the fallback.
 
-The hot loops of region growth and of the grasp hull's facet bookkeeping are written twice:
-once as vectorized numpy (the reference, always available) and once as a numba kernel with an
-on-disk cache (``cache=True``), which returns the same results. :func:`numba_enabled` decides
-which one runs:
+The hot loops of region growth (:mod:`reach_icr.icr.growth_kernel`) and of the grasp hull's
+facet bookkeeping (:mod:`reach_icr.geometry.hull_kernel`) are written twice: as vectorized
+numpy (the reference, always available) and as numba kernels with an on-disk cache, which
+return the same results. :func:`numba_enabled` decides which one runs.
 
-- the environment variable ``REACH_ICR_JIT=0`` turns the kernels off (numpy only);
-- without numba installed the numpy code runs, silently.
+Compiling the kernels takes seconds (tens on a loaded machine); loading them from numba's
+cache takes a fraction of one. So that no call ever waits for a compilation, the first
+process that needs the kernels and finds them not compiled yet starts ``python -m
+reach_icr.jit`` in the background, which compiles them into the cache and then writes a ready
+stamp; meanwhile (and in that process until the stamp appears) the numpy code runs. Every later
+process loads the compiled kernels. ``python -m reach_icr.jit`` can also be run by hand (after
+an install, in an image build) to compile them up front.
 
-The kernel modules (``reach_icr.geometry.hull_kernel``, ``reach_icr.icr.growth_kernel``) import
-numba and are themselves imported on the first call that needs them, not when reach-icr is
-imported, so commands that never build a hull do not pay for numba's import. The first call
-of a kernel in a new process loads it from numba's cache (next to the module, or in the user cache directory
-when the package folder is read-only); only the very first call after an install or upgrade
-compiles it (``reach-icr bench icr`` reports both).
+``REACH_ICR_JIT`` selects the behaviour: unset or ``1``: as above; ``sync``: compile in the
+process on first use (benchmarks, tests); ``0``: numpy only. Without numba installed the numpy
+code runs. The stamp lives in ``$REACH_ICR_CACHE_DIR``, ``$XDG_CACHE_HOME/reach-icr`` or
+``~/.cache/reach-icr`` and is keyed by the kernels' source, numba's, numpy's and Python's
+versions and ``NUMBA_CACHE_DIR``.
 """
 
 from __future__ import annotations
 
 import contextlib
 import functools
+import hashlib
 import importlib.util
 import os
+import subprocess
+import sys
+import time
+from pathlib import Path
 
-__all__ = ["numba_enabled", "reference_only"]
+import numpy as np
 
+__all__ = ["frozen", "numba_enabled", "reference_only", "warm_up"]
 
+_KERNEL_FILES = ("geometry/hull_kernel.py", "icr/growth_kernel.py")
 _override: list = []  # innermost :func:`reference_only` context wins
+_state = {"ready": False, "checked": -1e9, "spawned": False}
+
+
+def _mode() -> str:
+    v = os.environ.get("REACH_ICR_JIT", "1").strip().lower()
+    if v in ("0", "false", "no", "off"):
+        return "off"
+    return "sync" if v == "sync" else "auto"
 
 
 @functools.lru_cache(maxsize=1)
-def _available() -> bool:
-    if os.environ.get("REACH_ICR_JIT", "1").strip().lower() in ("0", "false", "no", "off"):
-        return False
+def _numba_installed() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
+def _available() -> bool:
+    return _mode() != "off" and _numba_installed()
+
+
+def _stamp() -> Path:
+    if os.environ.get("REACH_ICR_CACHE_DIR"):
+        base = Path(os.environ["REACH_ICR_CACHE_DIR"])
+    elif os.environ.get("XDG_CACHE_HOME"):
+        base = Path(os.environ["XDG_CACHE_HOME"]) / "reach-icr"
+    else:
+        base = Path.home() / ".cache" / "reach-icr"
+    h = hashlib.sha256()
+    root = Path(__file__).parent
+    for name in _KERNEL_FILES:
+        h.update((root / name).read_bytes())
+    from importlib.metadata import version
+
+    h.update(f"{version('numba')} {np.__version__} {sys.version} {os.environ.get('NUMBA_CACHE_DIR', '')}".encode())
+    return base / "jit" / f"kernels-{h.hexdigest()[:16]}.ready"
+
+
 def numba_enabled() -> bool:
-    """Whether the compiled kernels are used (numba importable, ``REACH_ICR_JIT`` not ``0`` and
-    no :func:`reference_only` context active)."""
+    """Whether the compiled kernels run now (see the module docstring).
+
+    False inside :func:`reference_only`, with ``REACH_ICR_JIT=0``, without numba, and while the
+    kernels are still being compiled in the background."""
     if _override:
         return _override[-1]
-    return _available()
+    if _state["ready"]:
+        return True
+    if not _available():
+        return False
+    if _mode() == "sync":
+        warm_up()
+        return True
+    now = time.monotonic()
+    if now - _state["checked"] < 1.0:  # look for the stamp at most once a second
+        return False
+    _state["checked"] = now
+    try:
+        if _stamp().exists():
+            _state["ready"] = True
+            return True
+    except OSError:
+        return False
+    _spawn_warm_up()
+    return False
+
+
+def _spawn_warm_up() -> None:
+    """Start ``python -m reach_icr.jit`` once per process (and not while another one runs)."""
+    if _state["spawned"]:
+        return
+    _state["spawned"] = True
+    try:
+        lock = _stamp().with_suffix(".compiling")
+        lock.parent.mkdir(parents=True, exist_ok=True)
+        if lock.exists() and time.time() - lock.stat().st_mtime < 600:
+            return  # another process is compiling them
+        lock.write_text(str(os.getpid()))
+        env = {**os.environ, "REACH_ICR_JIT": "sync", "PYTHONPATH": os.pathsep.join(
+            [str(Path(__file__).parent.parent), *filter(None, [os.environ.get("PYTHONPATH")])])}
+        subprocess.Popen([sys.executable, "-m", "reach_icr.jit", "--quiet"], env=env, stdin=subprocess.DEVNULL,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    except OSError:
+        pass  # no cache folder or no process: stay with numpy
+
+
+def warm_up() -> float:
+    """Compile (or load from numba's cache) every kernel in this process, write the ready stamp.
+
+    Returns the seconds it took. Raises whatever the compilation raises."""
+    if _state["ready"]:
+        return 0.0
+    t0 = time.perf_counter()
+    _state["ready"] = True  # the calls below must take the compiled path
+    try:
+        from .geometry.closure import grasp_hull, grasp_quality
+        from .geometry.objects import get_object
+        from .geometry.wrenches import primitive_wrenches
+        from .icr.regions import compute_icr, random_grasp
+
+        ws = primitive_wrenches(get_object("parallelepiped"), mu=0.2, normal_ray=True)
+        g = random_grasp(ws, 3, seed=0)
+        grasp_hull(ws.of(g))
+        grasp_quality(ws.of(g))
+        mask = np.ones((3, ws.obj.n_points), bool)
+        for test in ("vertex", "paper"):
+            compute_icr(ws, g, test=test)
+            compute_icr(ws, g, test=test, candidate_mask=mask)
+    except BaseException:
+        _state["ready"] = False
+        raise
+    try:
+        stamp = _stamp()
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(f"compiled in {time.perf_counter() - t0:.1f} s\n")
+        stamp.with_suffix(".compiling").unlink(missing_ok=True)
+    except OSError:
+        pass
+    return time.perf_counter() - t0
+
+
+def frozen(a, dtype) -> np.ndarray:
+    """``a`` as a C-contiguous read-only ``dtype`` array (one kernel signature for every caller)."""
+    a = np.ascontiguousarray(a, dtype)
+    if a.flags.writeable:
+        a = a.view()
+        a.flags.writeable = False
+    return a
 
 
 @contextlib.contextmanager
@@ -52,6 +173,25 @@ def reference_only(active: bool = True):
     """
     _override.append(not active and _available())
     try:
+        if not active and _available():
+            warm_up()
         yield
     finally:
         _override.pop()
+
+
+def main(argv=None) -> int:
+    """``python -m reach_icr.jit [--quiet]``: compile the kernels into numba's cache now."""
+    argv = sys.argv[1:] if argv is None else argv
+    if not _numba_installed():
+        print("numba is not installed: reach-icr runs its numpy code", file=sys.stderr)
+        return 1
+    os.environ["REACH_ICR_JIT"] = "sync"
+    dt = warm_up()
+    if "--quiet" not in argv:
+        print(f"reach-icr kernels ready in {dt:.1f} s (stamp {_stamp()})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

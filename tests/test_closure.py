@@ -143,6 +143,7 @@ def test_compiled_hull_bookkeeping_matches_the_numpy_reference():
     pytest.importorskip("numba")
     from reach_icr import jit
 
+    jit.warm_up()
     for W, owner in _hull_sets():
         fast = closure.grasp_hull(W, owner)
         with jit.reference_only():

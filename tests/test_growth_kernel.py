@@ -20,6 +20,7 @@ PLANAR = [("ellipse", 0.45, 2), ("ellipse", 0.45, 3), ("polar", 0.45, 3), ("pola
 
 
 def _same(ws, grasp, test, alpha=0.5, mask=None):
+    jit.warm_up()
     assert jit.numba_enabled()
     fast = regions.compute_icr(ws, grasp, alpha=alpha, test=test, candidate_mask=mask)
     with jit.reference_only():
@@ -85,9 +86,26 @@ def test_kernel_matches_reference_with_candidate_masks(test):
 
 
 def test_reference_only_switch_restores_the_kernel():
+    jit.warm_up()
     before = jit.numba_enabled()
     with jit.reference_only():
         assert not jit.numba_enabled()
         with jit.reference_only(False):
             assert jit.numba_enabled() == before
     assert jit.numba_enabled() == before
+
+
+def test_bench_icr_rows_carry_the_stage_split_and_the_peer_figures():
+    from reach_icr.bench.icr import PEER, bench_icr, format_rows
+
+    jit.warm_up()
+    rows = bench_icr(trials=2, cells=("box-3f",), tests=("vertex", "paper"), progress=None)
+    assert [r["test"] for r in rows] == ["vertex", "paper"]
+    ws = primitive_wrenches(get_object("parallelepiped"), mu=0.2, normal_ray=True)
+    sizes = [regions.compute_icr(ws, regions.random_grasp(ws, 3, seed=k)).sizes for k in range(2)]
+    v = rows[0]
+    assert v["mean_sizes"] == [float(x) for x in np.mean(sizes, axis=0)]
+    assert v["compiled"] and 0 < v["qhull_s"] <= v["hull_s"] and v["growth_s"] > 0
+    assert v["peer_total_s"] == PEER["box-3f"][0] and rows[1]["peer_total_s"] is None
+    assert v["reference_total_s"] > 0
+    assert "| box-3f | vertex |" in format_rows(rows)

@@ -1,59 +1,101 @@
-"""``reach-icr bench icr``: per-grasp ICR time of each inclusion test on the 3D benchmarks.
+"""``reach-icr bench icr``: per-grasp ICR time on the four 3D cells of issue 13, split by stage.
 
-Per grasp, the time counts everything after the object's wrenches exist: the hull, the planes
-and the growth (``ICRResult.timing_s['icr']``). The peer figures are Krug's icrcpp measured on
-this kind of machine (median 6.4 ms bottle, 2.3 ms box) and the seed paper's C++ (40 ms bottle).
+Per grasp (everything after the object's wrenches exist, ``ICRResult.timing_s``):
+
+- ``Qhull``: the time spent in Qhull itself (``timing_s['qhull']``), the floor every ICR
+  implementation pays;
+- ``hull``: the hull stage (Qhull, its verification, facet merge, incidence; for the numpy
+  path also the finger planes);
+- ``growth``: everything after it (for the compiled path also the finger planes);
+- ``total`` = hull + growth, and the per-grasp ratios growth/Qhull and total/Qhull (medians).
+
+Each grasp is computed with the compiled kernels and, right after, with the numpy reference
+(``jit.reference_only``), so both columns share the machine's load. Beside them: Krug's icrcpp
+and our own vertex-test time as measured for issue 13 (a loaded machine, 2-4x slower than a
+quiet one; the ratios are what carries over). ``--cold`` also times the first call in a fresh
+process with and without numba's on-disk cache.
 """
 
 from __future__ import annotations
 
+import argparse
+import os
+import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
 from .. import defaults
 
-CASES = (
-    # name, object, mu, fingers, peer median [s]
-    ("bottle-4f", "bottle", 0.6, 4, 6.4e-3),
-    ("box-3f", "parallelepiped", 0.2, 3, 2.3e-3),
+#: The cells: label, object, mu, fingers.
+CELLS = (
+    ("box-3f", "parallelepiped", 0.2, 3),
+    ("box-4f", "parallelepiped", 0.2, 4),
+    ("bottle-3f", "bottle", 0.6, 3),
+    ("bottle-4f", "bottle", 0.6, 4),
 )
+#: Issue 13's side-by-side table (icrcpp rebuilt from source, -O3, interleaved with ours, 47-50
+#: grasps per cell, alpha 0.5, 7 wrenches per contact, a loaded machine): icrcpp's total per
+#: grasp and ours (vertex test, before the compiled kernels) [s].
+PEER_SOURCE = "icrcpp figures from issue 13 (2026, loaded machine)"
+PEER = {
+    "box-3f": (6.50e-3, 10.10e-3),
+    "box-4f": (8.13e-3, 15.20e-3),
+    "bottle-3f": (17.37e-3, 17.74e-3),
+    "bottle-4f": (22.95e-3, 52.62e-3),
+}
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("icr", help="per-grasp ICR time per inclusion test (bottle, box)")
-    p.add_argument("--trials", type=int, default=50, help="random grasps per case (default 50)")
+    p = subparsers.add_parser("icr", help="per-grasp ICR time by stage (hull, growth) on the four 3D cells")
+    p.add_argument("--trials", type=int, default=50, help="random grasps per cell (default 50)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--alpha", type=float, default=0.5)
     p.add_argument("--edges", type=int, default=6)
     p.add_argument("--layers", type=int, default=1)
-    p.add_argument("--normal-ray", action="store_true", help="add the normal force (peer's convention)")
+    p.add_argument("--normal-ray", action=argparse.BooleanOptionalAction, default=True,
+                   help="add the normal force (the peer's convention; default on)")
     p.add_argument("--tests", default=",".join(defaults.TESTS), help="comma-separated inclusion tests")
+    p.add_argument("--cells", default=",".join(c[0] for c in CELLS), help="comma-separated cells")
+    p.add_argument("--no-reference", action="store_true", help="skip the numpy reference column")
+    p.add_argument("--cold", action="store_true", help="also time the first call in a fresh process")
     p.add_argument("--audit", type=int, default=0, metavar="SAMPLES", help="also audit each result")
     p.add_argument("--json", metavar="PATH")
 
 
-def bench_icr(trials=50, seed=0, alpha=0.5, edges=6, layers=1, normal_ray=False, tests=defaults.TESTS,
-              audit=0, progress=sys.stderr) -> list[dict]:
-    """Run the benchmark; returns one row per (case, test)."""
+def _median(x) -> float:
+    return float(np.median(x)) if len(x) else float("nan")
+
+
+def bench_icr(trials=50, seed=0, alpha=0.5, edges=6, layers=1, normal_ray=True, tests=defaults.TESTS,
+              cells=None, reference=True, audit=0, progress=sys.stderr) -> list[dict]:
+    """Run the benchmark; returns one row per (cell, test)."""
+    from .. import jit
     from ..geometry.objects import get_object
     from ..geometry.wrenches import primitive_wrenches
     from ..icr.regions import compute_icr, random_grasp
 
     rows = []
-    for label, name, mu, nf, peer in CASES:
-        t0 = time.perf_counter()
+    for label, name, mu, nf in CELLS:
+        if cells and label not in cells:
+            continue
         ws = primitive_wrenches(get_object(name), mu=mu, n_edges=edges, n_layers=layers, normal_ray=normal_ray)
-        t_wr = time.perf_counter() - t0
         grasps = [random_grasp(ws, nf, seed=seed + k) for k in range(trials)]
         for test in tests:
-            compute_icr(ws, grasps[0], alpha=alpha, test=test)  # warm-up
-            times, vols, fc, qf = [], [], [], []
+            compute_icr(ws, grasps[0], alpha=alpha, test=test)  # warm-up (kernel load)
+            t = {k: [] for k in ("qhull", "hull", "growth", "icr", "ref")}
+            sizes, fc, qf = [], [], []
             for k, g in enumerate(grasps):
                 res = compute_icr(ws, g, alpha=alpha, test=test)
-                times.append(res.timing_s["icr"])
-                vols.append(res.volume)
+                for key in ("qhull", "hull", "growth", "icr"):
+                    t[key].append(res.timing_s[key])
+                sizes.append(res.sizes)
+                if reference:
+                    with jit.reference_only():
+                        t["ref"].append(compute_icr(ws, g, alpha=alpha, test=test).timing_s["icr"])
                 if audit:
                     a = res.audit(samples=audit, seed=seed + k)
                     fc.append(a.fc_fraction)
@@ -62,40 +104,122 @@ def bench_icr(trials=50, seed=0, alpha=0.5, edges=6, layers=1, normal_ray=False,
                     print(f"\r{label} {test}: {k + 1}/{trials}", end="", file=progress, flush=True)
             if progress:
                 print(file=progress)
-            t = np.array(times)
+            a = {key: np.array(v) for key, v in t.items()}
+            sz = np.array(sizes, float)
+            peer = PEER.get(label) if (edges, layers, normal_ray) == (6, 1, True) and test == "vertex" else None
             rows.append({
-                "case": label, "object": name, "n_points": ws.obj.n_points, "mu": mu, "fingers": nf,
-                "test": test, "trials": trials, "median_s": float(np.median(t)),
-                "p90_s": float(np.quantile(t, 0.9)), "mean_volume": float(np.mean(vols)),
-                "peer_median_s": peer, "wrenches_s": t_wr,
+                "cell": label, "object": name, "n_points": ws.obj.n_points, "mu": mu, "fingers": nf,
+                "wrenches_per_contact": ws.n_per_point, "test": test, "trials": trials,
+                "compiled": jit.numba_enabled(),
+                "qhull_s": _median(a["qhull"]), "hull_s": _median(a["hull"]), "growth_s": _median(a["growth"]),
+                "total_s": _median(a["icr"]),
+                "growth_over_qhull": _median(a["growth"] / a["qhull"]),
+                "total_over_qhull": _median(a["icr"] / a["qhull"]),
+                "mean_region_size": float(sz.mean()), "mean_sizes": [float(x) for x in sz.mean(axis=0)],
+                "mean_volume": float(np.mean([np.prod(s) for s in sz])),
+                "reference_total_s": _median(a["ref"]) if reference else None,
+                "peer_total_s": peer[0] if peer else None, "issue13_ours_s": peer[1] if peer else None,
                 "audit_fc": float(np.mean(fc)) if fc else None,
                 "audit_quality": float(np.mean(qf)) if qf else None,
             })
     return rows
 
 
+def _ms(x) -> str:
+    return "-" if x is None or not np.isfinite(x) else f"{x * 1e3:.3f}"
+
+
 def format_rows(rows) -> str:
-    head = ("| case | N | test | median [ms] | p90 [ms] | peer median [ms] | ratio to peer | mean volume "
-            "| audit FC | audit Q |")
-    out = [head, "|---" * 10 + "|"]
+    head = ("| cell | test | Qhull [ms] | hull [ms] | growth [ms] | total [ms] | growth/Qhull | total/Qhull "
+            "| mean region size (per finger) | numpy total [ms] | icrcpp total [ms] | ours in issue 13 [ms] |")
+    out = [head, "|---" * 12 + "|"]
     for r in rows:
-        aud = (f"{r['audit_fc']:.1%}", f"{r['audit_quality']:.1%}") if r["audit_fc"] is not None else ("-", "-")
+        per = ", ".join(f"{x:.1f}" for x in r["mean_sizes"])
         out.append(
-            f"| {r['case']} | {r['n_points']} | {r['test']} | {r['median_s'] * 1e3:.2f} | {r['p90_s'] * 1e3:.2f} | "
-            f"{r['peer_median_s'] * 1e3:.1f} | {r['median_s'] / r['peer_median_s']:.2f} | {r['mean_volume']:.4g} | "
-            f"{aud[0]} | {aud[1]} |"
+            f"| {r['cell']} | {r['test']} | {_ms(r['qhull_s'])} | {_ms(r['hull_s'])} | {_ms(r['growth_s'])} "
+            f"| {_ms(r['total_s'])} | {r['growth_over_qhull']:.2f} | {r['total_over_qhull']:.2f} "
+            f"| {r['mean_region_size']:.1f} ({per}) | {_ms(r['reference_total_s'])} | {_ms(r['peer_total_s'])} "
+            f"| {_ms(r['issue13_ours_s'])} |"
         )
     return "\n".join(out)
 
 
+_COLD = """
+import time
+t0 = time.perf_counter()
+from reach_icr.geometry.objects import get_object
+from reach_icr.geometry.wrenches import primitive_wrenches
+from reach_icr.icr.regions import compute_icr, random_grasp
+ws = primitive_wrenches(get_object("parallelepiped"), mu=0.2, normal_ray=True)
+g = random_grasp(ws, 3, seed=0)
+t1 = time.perf_counter()
+compute_icr(ws, g)
+t2 = time.perf_counter()
+compute_icr(ws, random_grasp(ws, 3, seed=1))
+t3 = time.perf_counter()
+from reach_icr import jit
+print(t1 - t0, t2 - t1, t3 - t2, jit.numba_enabled())
+"""
+
+
+def _cold_run(env: dict) -> dict:
+    res = subprocess.run([sys.executable, "-c", _COLD], env={**os.environ, **env}, capture_output=True, text=True,
+                         check=True)
+    setup, first, second = (float(x) for x in res.stdout.split()[:3])
+    return {"import_setup_s": setup, "first_call_s": first, "second_call_s": second,
+            "compiled": res.stdout.split()[3] == "True"}
+
+
+def cold_calls(wait_s: float = 900.0) -> list[dict]:
+    """First ``compute_icr`` call in fresh processes: numpy only; with empty caches (the default
+    mode runs numpy and compiles in the background; the time that took); once compiled; and
+    compiling in the process (``REACH_ICR_JIT=sync``, what a call would wait without the
+    background compile)."""
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        fresh = {"NUMBA_CACHE_DIR": f"{tmp}/numba", "REACH_ICR_CACHE_DIR": f"{tmp}/reach"}
+        out.append({"process": "numpy reference (REACH_ICR_JIT=0)", **_cold_run({"REACH_ICR_JIT": "0"})})
+        t0 = time.perf_counter()
+        out.append({"process": "empty caches (background compile starts)", **_cold_run(fresh)})
+        stamp = Path(tmp) / "reach" / "jit"
+        while not list(stamp.glob("*.ready")) and time.perf_counter() - t0 < wait_s:
+            time.sleep(0.5)
+        ready = list(stamp.glob("*.ready"))
+        out.append({"process": "background compile", "import_setup_s": float("nan"),
+                    "first_call_s": time.perf_counter() - t0 if ready else float("nan"), "second_call_s": float("nan"),
+                    "compiled": bool(ready)})
+        out.append({"process": "next process (kernels from the cache)", **_cold_run(fresh)})
+        sync = {"NUMBA_CACHE_DIR": f"{tmp}/numba2", "REACH_ICR_CACHE_DIR": f"{tmp}/reach2", "REACH_ICR_JIT": "sync"}
+        out.append({"process": "REACH_ICR_JIT=sync, empty cache (compiles in the call)", **_cold_run(sync)})
+    return out
+
+
 def run(args) -> int:
     tests = tuple(t for t in args.tests.split(",") if t)
-    rows = bench_icr(args.trials, args.seed, args.alpha, args.edges, args.layers, args.normal_ray, tests, args.audit)
-    print(f"ICR time per grasp (hull + planes + growth), alpha = {args.alpha}, "
-          f"{args.edges} edges x {args.layers} layers{' + normal ray' if args.normal_ray else ''}")
+    cells = tuple(c for c in args.cells.split(",") if c)
+    load0 = os.getloadavg()
+    t0 = time.perf_counter()
+    rows = bench_icr(args.trials, args.seed, args.alpha, args.edges, args.layers, args.normal_ray, tests, cells,
+                     not args.no_reference, args.audit)
+    load1 = os.getloadavg()
+    print(f"ICR time per grasp (medians of {args.trials} grasps), alpha = {args.alpha}, {args.edges} edges x "
+          f"{args.layers} layers{' + normal ray' if args.normal_ray else ''}; load average {load0[0]:.2f} -> "
+          f"{load1[0]:.2f} on {os.cpu_count()} cores, {time.perf_counter() - t0:.0f} s")
     print(format_rows(rows))
+    print(f"icrcpp and 'ours in issue 13': {PEER_SOURCE}; vertex test, 7 wrenches per contact only.")
+    data = {"rows": rows, "load": [load0, load1]}
+    if args.cold:
+        cold = cold_calls()
+        print("\nFirst call in a fresh process (box 3f, vertex test), seconds:")
+        print("| process | import + object + wrenches | first compute_icr | second | kernels used |")
+        print("|---|---|---|---|---|")
+        for c in cold:
+            cells_ = (f"{c[k]:.4f}" if np.isfinite(c[k]) else "-" for k in ("import_setup_s", "first_call_s",
+                                                                             "second_call_s"))
+            print(f"| {c['process']} | {' | '.join(cells_)} | {c['compiled']} |")
+        data["cold"] = cold
     if args.json:
         from ..cli.main import write_json
 
-        write_json(args.json, {"rows": rows})
+        write_json(args.json, data)
     return 0

@@ -22,7 +22,7 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 
 from .. import defaults
-from ..jit import numba_enabled
+from ..jit import frozen, numba_enabled
 
 __all__ = ["GraspHull", "convex_hull", "grasp_hull", "grasp_quality", "lp_force_closure", "qualities"]
 
@@ -40,7 +40,7 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
     reports a precision error (coplanar wrenches, e.g. points of one box face), the default
     merged build is returned. Sets of more than ``UNMERGED_HULL_MAX_POINTS`` points (mostly
     interior, where the check costs more than it saves) go to the merged build directly.
-    Other Qhull options measured on the grasp sets of ``reach-icr bench icr`` (``Q3 Q5 Q8``,
+    Other Qhull options, measured on the grasps of ``reach-icr bench icr``'s cells (``Q3 Q5 Q8``,
     ``Q10``, ``Q11``, ``Q12``, ``Pp``, ``QbB``, ``Qs``, ``C-0``) are no faster than ``Q0``.
 
     Raises:
@@ -64,7 +64,8 @@ def _unmerged_is_hull(pts, simplices, neighbors, equations, margin) -> bool:
     if numba_enabled():
         from . import hull_kernel
 
-        return bool(hull_kernel.verify_unmerged(pts, simplices, neighbors, equations, margin))
+        return bool(hull_kernel.verify_unmerged(frozen(pts, float), frozen(simplices, np.int64),
+                                                frozen(neighbors, np.int64), frozen(equations, float), float(margin)))
     if not (neighbors.size and neighbors.min() >= 0):
         return False
     eq = equations
@@ -241,7 +242,8 @@ def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> G
         from . import hull_kernel
 
         keep, incidence, vertices = hull_kernel.facets(
-            wr, np.ascontiguousarray(simplices, np.int64), eq, key_scale, inc_tol, _HASH_WEIGHTS[: eq.shape[1]]
+            frozen(wr, float), frozen(simplices, np.int64), frozen(eq, float), float(key_scale), float(inc_tol),
+            frozen(_HASH_WEIGHTS[: eq.shape[1]], np.int64),
         )
         eq = eq[keep]
         normals, offsets = eq[:, :w], -eq[:, w]

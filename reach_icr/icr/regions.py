@@ -43,7 +43,7 @@ from .. import defaults
 from ..errors import InvalidParameterError, NoGraspFoundError, NotForceClosureError
 from ..geometry.closure import GraspHull, grasp_hull, grasp_quality, lp_force_closure
 from ..geometry.wrenches import WrenchSet
-from ..jit import numba_enabled
+from ..jit import frozen, numba_enabled
 
 __all__ = [
     "Audit",
@@ -450,12 +450,11 @@ def _grow_compiled(wrench_set: WrenchSet, g: np.ndarray, hull: GraspHull, r: flo
     from . import growth_kernel
 
     obj = wrench_set.obj
-    c = np.ascontiguousarray
     accepted, tests_run = growth_kernel.grow(
-        c(wrench_set.wrenches, float), c(obj.neighbor_indptr, np.int64), c(obj.neighbor_indices, np.int64),
-        c(g, np.int64), c(hull.normals, float), c(hull.incidence, bool), c(hull.owner, np.int64),
-        c(hull.vertices, np.int64), float(r), growth_kernel.TEST_CODES[test],
-        np.zeros((0, 0), bool) if mask is None else c(mask, bool),
+        frozen(wrench_set.wrenches, float), frozen(obj.neighbor_indptr, np.int64),
+        frozen(obj.neighbor_indices, np.int64), frozen(g, np.int64), frozen(hull.normals, float),
+        frozen(hull.incidence, bool), frozen(hull.owner, np.int64), frozen(hull.vertices, np.int64), float(r),
+        growth_kernel.TEST_CODES[test], frozen(np.zeros((0, 0), bool) if mask is None else mask, bool),
         _CERTIFICATE_SLACK * max(1.0, float(np.abs(hull.wrenches).max())),
     )
     return tuple(np.flatnonzero(row) for row in accepted), int(tests_run)
