@@ -40,6 +40,48 @@ RANDOM_GRASP_TRIES: int = 2000
 #: Seed used where the caller gives none.
 SEED: int = 0
 
+# --- surfaces from meshes (reach_icr.geometry.repair, reach_icr.geometry.sampling) -----------------
+#: Surface models a mesh can give: ``sampled`` (a blue-noise sample of the surface, independent of
+#: the tessellation) or ``vertices`` (the file's own vertices, in file order; the paper's).
+SURFACES: tuple[str, ...] = ("sampled", "vertices")
+#: Surface of mesh files when none is asked for (built-ins always use their vertices).
+MESH_SURFACE: str = "vertices"
+#: Sample count the automatic spacing aims at (the spacing follows from the object's area).
+SURFACE_TARGET_POINTS: int = 4000
+#: The automatic spacing never exceeds this fraction of the smallest fingertip radius, when the
+#: hand is known, unless that would give more than ``SURFACE_MAX_AUTO_POINTS`` samples.
+SURFACE_TIP_SPACING_FRACTION: float = 0.25
+#: Most samples the automatic spacing gives (large objects with a small fingertip).
+SURFACE_MAX_AUTO_POINTS: int = 8000
+#: Most samples an explicit spacing may ask for (a guard against a spacing in the wrong unit).
+SURFACE_MAX_POINTS: int = 200000
+#: Candidate pool of the blue-noise sample: uniform surface points per spacing squared of area.
+SURFACE_POOL_DENSITY: float = 8.0
+#: Neighbour graph: sample pairs closer than this many spacings are candidate neighbours.
+SURFACE_GRAPH_RADIUS: float = 2.2
+#: Neighbour graph and sample conflicts: two samples whose normals differ by more than this are
+#: on different sides of a wall and never neighbours [deg].
+SURFACE_MAX_NORMAL_ANGLE_DEG: float = 120.0
+#: Neighbour graph: pairs whose normals (or chord and a tangent plane) differ by more than this
+#: are checked for a short path on the surface [deg].
+SURFACE_PLAIN_ANGLE_DEG: float = 25.0
+#: Neighbour graph: a checked pair is kept when the surface path is at most this times its chord.
+SURFACE_DETOUR: float = 2.0
+#: The pool's own graph (the stand-in for surface paths) joins pool points this many spacings apart.
+SURFACE_POOL_GRAPH_RADIUS: float = 0.7
+#: Sample normals are interpolated over their face from the faces around each corner that are
+#: within this angle of it; sharper edges stay sharp (a 10-sided prism reads as a cylinder, a box
+#: as a box) [deg].
+SURFACE_CREASE_ANGLE_DEG: float = 40.0
+#: Parts that stay separate after the union must be within this fraction of the object's largest
+#: extent of each other; farther parts are an error (:class:`~reach_icr.errors.SeparatePartsError`).
+PART_GAP_FRACTION: float = 0.02
+#: A far-off piece under this fraction of the surface area is debris: dropped with a warning.
+DEBRIS_AREA_FRACTION: float = 0.01
+#: Plausible largest extent of a graspable object [m]; outside, a warning names --object-scale.
+SCALE_MIN: float = 0.005
+SCALE_MAX: float = 3.0
+
 # --- hands: workspaces, reachability filter, IK, collision (reach_icr.hand.model ... collision) -----
 #: Joint-space samples per finger for a fingertip workspace (scrambled Sobol).
 WORKSPACE_SAMPLES: int = 20000

@@ -46,6 +46,10 @@ class NotWatertightError(ReachICRError, ValueError):
     """A mesh is not closed, and the caller asked for a watertight one (``strict=True``)."""
 
 
+class SeparatePartsError(ReachICRError, ValueError):
+    """A mesh holds parts that lie far apart: several objects in one file, not one object."""
+
+
 # --- grasps -----------------------------------------------------------------------------------
 class NotForceClosureError(ReachICRError, ValueError):
     """The initial grasp given to ICR computation is not force closure."""

@@ -44,8 +44,8 @@ from pathlib import Path
 
 import numpy as np
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
+from .. import defaults
 from ..errors import (
     DegenerateMeshError,
     InvalidParameterError,
@@ -110,7 +110,27 @@ class SurfaceModel:
     """Whether the surface is closed (a contour always is)."""
     source_index: np.ndarray | None = field(default=None)
     """``(N,)`` int: index of each point in the source file's vertex list (identity when the
-    source was clean or procedural)."""
+    source was clean or procedural); ``None`` for a sampled surface."""
+    point_area: np.ndarray | None = None
+    """``(N,)`` float [m^2]: surface area each point stands for (a third of the faces around a
+    vertex; a sample's restricted Voronoi cell); in 2D the contour length [m]. Sums to the area."""
+    surface: str = "vertices"
+    """How the points were made: ``vertices`` (the mesh's or contour's own vertices) or
+    ``sampled`` (a blue-noise sample of the surface, :mod:`reach_icr.geometry.sampling`)."""
+    spacing: float | None = None
+    """Sample spacing [m]: the smallest distance between two samples (``sampled`` only)."""
+    sample_seed: int | None = None
+    """Seed of the sample (``sampled`` only)."""
+    face_index: np.ndarray | None = None
+    """``(N,)`` int: face of ``mesh_faces`` each sample lies on (``sampled`` only)."""
+    mesh_vertices: np.ndarray | None = None
+    """``(V, 3)`` float [m]: vertices of the whole object's outer mesh, when the points are not
+    its vertices (a sampled surface, or a multi-part file's union); ``None``: ``points`` and
+    ``faces`` are the mesh."""
+    mesh_faces: np.ndarray | None = None
+    """``(F, 3)`` int: faces of the outer mesh, indexing ``mesh_vertices``."""
+    source_sha256: str | None = None
+    """SHA-256 of the mesh file's bytes (objects loaded from a file)."""
 
     # -- basic shape ---------------------------------------------------------------------------
     @property
@@ -185,24 +205,28 @@ class SurfaceModel:
             raise InvalidParameterError(f"translation must be {d} finite numbers")
         if not (np.isfinite(scale) and scale > 0):
             raise InvalidParameterError(f"scale must be a positive finite number, got {scale}")
-        return SurfaceModel(
-            name=self.name,
+        from dataclasses import replace
+
+        mesh_v = None if self.mesh_vertices is None else _frozen(scale * self.mesh_vertices @ R.T + t)
+        return replace(
+            self,
             points=_frozen(scale * self.points @ R.T + t),
             normals=_frozen(self.normals @ R.T),
             tangents=_frozen(self.tangents @ R.T),
-            neighbor_indptr=self.neighbor_indptr,
-            neighbor_indices=self.neighbor_indices,
             center=_frozen(scale * (R @ self.center) + t),
             rho=float(scale * self.rho),
-            faces=self.faces,
-            watertight=self.watertight,
-            source_index=self.source_index,
+            point_area=None if self.point_area is None else _frozen(self.point_area * scale ** (d - 1)),
+            spacing=None if self.spacing is None else float(scale * self.spacing),
+            mesh_vertices=mesh_v,
         )
 
     def to_trimesh(self):
-        """The 3D surface as a ``trimesh.Trimesh`` (vertices are the points, in order)."""
+        """The whole object's 3D mesh as a ``trimesh.Trimesh``: the outer mesh when the model
+        has one (sampled surfaces, multi-part files), else the points in order and ``faces``."""
         import trimesh
 
+        if self.mesh_vertices is not None:
+            return trimesh.Trimesh(self.mesh_vertices, self.mesh_faces, process=False)
         if self.faces is None:
             raise InvalidParameterError(f"'{self.name}' is a 2D contour and has no mesh")
         return trimesh.Trimesh(self.points, self.faces, process=False)
@@ -277,6 +301,7 @@ def contour(points, normals=None, name: str = "contour") -> SurfaceModel:
     n = len(p)
     idx = np.arange(n)
     indptr, indices = _csr_from_edges(n, np.column_stack([idx, (idx + 1) % n]))
+    seg = np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1)  # edge i -> i+1
     return SurfaceModel(
         name=name,
         points=_frozen(p),
@@ -287,6 +312,7 @@ def contour(points, normals=None, name: str = "contour") -> SurfaceModel:
         center=_frozen(center),
         rho=float(np.max(np.linalg.norm(p - center, axis=1))),
         source_index=_frozen(np.arange(n)),
+        point_area=_frozen(0.5 * (seg + np.roll(seg, 1))),
     )
 
 
@@ -362,103 +388,71 @@ def _mesh_model(vertices, faces, name, source_index=None, strict=False) -> Surfa
         faces=_frozen(fc),
         watertight=watertight,
         source_index=_frozen(np.arange(len(pts)) if source_index is None else source_index),
+        point_area=_frozen(_vertex_areas(pts, fc)),
     )
 
 
-def _clean(vertices: np.ndarray, faces: np.ndarray, name: str):
-    """Merge duplicates, drop degenerate faces, unreferenced vertices and minor bodies.
+def _vertex_areas(pts, fc):
+    from .surface import vertex_areas
 
-    Returns ``(vertices, faces, source_index)`` keeping the surviving vertices' file order.
-    """
-    v = np.asarray(vertices, dtype=float)
-    f = np.asarray(faces)
-    if v.size == 0:
-        raise MeshLoadError(f"mesh '{name}' has no vertices: the file is empty or not a mesh")
-    if v.ndim != 2 or v.shape[1] != 3:
-        raise MeshLoadError(f"mesh '{name}' vertices must have shape (N, 3), got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        bad = int(np.argmax(~np.isfinite(v).all(axis=1)))
-        raise NonFiniteInputError(
-            f"mesh '{name}' has non-finite coordinates (first at vertex {bad}); fix the file"
-        )
-    if f.size == 0:
-        raise DegenerateMeshError(f"mesh '{name}' has no faces: a point cloud cannot be grasped here")
-    f = f.astype(np.int64).reshape(-1, 3)
-    if f.min() < 0 or f.max() >= len(v):
-        raise MeshLoadError(f"mesh '{name}' has faces that index missing vertices")
-    n_file = len(v)
-    # 1. exact duplicates -> first occurrence
-    _, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    rep = first[inverse]  # file vertex -> representative file vertex
-    f = rep[f]
-    # 2. degenerate faces
-    tri = v[f]
-    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    scale = max(float(np.ptp(v, axis=0).max()), 1e-300)
-    degenerate = (
-        (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 0] == f[:, 2]) | (area2 <= 1e-14 * scale**2)
-    )
-    if degenerate.all():
-        raise DegenerateMeshError(
-            f"every face of mesh '{name}' has zero area; the mesh is flat or collapsed"
-        )
-    if degenerate.any():
-        warnings.warn(
-            f"mesh '{name}': dropped {int(degenerate.sum())} zero-area or repeated-vertex faces",
-            ReachICRWarning,
-            stacklevel=3,
-        )
-        f = f[~degenerate]
-    # 3. bodies: keep the one with the largest area
-    used = np.unique(f)
-    adj = coo_matrix(
-        (np.ones(3 * len(f)), (f[:, [0, 1, 2]].ravel(), f[:, [1, 2, 0]].ravel())), shape=(n_file, n_file)
-    )
-    n_comp, labels = connected_components(adj, directed=False)
-    comp_of_face = labels[f[:, 0]]
-    comps = np.unique(labels[used])
-    if len(comps) > 1:
-        area_per = np.bincount(comp_of_face, weights=area2[~degenerate] if degenerate.any() else area2,
-                               minlength=n_comp)
-        keep = int(np.argmax(area_per))
-        warnings.warn(
-            f"mesh '{name}' splits into {len(comps)} bodies; keeping the largest "
-            f"({int((comp_of_face == keep).sum())} of {len(f)} faces)",
-            ReachICRWarning,
-            stacklevel=3,
-        )
-        f = f[comp_of_face == keep]
-    # 4. unreferenced vertices, stable order
-    used = np.unique(f)
-    remap = -np.ones(n_file, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    return v[used], remap[f], used
+    return vertex_areas(pts, fc)
 
 
-def from_trimesh(mesh, name: str = "mesh", strict: bool = False) -> SurfaceModel:
-    """Build a model from a ``trimesh.Trimesh``, cleaning it as described in the module notes.
+def from_trimesh(mesh, name: str = "mesh", strict: bool = False, surface: str = "vertices",
+                 spacing: float | None = None, seed: int = defaults.SEED, tip_radius: float | None = None,
+                 scale: float = 1.0, source_sha256: str | None = None) -> SurfaceModel:
+    """Build a model from a ``trimesh.Trimesh``, repaired as described in :mod:`reach_icr.geometry.repair`.
 
     Args:
         mesh: the mesh; it is not modified.
         name: object name.
         strict: raise :class:`NotWatertightError` for an open mesh instead of warning.
+        surface: ``vertices`` (the file's vertices in file order) or ``sampled`` (a blue-noise
+            sample of the outer surface, independent of the tessellation; see
+            :mod:`reach_icr.geometry.surface`).
+        spacing: sample spacing [m] (``sampled``); ``None`` chooses it from the object's area
+            and ``tip_radius``.
+        seed: seed of the sample.
+        tip_radius: smallest fingertip radius of the hand [m], if known.
+        scale: uniform factor applied to the file's coordinates first (0.001 for millimetres).
+        source_sha256: SHA-256 of the source file, recorded in the model.
     """
-    v, f, src = _clean(np.asarray(mesh.vertices), np.asarray(mesh.faces), name)
-    if len(v) < 4:
-        raise DegenerateMeshError(f"mesh '{name}' has only {len(v)} usable vertices")
-    return _mesh_model(v, f, name, source_index=src, strict=strict)
+    from .repair import clean_mesh
+    from .surface import build_surface, check_surface
+
+    check_surface(surface)
+    scale = _check_scale(scale)
+    cm = clean_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), name, scale=scale)
+    if len(cm.vertices) < 4:
+        raise DegenerateMeshError(f"mesh '{name}' has only {len(cm.vertices)} usable vertices")
+    return build_surface(cm, name, surface=surface, spacing=spacing, seed=seed, tip_radius=tip_radius,
+                         strict=strict, source_sha256=source_sha256)
 
 
-def load_mesh(path, name: str | None = None, strict: bool = False) -> SurfaceModel:
+def _check_scale(scale) -> float:
+    try:
+        s = float(scale)
+    except (TypeError, ValueError):
+        s = float("nan")
+    if not (np.isfinite(s) and s > 0):
+        raise InvalidParameterError(f"object scale must be a positive number, got {scale!r}")
+    return s
+
+
+def load_mesh(path, name: str | None = None, strict: bool = False, **options) -> SurfaceModel:
     """Load an STL, OBJ, PLY (or any trimesh format) file as a surface model.
 
-    The file's vertex order is kept (see the module notes on indexing).
+    With ``surface="vertices"`` the file's vertex order is kept (see the module notes on
+    indexing). ``options`` are those of :func:`from_trimesh` (``surface``, ``spacing``, ``seed``,
+    ``tip_radius``, ``scale``); the file's SHA-256 is recorded in ``source_sha256``.
 
     Raises:
         MeshLoadError: missing, unreadable or empty file, or a file holding no triangle mesh.
-        NonFiniteInputError, DegenerateMeshError, NotWatertightError: see :func:`from_trimesh`.
+        NonFiniteInputError, DegenerateMeshError, NotWatertightError, SeparatePartsError: see
+            :func:`from_trimesh`.
     """
+    import hashlib
+
     import trimesh
 
     p = Path(path)
@@ -467,6 +461,7 @@ def load_mesh(path, name: str | None = None, strict: bool = False) -> SurfaceMod
         raise MeshLoadError(f"mesh file '{path}' does not exist")
     if p.stat().st_size == 0:
         raise MeshLoadError(f"mesh file '{path}' is empty")
+    data = p.read_bytes()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -475,7 +470,7 @@ def load_mesh(path, name: str | None = None, strict: bool = False) -> SurfaceMod
         raise MeshLoadError(f"cannot read mesh file '{path}': {exc}") from None
     if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
         raise MeshLoadError(f"file '{path}' holds no triangle mesh")
-    return from_trimesh(mesh, name=label, strict=strict)
+    return from_trimesh(mesh, name=label, strict=strict, source_sha256=hashlib.sha256(data).hexdigest(), **options)
 
 
 def _revolve(profile: np.ndarray, n_sectors: int, name: str) -> SurfaceModel:
@@ -590,19 +585,42 @@ BUILTIN_OBJECTS = {
 """Built-in object constructors by name."""
 
 
-def get_object(name_or_path, strict: bool = False) -> SurfaceModel:
+def get_object(name_or_path, strict: bool = False, surface: str | None = None, spacing: float | None = None,
+               seed: int = defaults.SEED, tip_radius: float | None = None, scale: float = 1.0) -> SurfaceModel:
     """A built-in object by name, or a mesh loaded from a path.
+
+    Args:
+        name_or_path: built-in name, mesh file path, or a ``SurfaceModel`` (returned as is,
+            scaled by ``scale``).
+        strict: refuse an open mesh.
+        surface: ``vertices`` or ``sampled``; ``None`` gives ``vertices`` for the built-ins and
+            ``defaults.MESH_SURFACE`` for mesh files.
+        spacing, seed, tip_radius: the sample's spacing [m] (``None``: automatic), seed, and the
+            hand's smallest fingertip radius [m] for the automatic spacing.
+        scale: uniform factor applied first (``--object-scale``).
 
     Raises:
         UnknownObjectError: neither a built-in name nor an existing file.
+        InvalidParameterError: a sampled surface of a 2D contour, or bad options.
     """
+    scale = _check_scale(scale)
     if isinstance(name_or_path, SurfaceModel):
-        return name_or_path
+        return name_or_path if scale == 1.0 else name_or_path.moved(scale=scale)
     key = str(name_or_path)
+    options = {"spacing": spacing, "seed": seed, "tip_radius": tip_radius, "scale": scale}
     if key in BUILTIN_OBJECTS:
-        return BUILTIN_OBJECTS[key]()
+        obj = BUILTIN_OBJECTS[key]()
+        if surface in (None, "vertices"):
+            if spacing is not None:
+                raise InvalidParameterError("spacing applies to the sampled surface only; drop it or use "
+                                            "surface='sampled'")
+            return obj if scale == 1.0 else obj.moved(scale=scale)
+        if obj.dim == 2:
+            raise InvalidParameterError(
+                f"'{key}' is a 2D contour: its surface is its vertices; drop surface='{surface}'")
+        return from_trimesh(obj.to_trimesh(), name=key, strict=strict, surface=surface, **options)
     if Path(key).exists():
-        return load_mesh(key, strict=strict)
+        return load_mesh(key, strict=strict, surface=defaults.MESH_SURFACE if surface is None else surface, **options)
     raise UnknownObjectError(
         f"unknown object '{key}': use a built-in ({', '.join(BUILTIN_OBJECTS)}) or a mesh file path"
     )

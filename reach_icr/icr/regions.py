@@ -226,6 +226,24 @@ class ICRResult:
         """``alpha * Q0``."""
         return self.alpha * self.quality
 
+    @functools.cached_property
+    def area_mm2(self) -> tuple:
+        """Per finger: surface area its region covers [mm^2] (2D: contour length [mm]); see
+        :mod:`reach_icr.icr.measures`."""
+        from .measures import region_area
+
+        obj = self.wrench_set.obj
+        return tuple(1e3 ** (obj.dim - 1) * region_area(obj, r) for r in self.regions)
+
+    @functools.cached_property
+    def tolerance_mm(self) -> tuple:
+        """Per finger: radius of the largest geodesic disc around its initial contact that lies in
+        its region [mm]: how far the fingertip may miss; see :mod:`reach_icr.icr.measures`."""
+        from .measures import region_tolerance
+
+        obj = self.wrench_set.obj
+        return tuple(1e3 * region_tolerance(obj, r, int(c)) for r, c in zip(self.regions, self.grasp))
+
     @property
     def sound_by_construction(self) -> bool:
         """Whether the inclusion test carries a proof (``vertex``, ``convex``)."""
@@ -237,7 +255,7 @@ class ICRResult:
 
     def to_dict(self) -> dict:
         """JSON-ready dict with ``grasp``, ``quality``, ``alpha``, ``test``, ``regions``,
-        ``volume`` and ``timing_s``."""
+        ``volume``, ``area_mm2``, ``tolerance_mm`` and ``timing_s``."""
         return {
             "grasp": self.grasp.tolist(),
             "quality": self.quality,
@@ -245,6 +263,8 @@ class ICRResult:
             "test": self.test,
             "regions": [r.tolist() for r in self.regions],
             "volume": self.volume,
+            "area_mm2": list(self.area_mm2),
+            "tolerance_mm": list(self.tolerance_mm),
             "timing_s": dict(self.timing_s),
         }
 

@@ -1,0 +1,77 @@
+"""Regions in physical units: the area a region covers and how far a fingertip may miss.
+
+A region is a set of surface points; its size in points depends on how finely the surface is
+sampled. These measures do not (up to the sampling's resolution):
+
+``area``
+    the sum of the points' areas (``SurfaceModel.point_area``: a third of the faces around a
+    vertex, or a sample's restricted Voronoi cell), so the same grasp on a finer surface reports
+    the same area. In 2D it is the contour length the region covers.
+``tolerance``
+    the radius of the largest geodesic disc around the initial contact whose surface points all
+    lie in the region: how far the fingertip may miss in every direction. Geodesic distances are
+    shortest paths on the neighbour graph with straight-line edge lengths (Dijkstra), which
+    follow the surface and never cross a wall. Measured on the points: the farthest region point
+    that is nearer to the contact than every point outside the region, so a one-point region
+    has tolerance 0 and a disc of radius ``R`` sampled at spacing ``h`` gives a value in
+    ``(R - h, R]`` (plus the graph's small excess over the true geodesic, a few percent). A
+    region that covers its whole connected surface reports its largest distance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+__all__ = ["geodesic_distances", "point_areas", "region_area", "region_tolerance"]
+
+
+def point_areas(obj) -> np.ndarray:
+    """``(N,)`` [m^2] (2D: [m]): the area each surface point stands for."""
+    if obj.point_area is not None:
+        return np.asarray(obj.point_area, float)
+    if obj.faces is not None:
+        from ..geometry.surface import vertex_areas
+
+        return vertex_areas(obj.points, obj.faces)
+    if obj.dim == 2:
+        seg = np.linalg.norm(np.roll(obj.points, -1, axis=0) - obj.points, axis=1)
+        return 0.5 * (seg + np.roll(seg, 1))
+    raise ValueError(f"'{obj.name}' has no point areas and no faces to compute them from")
+
+
+def region_area(obj, region) -> float:
+    """Surface area covered by the points of ``region`` [m^2] (2D: contour length [m])."""
+    idx = np.asarray(region, np.int64)
+    return float(point_areas(obj)[idx].sum()) if idx.size else 0.0
+
+
+def geodesic_distances(obj, source: int) -> np.ndarray:
+    """``(N,)`` [m]: shortest-path distance on the neighbour graph from point ``source``
+    (``inf`` for points on other connected pieces)."""
+    ip, ix = obj.neighbor_indptr, obj.neighbor_indices
+    rows = np.repeat(np.arange(obj.n_points), np.diff(ip))
+    w = np.linalg.norm(obj.points[rows] - obj.points[ix], axis=1)
+    w = np.maximum(w, 1e-300)  # coincident points stay connected (csgraph drops zero weights)
+    graph = csr_matrix((w, ix, ip), shape=(obj.n_points, obj.n_points))
+    return dijkstra(graph, directed=False, indices=int(source))
+
+
+def region_tolerance(obj, region, contact: int) -> float:
+    """Radius of the largest geodesic disc around ``contact`` inside ``region`` [m].
+
+    See the module notes for the definition on points. Returns 0 when ``contact`` is not in the
+    region.
+    """
+    idx = np.asarray(region, np.int64)
+    inside = np.zeros(obj.n_points, bool)
+    inside[idx] = True
+    if not inside[int(contact)]:
+        return 0.0
+    d = geodesic_distances(obj, contact)
+    out = d[~inside]
+    d_out = float(out.min()) if out.size else np.inf
+    d_in = d[inside]
+    ok = d_in[d_in < d_out]
+    return float(ok.max()) if ok.size else 0.0
