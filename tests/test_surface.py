@@ -275,3 +275,25 @@ def test_same_object_at_two_tessellations_gives_regions_of_the_same_area():
             areas.append(sum(icr.area_mm2))
         mean_area.append(np.mean(areas))
     assert abs(mean_area[1] - mean_area[0]) < 0.15 * mean_area[0]
+
+
+# -- command line ----------------------------------------------------------------------------------
+def test_object_command_reproduces_the_sampled_points(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    path = tmp_path / "capsule.stl"
+    trimesh.creation.capsule(height=0.06, radius=0.02).export(path)
+    out = tmp_path / "o.json"
+    cmd = [sys.executable, "-m", "reach_icr", "object", str(path), "--surface", "sampled", "--hand", "allegro",
+           "--json", str(out)]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    d = json.loads(out.read_text())
+    direct = objects.load_mesh(path, surface="sampled", tip_radius=0.012)
+    assert np.array_equal(np.array(d["points"]), direct.points)
+    assert d["surface"] == "sampled" and np.isclose(d["spacing_mm"], 1000 * direct.spacing)
+    assert d["mesh_sha256"] == direct.source_sha256 and d["n_points"] == direct.n_points
+    bad = subprocess.run([*cmd[:-2], "--spacing", "-2"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "--spacing" in bad.stderr

@@ -74,6 +74,33 @@ def add_contact_args(p: argparse.ArgumentParser, layers: bool = True) -> None:
     p.add_argument("--normal-ray", action="store_true", help="add the pure normal force as a primitive")
 
 
+def add_surface_args(p: argparse.ArgumentParser, scale: bool = True) -> None:
+    """Surface-model options shared by ``object``, ``icr`` and ``plan``."""
+    p.add_argument("--surface", choices=defaults.SURFACES,
+                   help="points of a mesh: sampled (a blue-noise sample, independent of the tessellation) or "
+                        f"vertices (the file's own, in file order; built-ins always); default: {defaults.MESH_SURFACE} "
+                        "for mesh files")
+    p.add_argument("--spacing", type=float, metavar="MM",
+                   help="sample spacing [mm] of the sampled surface (default: from the object's size and the hand)")
+    p.add_argument("--surface-seed", type=int, default=defaults.SEED, help="seed of the surface sample (default 0)")
+    if scale:
+        p.add_argument("--object-scale", type=float, default=1.0,
+                       help="uniform object scale applied first, e.g. 0.001 for a file in millimetres (default 1)")
+
+
+def load_object(args, tip_radius: float | None = None):
+    """The surface model named by parsed ``object`` and surface options."""
+    from ..geometry.objects import get_object
+
+    spacing = getattr(args, "spacing", None)
+    if spacing is not None and not (np.isfinite(spacing) and spacing > 0):
+        raise InvalidParameterError(f"--spacing must be a positive length in mm, got {spacing}")
+    return get_object(args.object, surface=getattr(args, "surface", None),
+                      spacing=None if spacing is None else spacing / 1000.0,
+                      seed=getattr(args, "surface_seed", defaults.SEED), tip_radius=tip_radius,
+                      scale=getattr(args, "object_scale", 1.0))
+
+
 def add_grasp_args(p: argparse.ArgumentParser) -> None:
     """``--grasp I,J,K`` or ``--random-grasp --fingers N --seed S``."""
     g = p.add_mutually_exclusive_group(required=True)
@@ -94,10 +121,9 @@ def resolve_grasp(args, ws) -> np.ndarray:
 
 def load_wrenches(args):
     """Object and primitive wrenches from parsed options."""
-    from ..geometry.objects import get_object
     from ..geometry.wrenches import primitive_wrenches
 
-    obj = get_object(args.object)
+    obj = load_object(args)
     return primitive_wrenches(
         obj, mu=args.mu, n_edges=args.edges, n_layers=getattr(args, "layers", 1), normal_ray=args.normal_ray
     )
@@ -105,9 +131,12 @@ def load_wrenches(args):
 
 # ---------------------------------------------------------------------------------------------
 def cmd_object(args) -> int:
-    from ..geometry.objects import get_object
+    tip = None
+    if args.hand:  # the automatic spacing follows the hand's fingertips, as in a plan
+        from ..hand.model import load_hand
 
-    obj = get_object(args.object)
+        tip = min(f.tip_radius for f in load_hand(args.hand).fingers)
+    obj = load_object(args, tip_radius=tip)
     out = {
         "name": obj.name,
         "dim": obj.dim,
@@ -117,9 +146,16 @@ def cmd_object(args) -> int:
         "neighbors": obj.neighbor_lists(),
         "center": obj.center,
         "rho": obj.rho,
+        "surface": obj.surface,
+        "spacing_mm": None if obj.spacing is None else 1000.0 * obj.spacing,
+        "surface_seed": obj.sample_seed,
+        "mesh_sha256": obj.source_sha256,
+        "point_area": obj.point_area,
     }
     centre = np.round(obj.center, 6).tolist()
     line = f"{obj.name}: {obj.dim}D, {obj.n_points} points, rho = {obj.rho:.4g}, centre = {centre}"
+    if obj.surface == "sampled":
+        line += f", sampled at {1000 * obj.spacing:.3g} mm"
     if args.wrenches:
         ws = load_wrenches(args)
         out["wrenches"] = ws.wrenches
@@ -145,7 +181,7 @@ def cmd_icr(args) -> int:
     print(
         f"{ws.obj.name}: grasp {res.grasp.tolist()} Q0 = {res.quality:.4g}, alpha = {res.alpha}, "
         f"test = {res.test}: region sizes {list(res.sizes)}, volume {res.volume}, "
-        f"{res.timing_s['icr'] * 1e3:.2f} ms"
+        f"tolerance [mm] {[round(t, 2) for t in res.tolerance_mm]}, {res.timing_s['icr'] * 1e3:.2f} ms"
     )
     if args.audit:
         a = res.audit(samples=args.audit, seed=args.seed)
@@ -197,6 +233,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("object", help="describe an object; export its surface model as JSON")
     p.add_argument("object", help="built-in name or mesh file")
     add_contact_args(p)
+    add_surface_args(p)
+    p.add_argument("--hand", help="choose the automatic spacing for this hand's fingertips, as plan --hand does")
     p.add_argument("--wrenches", action="store_true", help="also export primitive wrenches (N, m, d)")
     p.add_argument("--json", metavar="PATH", help="write the model as JSON ('-' for stdout)")
     p.set_defaults(func=cmd_object)
@@ -205,6 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("object", help="built-in name or mesh file")
     add_grasp_args(p)
     add_contact_args(p)
+    add_surface_args(p)
     p.add_argument("--alpha", type=float, default=defaults.ALPHA, help=f"quality fraction (default {defaults.ALPHA})")
     p.add_argument("--test", choices=defaults.TESTS, default=defaults.TEST, help="inclusion test (default vertex)")
     p.add_argument("--audit", type=int, metavar="SAMPLES", default=0, help="audit with this many placements")

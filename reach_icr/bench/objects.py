@@ -1,0 +1,158 @@
+"""``reach-icr bench objects``: the planner on objects it has never seen, at default settings.
+
+``reach-icr bench objects [--objects PATHS ...] [--hand allegro] [--per-kind 4] [--seed 0]
+[--json PATH] [--markdown PATH]`` plans every object (mesh files, folders, list files, as
+``db build`` takes them; by default the seeded shapes of :mod:`reach_icr.bench.shapes`, written
+to a temporary folder) with the hand at default settings, one after the other in this process
+(the workspace cache is warm after the first), and prints one row per object:
+
+- success, and the reason of a failure (it names the stage and the numbers);
+- wall time, and the planner's time per stage;
+- per finger of the best pose: ``tolerance_mm`` (the radius of the largest geodesic disc around
+  the initial contact inside the region) and ``area_mm2``;
+- ``Q0`` of the best pose.
+
+It ends with the success rate, the median and largest time, and the median tolerance of the
+smallest finger. Nothing is asserted: this is a script that prints a table.
+"""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+STAGES = ("workspace", "setup", "filter", "initial_grasp", "icr", "ik", "collision", "extension")
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("objects", help="plan many unseen objects at default settings: success, time, mm")
+    p.add_argument("--objects", nargs="+", metavar="PATH",
+                   help="mesh files, folders or list files (default: the seeded generated shapes)")
+    p.add_argument("--hand", default="allegro", help="hand (default allegro)")
+    p.add_argument("--per-kind", type=int, default=4, help="generated shapes per kind (default 4)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the generated shapes (default 0)")
+    p.add_argument("--plan-option", action="append", default=[], metavar="KEY=VALUE",
+                   help="a planner setting (VALUE read as JSON), for experiments; the table is for defaults")
+    p.add_argument("--json", metavar="PATH", help="rows and summary as JSON")
+    p.add_argument("--markdown", metavar="PATH", help="the table as Markdown")
+    p.set_defaults(func=run)
+
+
+def finger_measures(obj, grasp) -> tuple[list[float], list[float]]:
+    """``(tolerance_mm, area_mm2)`` per finger of a planned grasp on the surface ``obj``."""
+    from ..icr.measures import region_area, region_tolerance
+
+    tol = [1e3 * region_tolerance(obj, f.region, f.initial_contact) for f in grasp.fingers]
+    area = [1e6 * region_area(obj, f.region) for f in grasp.fingers]
+    return tol, area
+
+
+def plan_one(path, hand, options: dict) -> dict:
+    """Plan one object; its table row."""
+    from ..errors import ReachICRError
+    from ..planning.planner import plan
+
+    row = {"object": Path(path).stem, "path": str(path)}
+    t0 = time.perf_counter()
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            res = plan(str(path), hand, **options)
+        row["warnings"] = sorted({str(w.message) for w in caught})
+    except ReachICRError as exc:
+        row.update(success=False, wall_s=time.perf_counter() - t0, reason=f"{type(exc).__name__}: {exc}")
+        return row
+    row["wall_s"] = time.perf_counter() - t0
+    row["stages"] = {k: float(res.timing_s.get(k, 0.0)) for k in STAGES}
+    row["counts"] = dict(res.counts)
+    row["success"] = not res.empty
+    row["reason"] = res.reason
+    if res.empty:
+        return row
+    best = res.best
+    obj = getattr(res, "surface", None)
+    if obj is None:
+        from ..geometry.objects import get_object
+
+        obj = get_object(str(path))
+    tol, area = finger_measures(obj, best)
+    row.update(q0=float(best.quality), tolerance_mm=tol, area_mm2=area, sizes=list(best.sizes),
+               fingers=[f.name for f in best.fingers])
+    return row
+
+
+def _objects(args, tmp: Path) -> list[Path]:
+    if args.objects:
+        from ..database.store import collect_mesh_paths
+
+        return list(collect_mesh_paths(args.objects))
+    from .shapes import write_shapes
+
+    return write_shapes(tmp / "shapes", per_kind=args.per_kind, seed=args.seed)
+
+
+def summary(rows: list[dict]) -> dict:
+    """Success rate, median and largest wall time, median smallest-finger tolerance."""
+    ok = [r for r in rows if r.get("success")]
+    times = [r["wall_s"] for r in rows]
+    smallest = [min(r["tolerance_mm"]) for r in ok]
+    return {
+        "objects": len(rows), "planned": len(ok), "success_rate": len(ok) / max(len(rows), 1),
+        "median_s": statistics.median(times) if times else float("nan"), "max_s": max(times, default=float("nan")),
+        "median_min_tolerance_mm": statistics.median(smallest) if smallest else float("nan"),
+    }
+
+
+def format_table(rows: list[dict], summ: dict) -> str:
+    head = ("| object | ok | wall [s] | " + " | ".join(STAGES) + " | Q0 | tolerance [mm] per finger | "
+            "area [mm^2] per finger | reason |")
+    lines = [head, "|---" * (len(STAGES) + 7) + "|"]
+    for r in rows:
+        st = r.get("stages", {})
+        tol = ", ".join(f"{t:.1f}" for t in r.get("tolerance_mm", []))
+        area = ", ".join(f"{a:.0f}" for a in r.get("area_mm2", []))
+        q0 = f"{r['q0']:.3g}" if "q0" in r else "-"
+        reason = "" if r.get("success") else " ".join(str(r.get("reason", "")).split())[:160]
+        lines.append(f"| {r['object']} | {'yes' if r.get('success') else 'no'} | {r['wall_s']:.1f} | "
+                     + " | ".join(f"{st.get(k, float('nan')):.2f}" for k in STAGES)
+                     + f" | {q0} | {tol} | {area} | {reason} |")
+    lines.append("")
+    lines.append(f"planned {summ['planned']} of {summ['objects']} ({100 * summ['success_rate']:.0f}%); "
+                 f"time median {summ['median_s']:.1f} s, max {summ['max_s']:.1f} s; median tolerance of the "
+                 f"smallest finger {summ['median_min_tolerance_mm']:.2f} mm")
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    import json
+
+    from ..hand.model import load_hand
+
+    options = {}
+    for item in args.plan_option:
+        key, _, value = item.partition("=")
+        options[key.strip().replace("-", "_")] = json.loads(value)
+    hand = load_hand(args.hand)
+    with tempfile.TemporaryDirectory(prefix="reach-icr-objects-") as tmp:
+        paths = _objects(args, Path(tmp))
+        rows = []
+        for p in paths:
+            rows.append(plan_one(p, hand, options))
+            r = rows[-1]
+            print(f"{r['object']}: {'planned' if r.get('success') else 'FAILED'} in {r['wall_s']:.1f} s"
+                  + (f", tolerance [mm] {[round(t, 1) for t in r['tolerance_mm']]}" if r.get("success") else
+                     f": {' '.join(str(r.get('reason', '')).split())[:200]}"), flush=True)
+    summ = summary(rows)
+    table = format_table(rows, summ)
+    print(table)
+    if args.markdown:
+        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.markdown).write_text(table + "\n")
+    if args.json:
+        from ..cli.main import write_json
+
+        write_json(args.json, {"hand": args.hand, "rows": rows, "summary": summ})
+    return 0
