@@ -72,6 +72,11 @@ TIP_PENETRATION_TOL: float = 0.002
 ALWAYS_COLLIDING_FRACTION: float = 0.95
 #: Collision: random hand configurations used to find always-colliding pairs.
 ALWAYS_COLLIDING_SAMPLES: int = 64
+#: Clearance (reach_icr.hand.clearance): the collision geometries (URDF, not eroded) of two
+#: fingers, or of a finger and the palm or a resting finger, stay at least this far apart [m].
+FINGER_CLEARANCE: float = 0.0005
+#: Clearance: other IK solutions tried per conflicting region point before removing points.
+CLEARANCE_IK_ALTERNATIVES: int = 8
 
 # --- extension (reach_icr.icr.extension) ---------------------------------------------------------
 #: Extension methods known to :func:`reach_icr.icr.extension.extend_icr`.

@@ -97,6 +97,10 @@ class UnknownFingerError(ReachICRError, KeyError):
         return str(self.args[0]) if self.args else ""
 
 
+class CoupledJointsError(ReachICRError, ValueError):
+    """Fingers coupled through a mimic joint were given different values of their shared joint."""
+
+
 # --- extension --------------------------------------------------------------------------------
 class UncertifiedRegionsError(ReachICRError, ValueError):
     """A certified extension was asked for regions that carry no certificate (unsound initial test)."""

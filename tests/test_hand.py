@@ -35,11 +35,10 @@ def test_shipped_hands_load():
     assert allegro.finger_names == ("thumb", "index", "middle", "ring")
     assert all(f.n_joints == 4 for f in allegro.fingers)
     panda = load_hand("panda_hand")
-    assert panda.nq == 2  # the arm joints are locked out of the model
-    assert [f.joint_names for f in panda.fingers] == [
-        ("panda_finger_joint1",),
-        ("panda_finger_joint2",),
-    ]
+    # the arm joints are locked out of the model; panda_finger_joint2 mimics panda_finger_joint1
+    assert panda.nq == 1
+    assert [f.joint_names for f in panda.fingers] == [("panda_finger_joint1",), ("panda_finger_joint1",)]
+    assert [f.chain_joint_names for f in panda.fingers] == [("panda_finger_joint1",), ("panda_finger_joint2",)]
     planar = load_hand("planar3")
     assert planar.planar and planar.n_fingers == 3
 

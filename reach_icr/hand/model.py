@@ -34,9 +34,15 @@ Hand description (TOML)
   ``p + tip_radius * n`` (for a spherical fingertip: its centre). The **pad normal** is
   ``pad_direction`` expressed in the palm frame; it must oppose ``n`` within
   ``pad_half_angle_deg``.
-- A finger's joints are the joints on the kinematic chain from the palm frame to its tip frame,
-  with the URDF limits. Only 1-DoF revolute and prismatic joints are supported (a URDF
-  ``mimic`` is ignored: each mimicking joint is an independent joint of its finger).
+- A finger's **chain** is the joints on the kinematic chain from the palm frame to its tip
+  frame. Only 1-DoF revolute and prismatic joints are supported.
+- URDF ``<mimic>`` tags are honoured (Pinocchio >= 3.8 builds the joint as a
+  ``JointModelMimic``, ``q_mimic = multiplier * q_leader + offset``; it has no entry of its own
+  in the configuration vector). A finger's **joints** (``joint_names``, its configuration) are
+  its chain's *actuated* joints: the chain's ordinary joints, and the leader of each mimic joint
+  in the chain, with the leader's URDF limits. A mimic joint whose leader lies in another
+  finger's chain couples the two fingers (the Franka hand's second finger follows the first):
+  see :attr:`Hand.coupled_fingers`.
 - Joints that belong to no finger (an arm the hand is mounted on, say) are locked at zero in a
   reduced Pinocchio model; the model's configuration vector holds the finger joints only.
 
@@ -157,7 +163,12 @@ class Finger:
     """Pinocchio frame id of the tip point (an operational frame ``<name>_tip_point`` added on
     top of ``tip_frame``)."""
     joint_ids: tuple[int, ...]
-    """Pinocchio joint ids of the finger's joints."""
+    """Pinocchio joint ids of the finger's chain (mimic joints included), palm to tip."""
+    chain_joint_names: tuple[str, ...] = ()
+    """Names of every joint on the chain, palm to tip (mimic joints included)."""
+    mimic: tuple = ()
+    """``(mimic joint, leader joint, multiplier, offset)`` per mimic joint of the chain:
+    ``q_mimic = multiplier * q_leader + offset``."""
 
     @property
     def n_joints(self) -> int:
@@ -254,6 +265,44 @@ class Hand:
             f = self.finger(name)
             q[f.q_indices] = np.asarray(qf, dtype=float).reshape(f.n_joints)
         return q
+
+    @property
+    def mimic_joints(self) -> tuple:
+        """``(mimic joint, leader joint, multiplier, offset)`` for every mimic joint of the hand."""
+        return tuple(m for f in self.all_fingers for m in f.mimic)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Every joint of the hand (every finger's chain, mimic joints included), by finger."""
+        return tuple(n for f in self.all_fingers for n in f.chain_joint_names)
+
+    @property
+    def coupled_fingers(self) -> tuple[tuple[str, str], ...]:
+        """Pairs of fingers that share an actuated joint (through a mimic joint): such fingers
+        cannot be placed independently of each other."""
+        out = []
+        for a, fa in enumerate(self.all_fingers):
+            for fb in self.all_fingers[a + 1 :]:
+                if set(fa.joint_names) & set(fb.joint_names):
+                    out.append((fa.name, fb.name))
+        return tuple(out)
+
+    def joint_state(self, finger_q: dict | None = None) -> dict[str, float]:
+        """Whole-hand joint state: every joint of the hand by name, mimic joints included.
+
+        Args:
+            finger_q: ``{finger name: (k,) joint values}``; fingers not given are at rest.
+
+        Returns:
+            ``{joint name: value [rad or m]}`` over :attr:`joint_names` (see
+            :class:`~reach_icr.hand.joint_state.HandJoints`).
+
+        Raises:
+            CoupledJointsError: two coupled fingers were given different shared-joint values.
+        """
+        from .joint_state import HandJoints
+
+        return HandJoints.from_hand(self).state(finger_q)
 
     def tip_in_palm(self, finger: Finger | str, q_finger) -> tuple[np.ndarray, np.ndarray]:
         """Forward kinematics of one finger's tip point.
@@ -375,7 +424,7 @@ def _build_model(urdf: Path):
     import pinocchio as pin
 
     try:
-        return pin.buildModelFromUrdf(str(urdf))
+        return pin.buildModelFromUrdf(str(urdf), mimic=True)
     except (RuntimeError, ValueError, OSError) as exc:
         raise URDFLoadError(f"URDF {urdf} fails to parse: {exc}") from None
 
@@ -390,6 +439,30 @@ def _chain(model, tip_joint: int, palm_joint: int) -> list[int] | None:
         chain.append(j)
         j = int(model.parents[j])
     return chain[::-1]
+
+
+def _actuated(model, chain: list[int], where: str) -> tuple[list[str], list[str], tuple]:
+    """Chain joint names, actuated joint names (mimic joints replaced by their leaders) and
+    the mimic table ``(mimic, leader, multiplier, offset)`` of one finger's chain."""
+    leader_of = dict(zip(model.mimicking_joints, model.mimicked_joints, strict=True))
+    chain_names, actuated, mimic = [], [], []
+    for j in chain:
+        jm = model.joints[j]
+        name = model.names[j]
+        chain_names.append(name)
+        if jm.shortname() == "JointModelMimic":
+            lead = int(leader_of[j])
+            m = jm.extract()
+            mimic.append((name, model.names[lead], float(m.scaling), float(m.offset)))
+            jm = model.joints[lead]
+            name = model.names[lead]
+        if jm.nq != 1 or jm.nv != 1:
+            raise UnsupportedJointError(
+                f"{where}: joint '{name}' ({jm.shortname()}) is not a 1-DoF revolute or prismatic joint"
+            )
+        if name not in actuated:
+            actuated.append(name)
+    return chain_names, actuated, tuple(mimic)
 
 
 def load_hand(name_or_path, fingers=None) -> Hand:
@@ -506,25 +579,19 @@ def load_hand(name_or_path, fingers=None) -> Hand:
                 f"frame moved by the finger's joints. Available frames: "
                 f"{', '.join(_frame_names(full))}"
             )
-        for j in chain:
-            jm = full.joints[j]
-            if jm.nq != 1 or jm.nv != 1:
-                raise UnsupportedJointError(
-                    f"{fw}: joint '{full.names[j]}' ({jm.shortname()}) is not a 1-DoF revolute "
-                    "or prismatic joint"
-                )
-        jnames = [full.names[j] for j in chain]
-        overlap = set(jnames) & set(finger_joint_names)
+        chain_names, jnames, mimic = _actuated(full, chain, fw)
+        overlap = set(chain_names) & set(finger_joint_names)
         if overlap:
             raise HandDescriptionError(
                 f"{fw}: shares joint(s) {', '.join(sorted(overlap))} with another finger"
             )
-        finger_joint_names += jnames
+        finger_joint_names += chain_names
         rest = fd.get("rest")
-        specs.append((fname, tip_frame, radius, offset, pad, half_deg, jnames, rest))
+        specs.append((fname, tip_frame, radius, offset, pad, half_deg, jnames, rest, chain_names, mimic))
 
     # reduced model: lock every joint that belongs to no finger
-    lock = [j for j in range(1, full.njoints) if full.names[j] not in set(finger_joint_names)]
+    keep = set(finger_joint_names) | {n for spec in specs for n in spec[6]}
+    lock = [j for j in range(1, full.njoints) if full.names[j] not in keep]
     model = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
     data = model.createData()
     q0 = pin.neutral(model)
@@ -533,10 +600,10 @@ def load_hand(name_or_path, fingers=None) -> Hand:
     palm_in_world = np.asarray(data.oMf[palm_fid].homogeneous).copy()
 
     built, rest_q = [], q0.copy()
-    for fname, tip_frame, radius, offset, pad, half_deg, jnames, rest in specs:
+    for fname, tip_frame, radius, offset, pad, half_deg, jnames, rest, chain_names, mimic in specs:
         fw = f"{where}: finger '{fname}'"
-        jids = tuple(int(model.getJointId(n)) for n in jnames)
-        qidx = np.array([model.joints[j].idx_q for j in jids], dtype=np.int64)
+        jids = tuple(int(model.getJointId(n)) for n in chain_names)
+        qidx = np.array([model.joints[model.getJointId(n)].idx_q for n in jnames], dtype=np.int64)
         lower = np.asarray(model.lowerPositionLimit)[qidx].astype(float)
         upper = np.asarray(model.upperPositionLimit)[qidx].astype(float)
         if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))) or np.any(upper < lower):
@@ -578,6 +645,8 @@ def load_hand(name_or_path, fingers=None) -> Hand:
                 rest=_ro(rest_v),
                 frame_id=point_fid,
                 joint_ids=jids,
+                chain_joint_names=tuple(chain_names),
+                mimic=mimic,
             )
         )
 

@@ -1,0 +1,200 @@
+"""Audit of a plan: sampled placements re-checked for all three promises of a planned grasp.
+
+For each returned grasp, ``samples`` placements are drawn (one region row per finger, seeded;
+every placement when there are no more than ``samples``). Each placement is checked for:
+
+1. **force closure and quality**: ``Q`` by Qhull (:func:`~reach_icr.geometry.closure.grasp_quality`)
+   against ``alpha * Q0``, force closure re-decided by linear programming (HiGHS,
+   :func:`~reach_icr.geometry.closure.lp_force_closure`);
+2. **each finger against the object**: FCL, the planner's penetration tolerances
+   (:class:`~reach_icr.hand.collision.CollisionChecker`);
+3. **finger against finger** (and the palm and resting fingers): coal through Pinocchio's
+   GeometryModel (:class:`~reach_icr.hand.recheck.CoalRecheck`), a collision path independent
+   of the one that pruned the regions; a distance below the clearance margin is a contact,
+   below zero an overlap.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import defaults
+from ..errors import InvalidParameterError
+
+__all__ = ["GraspAudit", "PlanAudit", "audit_plan"]
+
+
+@dataclass(frozen=True)
+class GraspAudit:
+    """Audit of one planned grasp."""
+
+    rank: int
+    """Rank of the grasp audited."""
+    n_checked: int
+    """Placements checked."""
+    exhaustive: bool
+    """Whether those are every placement of the regions."""
+    fc_fraction: float
+    """Fraction that is force closure (Qhull ``Q > 0``)."""
+    quality_fraction: float
+    """Fraction with ``Q >= alpha * Q0``."""
+    worst_quality: float
+    """Lowest ``Q`` seen."""
+    lp_disagreements: int
+    """Placements where Qhull and the LP disagree on force closure."""
+    object_collisions: int
+    """Placements where a finger penetrates the object beyond its tolerance."""
+    finger_contacts: int
+    """Placements where two fingers, or a finger and the palm or a resting finger, are closer
+    than the clearance margin (coal)."""
+    finger_overlaps: int
+    """Of those, placements where they overlap (distance < 0)."""
+    min_finger_distance: float
+    """Smallest finger-finger / finger-palm distance seen [m]."""
+
+    @property
+    def sound(self) -> bool:
+        """Every checked placement kept all three promises."""
+        return (
+            self.fc_fraction == 1.0
+            and self.quality_fraction == 1.0
+            and self.object_collisions == 0
+            and self.finger_contacts == 0
+        )
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict."""
+        return {**self.__dict__, "sound": self.sound}
+
+
+@dataclass(frozen=True)
+class PlanAudit:
+    """Result of :func:`audit_plan`."""
+
+    grasps: tuple
+    """One :class:`GraspAudit` per returned grasp, by rank."""
+    samples: int
+    """Placements asked for per grasp."""
+    margin: float
+    """Clearance margin [m]."""
+    seed: int
+    """Seed of the samples."""
+    time_s: float
+    """Wall time [s]."""
+
+    @property
+    def sound(self) -> bool:
+        """Every audited grasp is sound."""
+        return all(g.sound for g in self.grasps)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (the plan JSON's ``audit``)."""
+        return {
+            "samples": self.samples, "margin": self.margin, "seed": self.seed, "time_s": self.time_s,
+            "sound": self.sound, "grasps": [g.to_dict() for g in self.grasps],
+        }
+
+    def summary(self) -> str:
+        """One line per grasp, for the CLI."""
+        out = []
+        for g in self.grasps:
+            out.append(
+                f"audit rank {g.rank}: {g.n_checked} placements{' (all)' if g.exhaustive else ''}: "
+                f"FC {100 * g.fc_fraction:.1f}%, Q >= alpha*Q0 {100 * g.quality_fraction:.1f}%, "
+                f"object collisions {g.object_collisions}, finger contacts {g.finger_contacts} "
+                f"(overlaps {g.finger_overlaps}, min distance {1000 * g.min_finger_distance:.2f} mm)"
+            )
+        return "\n".join(out)
+
+
+def _rows(sizes, samples, rng) -> tuple[np.ndarray, bool]:
+    total = int(np.prod([int(s) for s in sizes], dtype=object))
+    if total <= samples:
+        return np.indices(sizes).reshape(len(sizes), -1).T, True
+    return np.column_stack([rng.integers(0, s, size=samples) for s in sizes]), False
+
+
+def _audit_grasp(grasp, hand, wset, checker, recheck, alpha, samples, rng, margin) -> GraspAudit:
+    from ..geometry.closure import grasp_quality, lp_force_closure
+
+    rows, exhaustive = _rows(grasp.sizes, samples, rng)
+    contacts = np.column_stack([f.region[rows[:, i]] for i, f in enumerate(grasp.fingers)])
+    ws = wset.wrenches[contacts].reshape(len(contacts), -1, wset.wrench_dim)
+    q = np.array([grasp_quality(w) for w in ws])
+    fc = q > defaults.FACET_TOL
+    fc_lp = np.concatenate([lp_force_closure(ws[s : s + 256])[0] for s in range(0, len(ws), 256)]) if len(ws) else fc
+    disagree = int(np.sum((fc_lp != fc) & (np.abs(q) > 1e-7)))
+    ok_q = q >= alpha * grasp.quality * (1 - defaults.QUALITY_RTOL) - 1e-12
+    T = grasp.transform_object_to_palm
+    free: dict = {}
+    obj_hits = contacts_n = overlaps = 0
+    dmin = np.inf
+    for r in rows:
+        hit = False
+        for i, f in enumerate(grasp.fingers):
+            key = (i, int(r[i]))
+            if key not in free:
+                free[key] = checker.finger_free(f.name, f.configurations[r[i]], T)
+            hit |= not free[key]
+        obj_hits += int(hit)
+        d = recheck.min_distance({f.name: f.configurations[r[i]] for i, f in enumerate(grasp.fingers)})
+        dmin = min(dmin, d)
+        contacts_n += int(d < margin)
+        overlaps += int(d < 0)
+    n = max(len(rows), 1)
+    return GraspAudit(
+        rank=grasp.rank, n_checked=len(rows), exhaustive=exhaustive, fc_fraction=float(fc.sum() / n),
+        quality_fraction=float(ok_q.sum() / n), worst_quality=float(q.min()) if len(q) else float("nan"),
+        lp_disagreements=disagree, object_collisions=obj_hits, finger_contacts=contacts_n,
+        finger_overlaps=overlaps, min_finger_distance=float(dmin),
+    )
+
+
+def audit_plan(result, samples: int = 200, object=None, hand=None, seed: int = defaults.SEED,
+               margin: float = defaults.FINGER_CLEARANCE) -> PlanAudit:
+    """Re-check sampled placements of every grasp of a plan (module docstring).
+
+    Args:
+        result: a :class:`~reach_icr.planning.planner.PlanResult`.
+        samples: placements per grasp (all of them when the regions allow no more).
+        object: the object planned on (built-in name, path or ``SurfaceModel``); the result's
+            object name if ``None`` (built-in objects). ``object_scale`` of the plan is applied.
+        hand: the hand (name, ``.toml`` path or ``Hand``); the result's hand name if ``None``.
+        seed: seed of the samples.
+        margin: clearance margin [m] for finger contacts.
+
+    Returns:
+        A frozen :class:`PlanAudit`.
+    """
+    from ..geometry.objects import get_object
+    from ..geometry.wrenches import primitive_wrenches
+    from ..hand.collision import CollisionChecker
+    from ..hand.model import Hand, load_hand
+    from ..hand.recheck import CoalRecheck
+
+    t0 = time.perf_counter()
+    if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
+        raise InvalidParameterError(f"audit samples must be an integer >= 1, got {samples!r}")
+    p = result.parameters
+    obj = get_object(result.object_name if object is None else object)
+    scale = float(p.get("object_scale", 1.0))
+    if scale != 1.0:
+        obj = obj.moved(scale=scale)
+    if not isinstance(hand, Hand):
+        hand = load_hand(result.hand_name if hand is None else hand, fingers=list(result.finger_names))
+    elif tuple(hand.finger_names) != tuple(result.finger_names):
+        hand = load_hand(hand.description_path, fingers=list(result.finger_names))
+    wset = primitive_wrenches(obj, mu=p.get("mu", defaults.MU), n_edges=p.get("edges", defaults.N_EDGES),
+                              n_layers=p.get("layers", defaults.N_LAYERS), normal_ray=p.get("normal_ray", False))
+    checker = CollisionChecker(hand, obj, seed=int(p.get("seed", defaults.SEED)))
+    recheck = CoalRecheck(hand)
+    rng = np.random.default_rng(seed)
+    alpha = float(p.get("alpha", defaults.ALPHA))
+    grasps = tuple(
+        _audit_grasp(g, hand, wset, checker, recheck, alpha, int(samples), rng, margin) for g in result.results
+    )
+    return PlanAudit(grasps=grasps, samples=int(samples), margin=float(margin), seed=int(seed),
+                     time_s=time.perf_counter() - t0)

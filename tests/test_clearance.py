@@ -1,0 +1,212 @@
+"""Finger clearance over whole regions: the certified check against brute force with another
+library (coal through Pinocchio), conflict resolution, mimic joints and whole-hand states."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from reach_icr import defaults
+from reach_icr.errors import CoupledJointsError, InvalidParameterError
+from reach_icr.hand.clearance import check_clearance, clearance_model, resolve_conflicts
+from reach_icr.hand.joint_state import HandJoints
+from reach_icr.hand.model import load_hand
+from reach_icr.hand.recheck import CoalRecheck
+
+TOY = Path(__file__).parent / "data" / "toy2.toml"
+MARGIN = defaults.FINGER_CLEARANCE
+
+
+@pytest.fixture(scope="module")
+def toy():
+    return load_hand(TOY)
+
+
+def _toy_regions(n=19, reach=0.9):
+    """Finger a leans right (negative angles), b leans left: tips meet past ~0.37 rad each,
+    a link nears the palm past ~0.78 rad. Points 0..n-1 (a) and n..2n-1 (b) on a path graph,
+    initial contacts upright (angle 0)."""
+    qa = -np.linspace(0.0, reach, n)[:, None]
+    qb = np.linspace(0.0, reach, n)[:, None]
+    regions = [np.arange(n), np.arange(n, 2 * n)]
+    nb = [[p - 1, p + 1] for p in range(2 * n)]
+    nb = [[q for q in row if 0 <= q < 2 * n and (q < n) == (p < n)] for p, row in enumerate(nb)]
+    indptr = np.cumsum([0] + [len(r) for r in nb])
+    indices = np.array([q for row in nb for q in row])
+    return regions, [qa, qb], (0, n), (indptr, indices)
+
+
+def _brute_force(recheck, hand, confs):
+    """Every point pair and every point against the palm, no bounds, coal distances."""
+    a, b = hand.finger_names
+    pairs = {
+        (i, j)
+        for (i, qi), (j, qj) in itertools.product(enumerate(confs[0]), enumerate(confs[1]))
+        if recheck.min_distance({a: qi, b: qj}, static=False) < MARGIN
+    }
+    static = {
+        (f, i)
+        for f, name in enumerate(hand.finger_names)
+        for i, q in enumerate(confs[f])
+        if recheck.min_distance({name: q}) < MARGIN
+    }
+    return pairs, static
+
+
+def test_toy_check_is_exact_against_brute_force(toy):
+    model = clearance_model(toy)
+    assert model.skipped_pairs == ()  # nothing touches by design in the toy
+    _, confs, _, _ = _toy_regions()
+    chk = check_clearance(model, confs)
+    pairs, static = _brute_force(CoalRecheck(toy, skip_adjacent=False), toy, confs)
+    assert pairs and static  # the regions were chosen so that some must collide
+    assert {(i, j) for _, i, _, j in chk.pair_conflicts.tolist()} == pairs
+    assert {tuple(x) for x in chk.static_conflicts.tolist()} == static
+    c = chk.counts
+    assert c.pairs == 19 * 19 and c.colliding == len(pairs)
+    assert c.cleared_by_link_bounds > 0 and c.tested_exactly > 0
+    assert c.cleared_by_region_bounds + c.cleared_by_link_bounds + c.tested_exactly == c.pairs
+
+
+def test_toy_regions_apart_are_cleared_by_bounds_alone(toy):
+    model = clearance_model(toy)
+    _, confs, _, _ = _toy_regions(reach=0.2)  # both lean a little: never near each other
+    chk = check_clearance(model, confs)
+    assert chk.clear and chk.counts.cleared_by_region_bounds == chk.counts.pairs
+    assert chk.counts.exact_calls == 0
+
+
+def test_toy_resolution_leaves_every_pair_clear(toy):
+    model = clearance_model(toy)
+    regions, confs, initial, graph = _toy_regions()
+    res = resolve_conflicts(model, regions, confs, initial, graph)
+    assert res.feasible and res.after.clear and not res.before.clear
+    assert sum(res.removed) > 0
+    for r, p in zip(res.regions, initial):
+        assert p in r
+        assert np.all(np.diff(r) == 1)  # still a connected piece of the path around the contact
+    pairs, static = _brute_force(CoalRecheck(toy, skip_adjacent=False), toy, res.configurations)
+    assert not pairs and not static
+    # known optimum: the conflicts are monotone in both angles, so the best connected regions
+    # are prefixes [0, i) x [0, j); the greedy keeps at least half of the best volume
+    recheck = CoalRecheck(toy, skip_adjacent=False)
+
+    def prefix_clear(i, j):  # monotone: the last pair and the last points decide
+        qa, qb = confs[0][i - 1], confs[1][j - 1]
+        return min(recheck.min_distance({"a": qa, "b": qb}, static=False), recheck.min_distance({"a": qa}),
+                   recheck.min_distance({"b": qb})) >= MARGIN
+
+    best = max(i * j for i in range(1, 20) for j in range(1, 20) if prefix_clear(i, j))
+    got = len(res.regions[0]) * len(res.regions[1])
+    assert best / 2 <= got <= best
+
+
+def test_toy_reseeding_keeps_points_another_posture_clears(toy):
+    model = clearance_model(toy)
+    regions, confs, initial, graph = _toy_regions()
+
+    def lean_away(finger, point):  # a posture that clears the other finger (another IK solution)
+        yield np.array([0.3 if finger == 0 else -0.3])
+
+    res = resolve_conflicts(model, regions, confs, initial, graph, alternatives=lean_away)
+    assert res.reseeded > 0 and res.feasible and res.after.clear
+    assert sum(res.removed) == 0  # every conflicting point was given a clear posture
+    pairs, static = _brute_force(CoalRecheck(toy, skip_adjacent=False), toy, res.configurations)
+    assert not pairs and not static
+
+
+def test_conflicting_initial_contacts_are_reported_infeasible(toy):
+    model = clearance_model(toy)
+    regions, confs, _, graph = _toy_regions()
+    res = resolve_conflicts(model, regions, confs, (18, 37), graph)  # both fully leaning
+    assert not res.feasible and not res.after.clear
+
+
+def test_bad_input_is_a_clear_error(toy):
+    model = clearance_model(toy)
+    regions, confs, _, graph = _toy_regions()
+    with pytest.raises(InvalidParameterError, match="one configuration array per finger"):
+        check_clearance(model, confs[:1])
+    with pytest.raises(InvalidParameterError, match="not in the region"):
+        resolve_conflicts(model, regions, confs, (0, 0), graph)
+    with pytest.raises(InvalidParameterError, match="margin"):
+        clearance_model(toy, margin=-1.0)
+
+
+# --- mimic joints and whole-hand joint states -----------------------------------------------
+def test_franka_second_finger_is_driven_by_its_leader():
+    hand = load_hand("panda_hand")
+    assert hand.coupled_fingers == (("left", "right"),)
+    right = hand.finger("right")
+    assert right.mimic == (("panda_finger_joint2", "panda_finger_joint1", 1.0, 0.0),)
+    # independent expectation: the URDF without mimic, both finger joints set by hand
+    full = pin.buildModelFromUrdf(str(hand.urdf_path))
+    data = full.createData()
+    for v in (0.0, 0.013, 0.04):
+        q = pin.neutral(full)
+        for name in ("panda_finger_joint1", "panda_finger_joint2"):
+            q[full.joints[full.getJointId(name)].idx_q] = v
+        pin.framesForwardKinematics(full, data, q)
+        palm = data.oMf[full.getFrameId("panda_hand")]
+        for f in hand.fingers:
+            tip = palm.inverse() * data.oMf[full.getFrameId(f.tip_frame)]
+            expect = tip.translation + tip.rotation @ f.tip_offset
+            got, _ = hand.tip_in_palm(f, [v])  # each finger in terms of its actuated joint
+            np.testing.assert_allclose(got, expect, atol=1e-12)
+
+
+def test_whole_hand_state_round_trips_through_json_with_the_coupling():
+    hand = load_hand("panda_hand", fingers="left")
+    joints = HandJoints.from_hand(hand)
+    state = hand.joint_state({"left": [0.021]})
+    assert state == {"panda_finger_joint1": 0.021, "panda_finger_joint2": 0.021}
+    back = HandJoints.from_dict(json.loads(json.dumps(joints.to_dict())))
+    assert back == joints
+    again = json.loads(json.dumps(state))
+    back.check(again)
+    np.testing.assert_allclose(back.finger_q(again, "right"), [0.021])
+    again["panda_finger_joint2"] = 0.03
+    with pytest.raises(CoupledJointsError, match="leader"):
+        back.check(again)
+    with pytest.raises(CoupledJointsError, match="share joint"):
+        hand.joint_state({"left": [0.01], "right": [0.02]})
+
+
+def test_allegro_state_names_every_joint_resting_fingers_included():
+    hand = load_hand("allegro", fingers="thumb,index,middle")
+    state = hand.joint_state({"index": [0.1, 0.2, 0.3, 0.4]})
+    assert len(state) == 16 and list(state) == list(hand.joint_names)
+    ring = hand.finger("ring")
+    assert [state[n] for n in ring.joint_names] == ring.rest.tolist()
+    assert [state[f"joint_{k}.0"] for k in range(4)] == [0.1, 0.2, 0.3, 0.4]
+
+
+def test_plan_json_carries_whole_hand_states_with_the_coupling():
+    from reach_icr.planning.planner import FingerResult, PlannedGrasp
+
+    hand = load_hand("panda_hand")
+    q = np.array([[0.01], [0.02]])
+    region = np.array([3, 7])
+    fingers = tuple(
+        FingerResult(name=f.name, tip_frame=f.tip_frame, tip_radius=f.tip_radius, joint_names=f.joint_names,
+                     region=region, configurations=q, initial_contact=3, initial_configuration=q[0])
+        for f in hand.fingers
+    )
+    grasp = PlannedGrasp(
+        rank=1, palm_in_object=np.eye(4), approach_direction=np.array([0.0, 0, 1]), roll=0.0, standoff=0.0,
+        grasp=np.array([3, 3]), quality=0.1, regions=(region, region), score=4.0, icr_volume=4, extension=None,
+        fingers=fingers, finger_pair_checks=0, finger_pair_collisions=0, joints=HandJoints.from_hand(hand),
+    )
+    d = json.loads(json.dumps(grasp.to_dict()))
+    assert d["initial_joint_state"] == {"panda_finger_joint1": 0.01, "panda_finger_joint2": 0.01}
+    back = PlannedGrasp.from_dict(d)
+    assert back.joint_state([1, 1]) == {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02}
+    with pytest.raises(CoupledJointsError):
+        back.joint_state([0, 1])  # the coupled fingers cannot be at different openings
+    with pytest.raises(InvalidParameterError, match="one region index per finger"):
+        back.joint_state([0, 2])
