@@ -185,28 +185,3 @@ def test_allegro_state_names_every_joint_resting_fingers_included():
     assert [state[n] for n in ring.joint_names] == ring.rest.tolist()
     assert [state[f"joint_{k}.0"] for k in range(4)] == [0.1, 0.2, 0.3, 0.4]
 
-
-def test_plan_json_carries_whole_hand_states_with_the_coupling():
-    from reach_icr.planning.planner import FingerResult, PlannedGrasp
-
-    hand = load_hand("panda_hand")
-    q = np.array([[0.01], [0.02]])
-    region = np.array([3, 7])
-    fingers = tuple(
-        FingerResult(name=f.name, tip_frame=f.tip_frame, tip_radius=f.tip_radius, joint_names=f.joint_names,
-                     region=region, configurations=q, initial_contact=3, initial_configuration=q[0])
-        for f in hand.fingers
-    )
-    grasp = PlannedGrasp(
-        rank=1, palm_in_object=np.eye(4), approach_direction=np.array([0.0, 0, 1]), roll=0.0, standoff=0.0,
-        grasp=np.array([3, 3]), quality=0.1, regions=(region, region), score=4.0, icr_volume=4, extension=None,
-        fingers=fingers, finger_pair_checks=0, finger_pair_collisions=0, joints=HandJoints.from_hand(hand),
-    )
-    d = json.loads(json.dumps(grasp.to_dict()))
-    assert d["initial_joint_state"] == {"panda_finger_joint1": 0.01, "panda_finger_joint2": 0.01}
-    back = PlannedGrasp.from_dict(d)
-    assert back.joint_state([1, 1]) == {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02}
-    with pytest.raises(CoupledJointsError):
-        back.joint_state([0, 1])  # the coupled fingers cannot be at different openings
-    with pytest.raises(InvalidParameterError, match="one region index per finger"):
-        back.joint_state([0, 2])

@@ -70,7 +70,6 @@ import numpy as np
 
 from .. import defaults
 from ..errors import InvalidParameterError, ObjectTooLargeError
-from ..hand.joint_state import HandJoints
 
 __all__ = [
     "FingerResult",
@@ -184,8 +183,6 @@ class PlannedGrasp:
     """Placements checked for finger-finger / finger-palm contact (sampled, within budget)."""
     finger_pair_collisions: int
     """Of those, in contact."""
-    joints: HandJoints | None = None
-    """The hand's joints (names, rest values, mimic couplings), for whole-hand joint states."""
 
     @property
     def volume(self) -> int:
@@ -225,33 +222,6 @@ class PlannedGrasp:
         """``{finger name: (k,) joint values}`` at the initial grasp."""
         return {f.name: f.initial_configuration for f in self.fingers}
 
-    def initial_joint_state(self) -> dict[str, float]:
-        """Whole-hand joint state at the initial grasp: every joint of the hand by name
-        (resting fingers at rest, mimic joints on their leaders) [rad or m]."""
-        return self._joints().state(self.initial_configurations())
-
-    def joint_state(self, rows) -> dict[str, float]:
-        """Whole-hand joint state of one placement.
-
-        Args:
-            rows: one index per finger into its region (``fingers[i].region[rows[i]]`` is the
-                contact, ``fingers[i].configurations[rows[i]]`` its joint values).
-
-        Returns:
-            ``{joint name: value [rad or m]}`` over every joint of the hand.
-        """
-        rows = [int(r) for r in np.asarray(rows).reshape(-1)]
-        if len(rows) != len(self.fingers) or any(not 0 <= r < len(f.region) for f, r in zip(self.fingers, rows)):
-            raise InvalidParameterError(
-                f"give one region index per finger within its region sizes {list(self.sizes)}, got {rows}"
-            )
-        return self._joints().state({f.name: f.configurations[r] for f, r in zip(self.fingers, rows)})
-
-    def _joints(self) -> HandJoints:
-        if self.joints is None:
-            raise InvalidParameterError("this result carries no hand joints (a JSON from before they were stored)")
-        return self.joints
-
     def to_dict(self) -> dict:
         """JSON-ready dict (one entry of the plan JSON's ``results``)."""
         return {
@@ -275,11 +245,6 @@ class PlannedGrasp:
                 "colliding": self.finger_pair_collisions,
             },
             "fingers": [f.to_dict() for f in self.fingers],
-            **(
-                {"initial_joint_state": self.initial_joint_state(), "hand_joints": self.joints.to_dict()}
-                if self.joints is not None
-                else {}
-            ),
         }
 
     @classmethod
@@ -305,7 +270,6 @@ class PlannedGrasp:
             fingers=tuple(FingerResult.from_dict(f) for f in d["fingers"]),
             finger_pair_checks=int(fc.get("checked", 0)),
             finger_pair_collisions=int(fc.get("colliding", 0)),
-            joints=HandJoints.from_dict(d["hand_joints"]) if "hand_joints" in d else None,
         )
 
 
@@ -1235,7 +1199,6 @@ def plan(
             roll=pose.roll, standoff=pose.standoff, grasp=_ro(icr.grasp), quality=float(icr.quality),
             regions=tuple(confirmed_regions), score=sc, icr_volume=icr_volume, extension=extend,
             fingers=tuple(fres), finger_pair_checks=checked, finger_pair_collisions=colliding,
-            joints=HandJoints.from_hand(hand),
         )
         item = (sc, -pose.index, res)
         if len(best) < top:
