@@ -185,3 +185,20 @@ def test_allegro_state_names_every_joint_resting_fingers_included():
     assert [state[n] for n in ring.joint_names] == ring.rest.tolist()
     assert [state[f"joint_{k}.0"] for k in range(4)] == [0.1, 0.2, 0.3, 0.4]
 
+
+
+def test_coupled_fingers_pair_only_at_one_value_of_their_shared_joint():
+    hand = load_hand("panda_hand")
+    model = clearance_model(hand)
+    q = np.array([[0.02], [0.025], [0.03]])
+    chk = check_clearance(model, [q, q])
+    # independent expectation: a pair is attainable only when both fingers ask the same opening
+    expected = {(i, j) for i in range(3) for j in range(3) if i != j}
+    assert {(i, j) for _, i, _, j in chk.pair_conflicts.tolist()} == expected
+    assert chk.counts.coupling_conflicts == 6
+    graph = (np.array([0, 1, 3, 4, 5, 7, 8]), np.array([1, 0, 2, 1, 4, 3, 5, 4]))
+    res = resolve_conflicts(model, [np.arange(3), np.arange(3, 6)], [q, q], (0, 3), graph)
+    assert res.feasible and res.after.clear
+    for qa in res.configurations[0]:
+        for qb in res.configurations[1]:
+            hand.joint_state({"left": qa, "right": qb})  # raises if the coupling were broken

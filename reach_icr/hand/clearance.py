@@ -9,7 +9,10 @@ every pair of points ``(p in R_i, q in R_j)``, finger ``i`` at ``q_i(p)`` and fi
 ``q_j(q)`` stay apart, and every finger at every ``q_i(p)`` stays apart from the palm and the
 resting fingers: a finger's links move with its own joints only, so contact is a property of
 pairs. That is ``sum_{i<j} |R_i| |R_j|`` pair checks (plus ``sum_i |R_i|`` static ones), not
-``prod_i |R_i|``. :func:`check_clearance` decides all of them; "apart" means the FCL distance
+``prod_i |R_i|``. Fingers coupled by a mimic joint (they share an actuated joint, as the
+Franka hand's two fingers do) hold two points together only at one value of the shared joint:
+a pair at different values is a conflict too (``coupling_conflicts``), so resolved coupled
+regions are jointly attainable as well. :func:`check_clearance` decides all of them; "apart" means the FCL distance
 between the URDF collision geometries (not eroded) is at least ``margin``
 (:data:`~reach_icr.defaults.FINGER_CLEARANCE`, 0.5 mm).
 
@@ -172,6 +175,9 @@ class ClearanceCounts:
     """Of those, closer than the margin."""
     exact_calls: int
     """FCL distance calls."""
+    coupling_conflicts: int
+    """Point pairs of coupled fingers (a shared mimic-driven joint) at different values of the
+    shared joint, apart geometrically but not attainable together (counted in ``colliding``)."""
     time_s: float
     """Wall time [s]."""
 
@@ -317,8 +323,28 @@ def clearance_model(hand: Hand, margin: float = defaults.FINGER_CLEARANCE, seed:
 
 # ---------------------------------------------------------------------------------------------
 # the check
+def _coupling_conflicts(fa, qa, fb, qb) -> np.ndarray:
+    """``(n_a, n_b)`` bool: fingers sharing an actuated joint (a mimic coupling) at different
+    values of it: that pair of points cannot be held at once."""
+    shared = [n for n in fa.joint_names if n in fb.joint_names]
+    qa = np.asarray(qa, dtype=float).reshape(-1, fa.n_joints)
+    qb = np.asarray(qb, dtype=float).reshape(-1, fb.n_joints)
+    out = np.zeros((len(qa), len(qb)), dtype=bool)
+    for name in shared:
+        va = qa[:, fa.joint_names.index(name)]
+        vb = qb[:, fb.joint_names.index(name)]
+        out |= np.abs(va[:, None] - vb[None, :]) > COUPLED_JOINT_TOL
+    return out
+
+
+#: Coupled fingers hold a pair of points only if their shared joint agrees within this
+#: [rad or m].
+COUPLED_JOINT_TOL = 1e-6
+
+
 class _Tally:
     def __init__(self):
+        self.coupling = 0
         self.pairs = self.region = self.link = self.exact = self.colliding = 0
         self.static = self.static_colliding = self.calls = 0
 
@@ -412,13 +438,18 @@ def check_clearance(model: ClearanceModel, configurations) -> ClearanceCheck:
             if not len(poses[a]) or not len(poses[b]):
                 continue
             c = _block(model, elems[a], poses[a], elems[b], poses[b], tally)
+            coupled = _coupling_conflicts(hand.fingers[a], configurations[a], hand.fingers[b], configurations[b])
+            tally.coupling += int((coupled & ~c).sum())
+            c |= coupled
             for i, j in np.argwhere(c):
                 pair_rows.append((a, int(i), b, int(j)))
     tally.static_colliding = len(static_rows)
+    tally.colliding += tally.coupling
     counts = ClearanceCounts(
         pairs=tally.pairs, cleared_by_region_bounds=tally.region, cleared_by_link_bounds=tally.link,
         tested_exactly=tally.exact, colliding=tally.colliding, static_checked=tally.static,
-        static_colliding=tally.static_colliding, exact_calls=tally.calls, time_s=time.perf_counter() - t0,
+        static_colliding=tally.static_colliding, exact_calls=tally.calls, coupling_conflicts=tally.coupling,
+        time_s=time.perf_counter() - t0,
     )
     return ClearanceCheck(
         margin=model.margin,

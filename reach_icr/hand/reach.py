@@ -346,7 +346,8 @@ def _ik_run(
                 break
             if err < tol:
                 break
-        J6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:, idx]
+        # (6, nv); a one-joint model (the Franka hand with its mimic) comes back as a 1-D array
+        J6 = np.asarray(pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)).reshape(6, -1)[:, idx]
         align = align_pad and anti_normal_w is not None and cos_pad < cos_aim
         free = np.ones(len(idx), dtype=bool)
         for _ in range(2):  # active set: drop joints pushed against their limits
