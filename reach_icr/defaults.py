@@ -12,6 +12,16 @@ MU: float = 0.5
 N_EDGES: int = 6
 #: Layers of the linearized friction cone (3D only); layer ``l`` has tangential part ``mu*l/n_l``.
 N_LAYERS: int = 1
+#: Contact models known to :func:`reach_icr.geometry.wrenches.primitive_wrenches`
+#: (``docs/contact-models.md``): hard point contacts with friction, or soft-finger contacts.
+CONTACT_KINDS: tuple[str, ...] = ("point", "soft")
+#: Default contact model.
+CONTACT: str = "point"
+#: Torsional friction of a soft contact [m]: the largest moment about the contact normal per
+#: newton of normal force. 0.005 m is MuJoCo's default torsional coefficient, and what a pad with a
+#: contact patch of about 1 cm radius resists at mu 0.5-0.75 (``(2/3) mu a`` for uniform pressure,
+#: Howe and Cutkosky 1996). Benchmarks run in MuJoCo often use 0.02 m beside mu 0.6.
+MU_TORSION: float = 0.005
 #: Minimum quality of the regions as a fraction of the initial quality, in (0, 1].
 ALPHA: float = 0.5
 #: Default inclusion test: a sound one.
@@ -114,6 +124,11 @@ TIP_PENETRATION_TOL: float = 0.002
 ALWAYS_COLLIDING_FRACTION: float = 0.95
 #: Collision: random hand configurations used to find always-colliding pairs.
 ALWAYS_COLLIDING_SAMPLES: int = 64
+#: Clearance (reach_icr.hand.clearance): the collision geometries (URDF, not eroded) of two
+#: fingers, or of a finger and the palm or a resting finger, stay at least this far apart [m].
+FINGER_CLEARANCE: float = 0.0005
+#: Clearance: other IK solutions tried per conflicting region point before removing points.
+CLEARANCE_IK_ALTERNATIVES: int = 8
 
 # --- extension (reach_icr.icr.extension) ---------------------------------------------------------
 #: Extension methods known to :func:`reach_icr.icr.extension.extend_icr`.
