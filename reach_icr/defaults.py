@@ -6,6 +6,9 @@ caller can override any one of them per call. Nothing else in the package hard-c
 
 from __future__ import annotations
 
+from .icr.choices import CRITERIA, INCLUSION_TESTS
+from .icr.choices import EXTENSION_METHODS as _EXTENSION_METHODS
+
 #: Coulomb friction coefficient [-].
 MU: float = 0.5
 #: Edges of the linearized friction cone (3D) or rays over the cone (2D).
@@ -16,8 +19,9 @@ N_LAYERS: int = 1
 ALPHA: float = 0.5
 #: Default inclusion test: a sound one.
 TEST: str = "vertex"
-#: Inclusion tests known to :func:`reach_icr.icr.regions.compute_icr`.
-TESTS: tuple[str, ...] = ("paper", "vertex", "convex")
+#: Inclusion tests known to :func:`reach_icr.icr.regions.compute_icr` (the registry
+#: :data:`reach_icr.icr.choices.INCLUSION_TESTS` is the one source of the names).
+TESTS: tuple[str, ...] = INCLUSION_TESTS.names
 
 #: A point lies on a hull facet when its signed distance to the facet plane is within this
 #: tolerance, relative to the largest wrench norm.
@@ -74,12 +78,13 @@ ALWAYS_COLLIDING_FRACTION: float = 0.95
 ALWAYS_COLLIDING_SAMPLES: int = 64
 
 # --- extension (reach_icr.icr.extension) ---------------------------------------------------------
-#: Extension methods known to :func:`reach_icr.icr.extension.extend_icr`.
-EXTENSION_METHODS: tuple[str, ...] = ("paper", "certified")
+#: Extension methods known to :func:`reach_icr.icr.extension.extend_icr` (from the registry
+#: :data:`reach_icr.icr.choices.EXTENSION_METHODS`).
+EXTENSION_METHODS: tuple[str, ...] = _EXTENSION_METHODS.names
 #: Default extension method: the certified one.
 EXTENSION_METHOD: str = "certified"
 #: Promises an extension can keep: ``quality`` (``Q >= alpha*Q0``) or ``fc`` (``Q > 0``).
-EXTENSION_CRITERIA: tuple[str, ...] = ("quality", "fc")
+EXTENSION_CRITERIA: tuple[str, ...] = CRITERIA.names  # from :data:`reach_icr.icr.choices.CRITERIA`
 #: Default promise of an extension.
 EXTENSION_CRITERION: str = "quality"
 #: Cone/plane membership tolerance of the paper method, relative to the wrench scale.

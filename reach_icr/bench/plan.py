@@ -17,6 +17,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from .. import defaults
+
 STAGES = ("workspace", "filter", "initial_grasp", "icr", "ik", "collision", "extension")
 TARGETS = {"cold": 60.0, "warm": 15.0}
 
@@ -26,7 +28,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--object", default="bottle")
     p.add_argument("--hand", default="allegro")
     p.add_argument("--fingers", default=None)
-    p.add_argument("--extend", choices=("paper", "certified"))
+    p.add_argument("--extend", choices=defaults.EXTENSION_METHODS)
     p.add_argument("--warm-runs", type=int, default=2, help="warm runs (default 2; the median is shown)")
     p.add_argument("--json", metavar="PATH")
     p.set_defaults(func=run)

@@ -46,7 +46,7 @@ def _extension():
         from ..icr.extension import extend_icr
     except ImportError:
         return None, ()
-    methods = getattr(defaults, "EXTENSION_METHODS", ("paper", "certified"))
+    methods = defaults.EXTENSION_METHODS
     return extend_icr, tuple(methods)
 
 
@@ -222,7 +222,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--objects", default="ellipse,polar", help="comma-separated 2D objects")
     p.add_argument("--alpha", type=float, default=defaults.TABLE1_ALPHA,
                    help=f"quality fraction of every mode (default {defaults.TABLE1_ALPHA})")
-    p.add_argument("--criterion", choices=("quality", "fc"), default="quality",
+    p.add_argument("--criterion", choices=defaults.EXTENSION_CRITERIA, default="quality",
                    help="validity of the optimal ICRs' cells (default quality)")
     p.add_argument("--audit", type=int, default=200, metavar="SAMPLES",
                    help="placements per audit (0: no audit)")

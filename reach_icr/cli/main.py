@@ -208,7 +208,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--alpha", type=float, default=defaults.ALPHA, help=f"quality fraction (default {defaults.ALPHA})")
     p.add_argument("--test", choices=defaults.TESTS, default=defaults.TEST, help="inclusion test (default vertex)")
     p.add_argument("--audit", type=int, metavar="SAMPLES", default=0, help="audit with this many placements")
-    p.add_argument("--extend", choices=("paper", "certified"), help="extend the regions (issue 4)")
+    p.add_argument("--extend", choices=defaults.EXTENSION_METHODS, help="extend the regions")
     p.add_argument("--json", metavar="PATH", help="write results as JSON")
     p.set_defaults(func=cmd_icr)
 

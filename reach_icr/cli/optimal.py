@@ -25,7 +25,7 @@ def add_parser(subparsers) -> None:
     add_contact_args(p, layers=False)
     p.add_argument("--alpha", type=float, default=defaults.ALPHA,
                    help=f"quality fraction (default {defaults.ALPHA})")
-    p.add_argument("--criterion", choices=("quality", "fc"), default=defaults.GRASP_SPACE_CRITERION,
+    p.add_argument("--criterion", choices=defaults.EXTENSION_CRITERIA, default=defaults.GRASP_SPACE_CRITERION,
                    help="cell validity: Q >= alpha*Q0 (quality, default) or Q > 0 (fc)")
     p.add_argument("--json", metavar="PATH", help="write results as JSON")
     p.add_argument("--png", metavar="PATH", help="write a picture (matplotlib)")

@@ -16,11 +16,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 
 from .. import defaults
+from .lp import solve_blocks
 
 __all__ = ["GraspHull", "convex_hull", "grasp_hull", "grasp_quality", "lp_force_closure", "qualities"]
 
@@ -214,23 +213,15 @@ def lp_force_closure(wrench_sets, tol: float = defaults.LP_FC_TOL) -> tuple[np.n
     blk_eq = np.zeros((B, w + 1, nv))
     blk_eq[:, :w, :k] = np.transpose(ws, (0, 2, 1))
     blk_eq[:, w, :k] = 1.0
-    A_eq = sp.block_diag(list(blk_eq), format="csr")
-    b_eq = np.tile(np.r_[np.zeros(w), 1.0], B)
     blk_ub = np.hstack([-np.eye(k), np.ones((k, 1))])  # t - lambda_j <= 0
-    A_ub = sp.kron(sp.eye(B), sp.csr_matrix(blk_ub), format="csr")
-    b_ub = np.zeros(B * k)
-    c = np.zeros(B * nv)
-    c[k::nv] = -1.0
+    c = np.zeros(nv)
+    c[k] = -1.0
     # lambda may go negative (bounded) so that every block stays feasible; t* > 0 still
     # certifies a strictly positive combination.
-    bounds = np.tile(np.array([[-1e3, 1e3]] * k + [[-1.0, 1.0]]), (B, 1))
-    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
-    if res.status == 0:
-        margin = np.asarray(res.x[k::nv], dtype=float)
-    elif B > 1:  # some block is infeasible (degenerate wrenches): solve them one by one
-        margin = np.concatenate([lp_force_closure(x[None], tol)[1] for x in ws])
-    else:
-        margin = np.full(1, -np.inf)
+    bounds = np.array([[-1e3, 1e3]] * k + [[-1.0, 1.0]])
+    sol = solve_blocks(c, A_ub=[blk_ub] * B, b_ub=np.zeros(k), A_eq=blk_eq, b_eq=np.r_[np.zeros(w), 1.0],
+                       bounds=bounds)
+    margin = np.where(sol.solved, sol.x[:, k], -np.inf)  # a block without a solution: no certificate
     ranks = np.linalg.matrix_rank(ws) if B else np.zeros(0, int)
     fc = (margin > tol) & (ranks >= w)
     return fc, margin

@@ -138,7 +138,7 @@ bounds and exact Qhull cells; see :mod:`reach_icr.icr.grasp_space`), so on plana
 fingers and no candidate mask the certified extension *is* that box (``details['variant'] =
 'grasp_space'``): no other sound box containing the initial regions is larger. Its proof is the
 box check's: every direction of wrench space has an axis whose whole interval covers it, which is
-the worst-case formula ``min_u max_i min_{p in R_i} h_p(u) >= r`` of ``shared/design/soundness.md``.
+the worst-case formula ``min_u max_i min_{p in R_i} h_p(u) >= r`` of ``docs/soundness.md``.
 
 **Exact phase (small products).** After the cone phase the region set is
 sound. A frontier point ``p`` may then join ``R_i`` when *every* new placement (``p`` with each
@@ -160,12 +160,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 
 from .. import defaults
 from ..errors import InvalidParameterError, UncertifiedRegionsError
 from ..geometry.closure import convex_hull, grasp_quality
+from ..geometry.lp import solve_blocks
+from .choices import CRITERIA, EXTENSION_METHODS
 from .regions import Audit, ICRResult, _pair_certificates, audit_regions, gather_neighbors
 from .regions import _finger_planes as _region_planes
 
@@ -381,11 +382,12 @@ def _origin_weights(Y: np.ndarray):
     ``w + 1`` equality rows and no inequality row."""
     k, d = Y.shape
     A_eq = np.vstack([np.hstack([Y.T, Y.sum(axis=0)[:, None]]), np.r_[np.ones(k), float(k)][None]])
-    res = linprog(np.r_[np.zeros(k), -1.0], A_eq=A_eq, b_eq=np.r_[np.zeros(d), 1.0],
-                  bounds=[(0, None)] * k + [(0, 1.0)], method="highs")
-    if res.status != 0 or res.x[k] <= 0:
+    sol = solve_blocks(np.r_[np.zeros(k), -1.0], A_eq=[A_eq], b_eq=np.r_[np.zeros(d), 1.0],
+                       bounds=np.array([[0.0, np.inf]] * k + [[0.0, 1.0]]))
+    x = sol.x[0]
+    if not sol.solved[0] or x[k] <= 0:
         return None
-    nu = np.clip(res.x[:k], 0.0, None) + res.x[k]
+    nu = np.clip(x[:k], 0.0, None) + x[k]
     return nu / nu.sum()
 
 
@@ -416,11 +418,11 @@ def _pointed_direction(Y: np.ndarray, tol: float):
     if np.linalg.norm(d) > tol and (nY @ d).min() > 1e-6 * np.linalg.norm(d):
         return d / np.linalg.norm(d)
     k, dd = nY.shape  # LP: max t s.t. nY d >= t, -1 <= d <= 1
-    res = linprog(np.r_[np.zeros(dd), -1.0], A_ub=np.hstack([-nY, np.ones((k, 1))]), b_ub=np.zeros(k),
-                  bounds=[(-1, 1)] * dd + [(None, 1)], method="highs")
-    if res.status != 0 or -res.fun <= 1e-6:
+    sol = solve_blocks(np.r_[np.zeros(dd), -1.0], A_ub=[np.hstack([-nY, np.ones((k, 1))])], b_ub=np.zeros(k),
+                       bounds=np.array([[-1.0, 1.0]] * dd + [[-np.inf, 1.0]]))
+    if not sol.solved[0] or sol.x[0, dd] <= 1e-6:
         return None
-    d = res.x[:dd]
+    d = sol.x[0, :dd]
     return d / np.linalg.norm(d)
 
 
@@ -466,30 +468,20 @@ def _lp_max_margin(blocks, m: int, n_eq_extra: int, return_x: bool = False):
     """For each block ``(G (R, m), h (R,), E (n_eq_extra, m))``: ``max s`` s.t. ``G lam >= h + s``,
     ``E lam = 0``, ``sum lam = 1``, ``lam >= 0``, ``s <= 1``. Returns ``s*`` per block (-inf when
     infeasible), and the ``lam`` per block with ``return_x``."""
-    Bn = len(blocks)
     nv = m + 1
     ub, bub, eqs = [], [], []
     for G, h, E in blocks:
         ub.append(np.hstack([-G, np.ones((G.shape[0], 1))]))
         bub.append(-h)
         eqs.append(np.vstack([np.hstack([E, np.zeros((E.shape[0], 1))]), np.r_[np.ones(m), 0.0][None]]))
-    A_ub = sp.block_diag(ub, format="csr")
-    A_eq = sp.block_diag(eqs, format="csr")
-    b_eq = np.tile(np.r_[np.zeros(n_eq_extra), 1.0], Bn)
-    c = np.zeros(Bn * nv)
-    c[m::nv] = -1.0
-    bounds = np.tile(np.array([[0.0, 1.0]] * m + [[-10.0, 1.0]]), (Bn, 1))
-    res = linprog(c, A_ub=A_ub, b_ub=np.concatenate(bub), A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
-    if res.status == 0:
-        x = np.asarray(res.x, float).reshape(Bn, nv)
-        s = x[:, m].copy()
-        return (s, list(x[:, :m])) if return_x else s
-    if Bn == 1:
-        return (np.full(1, -np.inf), [None]) if return_x else np.full(1, -np.inf)
-    parts = [_lp_max_margin([bk], m, n_eq_extra, return_x) for bk in blocks]
+    c = np.zeros(nv)
+    c[m] = -1.0
+    bounds = np.array([[0.0, 1.0]] * m + [[-10.0, 1.0]])
+    sol = solve_blocks(c, A_ub=ub, b_ub=bub, A_eq=eqs, b_eq=np.r_[np.zeros(n_eq_extra), 1.0], bounds=bounds)
+    s = np.where(sol.solved, sol.x[:, m], -np.inf)
     if return_x:
-        return np.concatenate([p[0] for p in parts]), [p[1][0] for p in parts]
-    return np.concatenate(parts)
+        return s, [x[:m] if ok else None for x, ok in zip(sol.x, sol.solved)]
+    return s
 
 
 # ---------------------------------------------------------------------------------------------
@@ -498,12 +490,8 @@ def _check_common(icr, method, criterion, candidate_mask):
     if not isinstance(icr, ICRResult):
         raise InvalidParameterError(
             f"extend_icr needs an ICRResult from compute_icr, got {type(icr).__name__}")
-    if method not in defaults.EXTENSION_METHODS:
-        raise InvalidParameterError(
-            f"unknown extension method '{method}': use one of {', '.join(defaults.EXTENSION_METHODS)}")
-    if criterion not in defaults.EXTENSION_CRITERIA:
-        raise InvalidParameterError(
-            f"unknown criterion '{criterion}': use one of {', '.join(defaults.EXTENSION_CRITERIA)}")
+    EXTENSION_METHODS.check(method)
+    CRITERIA.check(criterion)
     n, N = len(icr.grasp), icr.wrench_set.obj.n_points
     if candidate_mask is None:
         return None
@@ -852,11 +840,10 @@ class _HullGauge:
             blk[:, :w, :m] = np.transpose(Wc[idx], (0, 2, 1))
             blk[:, :w, m:] = V.T
             blk[:, w, :m] = 1.0
-            res = linprog(np.tile(np.r_[np.zeros(m), np.ones(k)], R), A_eq=sp.block_diag(list(blk), format="csr"),
-                          b_eq=np.tile(np.r_[np.zeros(w), 1.0], R), bounds=(0, None), method="highs")
-            if res.status != 0:  # left to the reference LP
-                continue
-            x = np.asarray(res.x, float).reshape(R, m + k)
+            sol = solve_blocks(np.r_[np.zeros(m), np.ones(k)], A_eq=blk, b_eq=np.r_[np.zeros(w), 1.0], bounds=(0, None))
+            if not sol.all_solved:  # blocks without a solution are left to the reference LP
+                idx, blk = idx[sol.solved], blk[sol.solved]
+            x = sol.x[sol.solved]
             if sub is None:
                 reject[idx] = x[:, m:].sum(axis=1) >= 1.0 + _GAUGE_MARGIN
             supp = x > 0
@@ -938,11 +925,8 @@ class _HullGauge:
             c = np.zeros(nv)
             c[m + k] = -1.0
             bnd = np.array([[0.0, np.inf]] * (m + k) + [[0.0, 1.0]])
-            res = linprog(np.tile(c, R), A_eq=sp.block_diag(list(blk), format="csr"),
-                          b_eq=np.tile(np.r_[np.zeros(w), 1.0, 1.0], R), bounds=np.tile(bnd, (R, 1)), method="highs")
-            if res.status != 0:
-                continue
-            x = np.clip(np.asarray(res.x, float).reshape(R, nv), 0.0, None)
+            sol = solve_blocks(c, A_eq=blk, b_eq=np.r_[np.zeros(w), 1.0, 1.0], bounds=bnd)
+            x = np.clip(sol.x, 0.0, None)  # a block without a solution (NaN) gets depth 0 below
             rhs = np.r_[np.zeros(w), 1.0, 1.0]
             resid = np.abs(np.einsum("bij,bj->bi", blk, x) - rhs).max(axis=1)
             out[s0 : s0 + R] = np.where(resid <= 1e-9, x[:, m + k], 0.0)
@@ -1073,21 +1057,16 @@ def _lp_relint(Wc: np.ndarray, V: np.ndarray, hull: bool, tol: float, chunk: int
         blk[:, w, :m] = 1.0
         if hull:
             blk[:, w + 1, m : m + k] = 1.0
-        A_eq = sp.block_diag(list(blk), format="csr")
-        b_eq = np.tile(np.r_[np.zeros(w), 1.0, [1.0] * int(hull)], R)
         ub = sp.hstack([sp.csr_matrix((k, m)), -sp.eye(k), sp.csr_matrix(np.ones((k, 1))), sp.csr_matrix((k, 2 * w))])
-        A_ub = sp.block_diag([ub] * R, format="csr")
         c1 = np.zeros(nv)
         c1[m + k] = -1.0
         c1[m + k + 1 :] = 1e4
         mu_hi = 1.0 if hull else 1e3
         bnd1 = np.array([[0.0, 1.0]] * m + [[0.0, mu_hi]] * k + [[-1.0, 1.0]] + [[0.0, 10.0]] * (2 * w))
-        res = linprog(np.tile(c1, R), A_ub=A_ub, b_ub=np.zeros(R * k), A_eq=A_eq, b_eq=b_eq,
-                      bounds=np.tile(bnd1, (R, 1)), method="highs")
-        if res.status != 0:  # pragma: no cover - every block is feasible by construction
-            continue
-        x = res.x.reshape(R, nv)
-        out[s0 : s0 + R] = (x[:, m + k] > tol) & (np.abs(x[:, m + k + 1 :]).sum(axis=1) <= 1e-9)
+        sol = solve_blocks(c1, A_ub=[ub] * R, b_ub=np.zeros(k), A_eq=blk,
+                           b_eq=np.r_[np.zeros(w), 1.0, [1.0] * int(hull)], bounds=bnd1)
+        x = sol.x  # every block is feasible by construction; a block without a solution is not accepted
+        out[s0 : s0 + R] = sol.solved & (x[:, m + k] > tol) & (np.abs(x[:, m + k + 1 :]).sum(axis=1) <= 1e-9)
     return out
 
 

@@ -44,7 +44,7 @@ direction ``u`` is a constraint on boxes: some axis ``i`` must have ``a_i <= alp
 3. the box is decided by :func:`check_box` without visiting its cells one by one: direction
    space is covered by icosahedral cones, refined where needed; a cone is certified when one
    axis' points all have a certified lower bound ``>= r`` on it (the vertex test of
-   ``shared/design/soundness.md`` with the cone in place of a hull vertex's normal cone),
+   ``docs/soundness.md`` with the cone in place of a hull vertex's normal cone),
    rejected when its centre is uncovered (then the worst cell there is evaluated exactly), and
    otherwise settled by evaluating exactly the few cells that could fail on it. If invalid, the
    uncovered directions are new constraints (go to 2); otherwise the box is optimal.
@@ -77,6 +77,7 @@ from .. import defaults
 from ..errors import InvalidParameterError, NotForceClosureError, UncertifiedRegionsError
 from ..geometry.closure import grasp_quality
 from ..geometry.wrenches import WrenchSet
+from .choices import CRITERIA as _CRITERIA
 
 __all__ = [
     "CRITERIA",
@@ -95,7 +96,7 @@ __all__ = [
 ]
 
 #: Validity criteria of a grasp-space cell.
-CRITERIA: tuple[str, ...] = ("quality", "fc")
+CRITERIA: tuple[str, ...] = _CRITERIA.names
 # search settings (documented, and overridable by keyword, in reach_icr.defaults)
 CONE_CELL_LIMIT: int = defaults.GS_CONE_CELL_LIMIT
 CONE_MAX_DEPTH: int = defaults.GS_CONE_MAX_DEPTH
@@ -241,11 +242,7 @@ def box_cells(intervals) -> np.ndarray:
 
 
 def _check_criterion(criterion: str) -> str:
-    if criterion not in CRITERIA:
-        raise InvalidParameterError(
-            f"unknown criterion '{criterion}': use one of {', '.join(CRITERIA)}"
-        )
-    return criterion
+    return _CRITERIA.check(criterion)
 
 
 def _check_fingers(p) -> int:
@@ -527,7 +524,7 @@ def check_box(space: GraspSpace, intervals, exact: bool = True,
     icosahedral cones, refined four-fold where needed. A cone is
 
     * *certified* when some axis has :func:`cone_lower_bounds` ``>= r`` at all its points (every
-      cell then reaches ``r`` on the cone: ``shared/design/soundness.md``, with the cone in place
+      cell then reaches ``r`` on the cone: ``docs/soundness.md``, with the cone in place
       of a vertex's normal cone);
     * *rejected* when at its central direction every axis has a point with ``h < r``: that cell
       is evaluated exactly and, being invalid, settles the box;

@@ -8,7 +8,7 @@ graph from the initial contact ``p_i``, through accepted points only. A point is
 ``paper``
     the seed paper's Algorithm 2: for every facet touching a wrench of finger ``i``, *some*
     primitive wrench of the point lies beyond it. Not sound in general
-    (``shared/design/soundness.md``); audit it.
+    (``docs/soundness.md``); audit it.
 ``vertex``
     for every hull vertex ``v`` owned by finger ``i``, *one* primitive wrench of the point lies
     beyond all facets incident to ``v`` at once. Sound: the normal cones of the vertices cover
@@ -32,13 +32,13 @@ from dataclasses import dataclass, field
 from itertools import combinations
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.optimize import linprog
 
 from .. import defaults
 from ..errors import InvalidParameterError, NoGraspFoundError, NotForceClosureError
 from ..geometry.closure import GraspHull, grasp_hull, grasp_quality, lp_force_closure
+from ..geometry.lp import solve_blocks
 from ..geometry.wrenches import WrenchSet
+from .choices import INCLUSION_TESTS
 
 __all__ = [
     "Audit",
@@ -229,7 +229,7 @@ class ICRResult:
     @property
     def sound_by_construction(self) -> bool:
         """Whether the inclusion test carries a proof (``vertex``, ``convex``)."""
-        return self.test in ("vertex", "convex")
+        return INCLUSION_TESTS.get(self.test).sound
 
     def audit(self, samples: int = defaults.AUDIT_SAMPLES, seed: int = defaults.SEED, **kw) -> Audit:
         """Audit the regions against ``Q >= alpha * Q0`` (see :func:`audit_regions`)."""
@@ -290,21 +290,19 @@ def _finger_planes(hull: GraspHull, finger: int) -> _FingerPlanes:
 def _lp_feasible(Gs) -> np.ndarray:
     """Exact fallback: one block-diagonal HiGHS LP, ``max s_b`` s.t. ``G_b^T lambda_b >= s_b``,
     ``lambda_b`` in the simplex; a block is feasible when its re-checked ``lambda`` works."""
-    B = len(Gs)
     m = Gs[0].shape[0]
     nvar = m + 1
-    A_ub = sp.block_diag([np.hstack([-G.T, np.ones((G.shape[1], 1))]) for G in Gs], format="csr")
-    A_eq = sp.kron(sp.eye(B), sp.csr_matrix(np.r_[np.ones(m), 0.0][None, :]), format="csr")
-    c = np.zeros(B * nvar)
-    c[m::nvar] = -1.0
-    bounds = np.tile(np.array([[0.0, 1.0]] * m + [[-1e3, 1.0]]), (B, 1))
-    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(A_ub.shape[0]), A_eq=A_eq, b_eq=np.ones(B),
-                  bounds=bounds, method="highs")
-    out = np.zeros(B, bool)
-    if res.status != 0:
-        return out
-    x = res.x.reshape(B, nvar)
+    c = np.zeros(nvar)
+    c[m] = -1.0
+    bounds = np.array([[0.0, 1.0]] * m + [[-1e3, 1.0]])
+    sol = solve_blocks(c, A_ub=[np.hstack([-G.T, np.ones((G.shape[1], 1))]) for G in Gs],
+                       b_ub=[np.zeros(G.shape[1]) for G in Gs], A_eq=[np.r_[np.ones(m), 0.0][None, :]] * len(Gs),
+                       b_eq=np.ones(1), bounds=bounds)
+    out = np.zeros(len(Gs), bool)
+    x = sol.x
     for j, (G, row) in enumerate(zip(Gs, x)):
+        if not sol.solved[j]:  # no solution, no certificate
+            continue
         lam = np.clip(row[:m], 0.0, None)
         lam = lam / lam.sum()
         out[j] = float((lam @ G).min()) >= -1e-12  # re-check the certificate itself
@@ -502,8 +500,7 @@ def compute_icr(
     obj = wrench_set.obj
     g = obj.check_indices(grasp)
     a = check_alpha(alpha)
-    if test not in defaults.TESTS:
-        raise InvalidParameterError(f"unknown inclusion test '{test}': use one of {', '.join(defaults.TESTS)}")
+    INCLUSION_TESTS.check(test)
     n, N, m = len(g), obj.n_points, wrench_set.n_per_point
     mask = None
     if candidate_mask is not None:
