@@ -142,8 +142,9 @@ def icr_key_str(key) -> str:
     return f"{name}/mu{mu}/{nf}f/seed{seed}/{test}"
 
 
-def extension_case(name, mu, edges, layers, nf, seed, method, start, options) -> dict:
-    """One extension result from the ``start`` initial regions: regions (runs), volume, details."""
+def extension_case(case: tuple) -> dict:
+    """One extension result (a case of :data:`EXTENSION_CASES`): regions (runs), volume, details."""
+    name, mu, edges, layers, nf, seed, method, start, options = case
     from reach_icr import defaults
     from reach_icr.icr.extension import extend_icr
     from reach_icr.icr.regions import compute_icr, random_grasp
@@ -213,7 +214,7 @@ def write_all(which=("icr", "audit", "extension", "table1", "table2")) -> None:
         out = {}
         for i, c in enumerate(EXTENSION_CASES):
             t0 = time.perf_counter()
-            out[extension_key_str(c)] = extension_case(*c)
+            out[extension_key_str(c)] = extension_case(c)
             print(f"{i} {extension_key_str(c)}: {time.perf_counter() - t0:.2f} s", flush=True)
         _dump("extension", out)
     if "table1" in which:

@@ -9,7 +9,9 @@ from reach_icr.errors import InvalidParameterError, ReachICRError, UncertifiedRe
 from reach_icr.geometry.closure import grasp_quality
 from reach_icr.geometry.objects import get_object
 from reach_icr.geometry.wrenches import primitive_wrenches
-from reach_icr.icr.extension import ExtensionResult, _cone, _gauge_simplex, _lp_relint, extend_icr
+from reach_icr.icr.extension import ExtensionResult, extend_icr
+from reach_icr.icr.extension.cones import _cone
+from reach_icr.icr.extension.gauge import _gauge_simplex, _lp_relint
 from reach_icr.icr.regions import audit_regions, compute_icr, random_grasp
 
 

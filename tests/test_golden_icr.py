@@ -50,7 +50,7 @@ _EXT_FAST = {gc.EXTENSION_CASES[i] for i in gc.EXTENSION_FAST}
 
 @pytest.mark.parametrize("case", _params(gc.EXTENSION_CASES, _EXT_FAST, gc.extension_key_str))
 def test_extension_matches_golden(case, golden_extension):
-    assert gc.extension_case(*case) == golden_extension[gc.extension_key_str(case)]
+    assert gc.extension_case(case) == golden_extension[gc.extension_key_str(case)]
 
 
 def test_table1_rows_match_golden_fast():

@@ -37,6 +37,8 @@ use the closed, non-convex curve ``r = 3/(1 + 0.3 cos 3 theta)`` instead; our Ta
 
 from __future__ import annotations
 
+# trimesh is imported where a mesh is built, not here: it is a heavy import (about 0.5 s) that
+# the planar contours and ``reach-icr --version`` never need.
 import functools
 import warnings
 from dataclasses import dataclass, field
@@ -48,6 +50,7 @@ from scipy.sparse.csgraph import connected_components
 
 from ..errors import (
     DegenerateMeshError,
+    GraspIndexError,
     InvalidParameterError,
     MeshLoadError,
     NonFiniteInputError,
@@ -138,8 +141,6 @@ class SurfaceModel:
         Raises:
             GraspIndexError: an index is out of range, not an integer, or repeated.
         """
-        from ..errors import GraspIndexError
-
         arr = np.asarray(indices)
         if arr.ndim != 1 or arr.size == 0:
             raise GraspIndexError(f"{what} must be a non-empty list of point indices, got {indices!r}")

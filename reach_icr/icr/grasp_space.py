@@ -78,6 +78,7 @@ from ..errors import InvalidParameterError, NotForceClosureError, UncertifiedReg
 from ..geometry.closure import grasp_quality
 from ..geometry.wrenches import WrenchSet
 from .choices import CRITERIA as _CRITERIA
+from .regions import check_alpha
 
 __all__ = [
     "CRITERIA",
@@ -754,8 +755,6 @@ class OptimalICR:
 
 
 def _prepare(wrench_set, grasp, alpha, criterion):
-    from .regions import check_alpha
-
     obj = wrench_set.obj
     if obj.dim != 2:
         raise InvalidParameterError(
