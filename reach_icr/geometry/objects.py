@@ -60,6 +60,8 @@ from ..errors import (
 )
 
 __all__ = [
+    "BUILTIN_FILES",
+    "BUILTIN_GENERATORS",
     "BUILTIN_OBJECTS",
     "SurfaceModel",
     "bottle",
@@ -69,7 +71,9 @@ __all__ = [
     "ellipse",
     "from_trimesh",
     "get_object",
+    "load_builtin",
     "load_mesh",
+    "objects_dir",
     "parallelepiped",
     "polar",
     "sphere",
@@ -579,7 +583,61 @@ def parallelepiped(size=(0.2, 0.1, 0.06), divisions=(42, 21, 13)) -> SurfaceMode
     return _mesh_model(verts, np.vstack(faces), "parallelepiped")
 
 
-BUILTIN_OBJECTS = {
+# ---------------------------------------------------------------------------------------------
+# built-in objects, shipped as files (the repository's ``objects/``, ``reach_icr.objects_data`` in a wheel)
+#: File of each built-in object under :func:`objects_dir`: meshes as PLY (float64 vertices [m]),
+#: contours as CSV (``x,y,nx,ny``: points and outward normal directions, normalized on loading).
+BUILTIN_FILES = {
+    "ellipse": "ellipse.csv",
+    "polar": "polar.csv",
+    "circle": "circle.csv",
+    "parallelepiped": "parallelepiped.ply",
+    "bottle": "bottle.ply",
+    "sphere": "sphere.ply",
+    "cylinder": "cylinder.ply",
+}
+
+
+def objects_dir() -> Path:
+    """Folder holding the built-in objects' files.
+
+    ``reach_icr.objects_data`` (the installed package-data copy of ``objects/``) when present,
+    else the repository's ``objects/`` folder next to the package.
+    """
+    installed = Path(__file__).resolve().parent.parent / "objects_data"  # wheel: package data
+    if installed.is_dir():
+        return installed
+    return Path(__file__).resolve().parents[2] / "objects"  # source checkout / editable
+
+
+@functools.cache
+def load_builtin(name: str) -> SurfaceModel:
+    """A built-in object from its file (see ``objects/README.md`` for each definition).
+
+    The result equals the generator of the same name (:func:`bottle`, :func:`ellipse`, ...) exactly.
+
+    Raises:
+        UnknownObjectError: not a built-in name. MeshLoadError: the file is missing (a broken install).
+    """
+    if name not in BUILTIN_FILES:
+        raise UnknownObjectError(f"unknown built-in object '{name}': use one of {', '.join(BUILTIN_FILES)}")
+    path = objects_dir() / BUILTIN_FILES[name]
+    if not path.is_file():
+        raise MeshLoadError(f"built-in object file '{path}' is missing; reinstall reach-icr")
+    if path.suffix == ".csv":
+        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        return contour(table[:, :2], table[:, 2:4], name=name)
+    import trimesh
+
+    mesh = trimesh.load(str(path), force="mesh", process=False)
+    return _mesh_model(np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64), name)
+
+
+BUILTIN_OBJECTS = {name: functools.partial(load_builtin, name) for name in BUILTIN_FILES}
+"""Built-in objects by name: each a no-argument loader of its file."""
+
+#: Generators of the built-in objects (what the files were made from; ``tests/test_builtin_objects.py``).
+BUILTIN_GENERATORS = {
     "ellipse": ellipse,
     "polar": polar,
     "circle": circle,
@@ -588,7 +646,6 @@ BUILTIN_OBJECTS = {
     "sphere": sphere,
     "cylinder": cylinder,
 }
-"""Built-in object constructors by name."""
 
 
 def get_object(name_or_path, strict: bool = False) -> SurfaceModel:
