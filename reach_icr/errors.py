@@ -46,6 +46,10 @@ class NotWatertightError(ReachICRError, ValueError):
     """A mesh is not closed, and the caller asked for a watertight one (``strict=True``)."""
 
 
+class SeparatePartsError(ReachICRError, ValueError):
+    """A mesh holds parts that lie far apart: several objects in one file, not one object."""
+
+
 # --- grasps -----------------------------------------------------------------------------------
 class NotForceClosureError(ReachICRError, ValueError):
     """The initial grasp given to ICR computation is not force closure."""
@@ -95,6 +99,10 @@ class UnknownFingerError(ReachICRError, KeyError):
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0]) if self.args else ""
+
+
+class CoupledJointsError(ReachICRError, ValueError):
+    """Fingers coupled through a mimic joint were given different values of their shared joint."""
 
 
 # --- extension --------------------------------------------------------------------------------

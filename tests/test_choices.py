@@ -9,7 +9,7 @@ from reach_icr.errors import InvalidParameterError
 from reach_icr.geometry.objects import get_object
 from reach_icr.geometry.wrenches import primitive_wrenches
 from reach_icr.icr.choices import CRITERIA, EXTENSION_METHODS, INCLUSION_TESTS, InclusionTest
-from reach_icr.icr.extension import extend_icr
+from reach_icr.icr.extension import ExtensionOptions, extend_icr
 from reach_icr.icr.grasp_space import CRITERIA as GRASP_SPACE_CRITERIA
 from reach_icr.icr.regions import compute_icr, random_grasp
 from reach_icr.registry import Registry
@@ -58,3 +58,14 @@ def test_soundness_flags_match_the_results():
         assert all(set(a) <= set(b) for a, b in zip(icr.regions, ext.regions))
         if method.certified:
             assert ext.audit(samples=300).sound
+
+
+def test_extension_options_are_checked_by_name():
+    ws = primitive_wrenches(get_object("ellipse"), mu=0.45, n_edges=6)
+    icr = compute_icr(ws, random_grasp(ws, 2, seed=0), test="convex")
+    with pytest.raises(InvalidParameterError, match="unknown extension option"):
+        extend_icr(icr, method="certified", roudns=2)
+    with pytest.raises(InvalidParameterError, match="rounds must be an integer"):
+        extend_icr(icr, method="certified", rounds="many")
+    assert ExtensionOptions.from_keywords({"rounds": 2.0}).rounds == 2
+    assert ExtensionOptions.from_keywords({}) == ExtensionOptions()

@@ -42,6 +42,7 @@ from ..errors import InvalidParameterError, NoGraspFoundError, NotForceClosureEr
 from ..geometry.closure import GraspHull, grasp_hull, grasp_quality, lp_force_closure
 from ..geometry.lp import solve_blocks
 from ..geometry.wrenches import WrenchSet
+from ..jit import frozen, numba_enabled
 from .choices import INCLUSION_TESTS
 
 __all__ = [
@@ -211,7 +212,8 @@ class ICRResult:
     hull: GraspHull = field(repr=False)
     """Hull of the initial grasp's wrenches."""
     timing_s: dict = field(default_factory=dict)
-    """Seconds: ``hull`` (hull and planes), ``growth``, ``icr`` (their sum, per grasp)."""
+    """Seconds: ``hull`` (hull and planes), ``growth``, ``icr`` (their sum, per grasp) and
+    ``qhull`` (the part of ``hull`` spent in Qhull itself)."""
     tests_run: int = 0
     """Point inclusion tests evaluated during growth."""
 
@@ -230,6 +232,24 @@ class ICRResult:
         """``alpha * Q0``."""
         return self.alpha * self.quality
 
+    @functools.cached_property
+    def area_mm2(self) -> tuple:
+        """Per finger: surface area its region covers [mm^2] (2D: contour length [mm]); see
+        :mod:`reach_icr.icr.measures`."""
+        from .measures import region_area
+
+        obj = self.wrench_set.obj
+        return tuple(1e3 ** (obj.dim - 1) * region_area(obj, r) for r in self.regions)
+
+    @functools.cached_property
+    def tolerance_mm(self) -> tuple:
+        """Per finger: radius of the largest geodesic disc around its initial contact that lies in
+        its region [mm]: how far the fingertip may miss; see :mod:`reach_icr.icr.measures`."""
+        from .measures import region_tolerance
+
+        obj = self.wrench_set.obj
+        return tuple(1e3 * region_tolerance(obj, r, int(c)) for r, c in zip(self.regions, self.grasp))
+
     @property
     def sound_by_construction(self) -> bool:
         """Whether the inclusion test carries a proof (``vertex``, ``convex``)."""
@@ -241,7 +261,7 @@ class ICRResult:
 
     def to_dict(self) -> dict:
         """JSON-ready dict with ``grasp``, ``quality``, ``alpha``, ``test``, ``regions``,
-        ``volume`` and ``timing_s``."""
+        ``volume``, ``area_mm2``, ``tolerance_mm`` and ``timing_s``."""
         return {
             "grasp": self.grasp.tolist(),
             "quality": self.quality,
@@ -249,6 +269,8 @@ class ICRResult:
             "test": self.test,
             "regions": [r.tolist() for r in self.regions],
             "volume": self.volume,
+            "area_mm2": list(self.area_mm2),
+            "tolerance_mm": list(self.tolerance_mm),
             "timing_s": dict(self.timing_s),
         }
 
@@ -435,6 +457,27 @@ def _component(indptr, indices, seed: int, allowed: np.ndarray) -> np.ndarray:
     return comp
 
 
+_KERNEL_TESTS = ("paper", "vertex")
+#: Relative room the kernel's inherited vertex certificates keep for rounding (a margin's
+#: float error is below 1e-14 of the wrench scale).
+_CERTIFICATE_SLACK = 1e-11
+
+
+def _grow_compiled(wrench_set: WrenchSet, g: np.ndarray, hull: GraspHull, r: float, test: str, mask):
+    """Regions and test count from the compiled kernel (:mod:`reach_icr.icr.growth_kernel`)."""
+    from . import growth_kernel
+
+    obj = wrench_set.obj
+    accepted, tests_run = growth_kernel.grow(
+        frozen(wrench_set.wrenches, float), frozen(obj.neighbor_indptr, np.int64),
+        frozen(obj.neighbor_indices, np.int64), frozen(g, np.int64), frozen(hull.normals, float),
+        frozen(hull.incidence, bool), frozen(hull.owner, np.int64), frozen(hull.vertices, np.int64), float(r),
+        growth_kernel.TEST_CODES[test], frozen(np.zeros((0, 0), bool) if mask is None else mask, bool),
+        _CERTIFICATE_SLACK * max(1.0, float(np.abs(hull.wrenches).max())),
+    )
+    return tuple(np.flatnonzero(row) for row in accepted), int(tests_run)
+
+
 # ---------------------------------------------------------------------------------------------
 def random_grasp(
     wrench_set: WrenchSet,
@@ -524,6 +567,13 @@ def compute_icr(
             f"{hull.reason}); pick other points or raise mu"
         )
     r = a * hull.quality
+    if test in _KERNEL_TESTS and numba_enabled():  # compiled growth, same regions (planes built inside)
+        t1 = time.perf_counter()
+        regions, tests_run = _grow_compiled(wrench_set, g, hull, r, test, mask)
+        t2 = time.perf_counter()
+        return ICRResult(wrench_set=wrench_set, grasp=g, quality=float(hull.quality), alpha=a, test=test,
+                         regions=regions, hull=hull, tests_run=tests_run,
+                         timing_s={"hull": t1 - t0, "growth": t2 - t1, "icr": t2 - t0, "qhull": hull.qhull_s})
     planes = [_finger_planes(hull, i) for i in range(n)]
     t1 = time.perf_counter()
     regions, tests_run = [], 0
@@ -575,6 +625,6 @@ def compute_icr(
         test=test,
         regions=tuple(regions),
         hull=hull,
-        timing_s={"hull": t1 - t0, "growth": t2 - t1, "icr": t2 - t0},
+        timing_s={"hull": t1 - t0, "growth": t2 - t1, "icr": t2 - t0, "qhull": hull.qhull_s},
         tests_run=tests_run,
     )
