@@ -77,27 +77,120 @@ def test_empty_plan_cannot_be_drawn(tmp_path):
         write_plan_html(res, get_object("circle"), load_hand("planar3"), tmp_path / "x.html")
 
 
+def _hue_pixels(path, rgb, tol=0.04):
+    """Pixels of a picture whose hue is within ``tol`` (fraction of a turn) of ``rgb``'s and that are
+    clearly coloured (saturation > 0.35, value > 0.15): lighting scales a colour, keeping its hue."""
+    import matplotlib.image as mpimg
+    from matplotlib.colors import rgb_to_hsv
+
+    hsv = rgb_to_hsv(mpimg.imread(str(path))[..., :3].reshape(-1, 3))
+    hue = rgb_to_hsv(np.asarray([rgb], dtype=float))[0, 0]
+    d = np.abs((hsv[:, 0] - hue + 0.5) % 1.0 - 0.5)
+    return int(((d < tol) & (hsv[:, 1] > 0.35) & (hsv[:, 2] > 0.15)).sum())
+
+
+def test_scene3d_has_the_regions_contacts_and_the_hands_visual_meshes(bottle_scene):
+    from reach_icr.viz.scene3d import plan_scene3d, region_colour
+
+    res, obj, hand = bottle_scene
+    r = res.best
+    sc = plan_scene3d(res, obj, hand)
+    geom = sc.geometry
+    for i, f in enumerate(r.fingers):
+        markers = geom[f"region_{f.name}"]
+        # one marker sphere per region point, centred on it
+        centres = np.asarray(markers.vertices).reshape(len(f.region), -1, 3).mean(axis=1)
+        np.testing.assert_allclose(np.sort(centres, axis=0), np.sort(obj.points[f.region], axis=0), atol=1e-9)
+        colour = np.asarray(markers.visual.material.baseColorFactor[:3], dtype=float) / 255.0
+        np.testing.assert_allclose(colour, region_colour(i), atol=1 / 255)
+        # the coloured object faces: those with a vertex in the region (a later finger's wins a tie)
+        later = [set(x.tolist()) for x in r.regions[i + 1:]]
+        mine = set(f.region.tolist())
+        expected = [face for face in obj.faces.tolist()
+                    if mine & set(face) and not any(o & set(face) for o in later)]
+        assert len(geom[f"object_{i}"].faces) == len(expected)
+        # the finger's own tip link (visual mesh) touches its contact: FK put it there
+        tip = np.vstack([g.vertices for n, g in geom.items() if n.startswith(f"hand_{f.tip_frame}_")])
+        c = obj.points[f.initial_contact]
+        assert np.linalg.norm(tip - c, axis=1).min() < hand.finger(f.name).tip_radius
+        tip_point, _ = hand.tip_in_palm(f.name, f.initial_configuration)
+        tip_in_object = r.palm_in_object[:3, :3] @ tip_point + r.palm_in_object[:3, 3]
+        assert np.linalg.norm(tip_in_object - c) < hand.finger(f.name).tip_radius + 3e-3
+    assert sum(n.startswith("hand_") for n in geom) >= 10
+
+
+def test_glb_round_trips_through_trimesh(bottle_scene, tmp_path):
+    import trimesh
+
+    from reach_icr.viz.scene3d import write_plan_glb
+
+    obj = bottle_scene[1]
+    p = write_plan_glb(*bottle_scene, tmp_path / "plan.glb")
+    assert p.read_bytes()[:4] == b"glTF"
+    back = trimesh.load(str(p))
+    names = set(back.geometry)
+    assert {"object", "region_thumb", "contact_index"} <= names
+    assert any(n.startswith("hand_link_15.0_tip") for n in names)
+    # the scene is in the object frame [m]: its bounds contain the object's
+    lo, hi = back.bounds
+    assert np.all(lo <= obj.points.min(axis=0) + 1e-6) and np.all(hi >= obj.points.max(axis=0) - 1e-6)
+
+
 def test_html_is_self_contained(scene, tmp_path):
     from reach_icr.viz.html import write_plan_html
 
     p = write_plan_html(*scene, tmp_path / "plan.html")
     text = p.read_text()
-    assert "<canvas" in text and "REACH_ICR_READY" in text
-    for bad in ("http://", "https://", "<script src", "<link "):
+    assert "THREE.GLTFLoader" in text and "REACH_ICR_READY" in text and "data:text/plain;base64," in text
+    assert "SPDX-License-Identifier: MIT" in text  # three.js's licence header is kept
+    for bad in ("<script src", "<link ", 'src="http', "src='http", "import("):
         assert bad not in text
+
+
+def _chromium(*args, timeout=120):
+    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-quic", "--no-first-run",
+           "--disable-background-networking", "--disable-component-update", "--disable-sync",
+           "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--disable-dev-shm-usage",
+           "--host-resolver-rules=MAP * ~NOTFOUND",  # no network: the page must not need one
+           "--hide-scrollbars", "--window-size=800,600", "--virtual-time-budget=10000", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="no chromium binary: CI needs `apt-get install -y chromium`")
 def test_html_renders_in_headless_chromium(bottle_scene, tmp_path):
-    from reach_icr.viz.html import write_plan_html
+    import json
+    import re
 
-    page = write_plan_html(*bottle_scene, tmp_path / "plan.html")
+    from reach_icr.viz.html import write_plan_html
+    from reach_icr.viz.scene3d import region_colour
+
+    page = write_plan_html(*bottle_scene, tmp_path / "plan.html").resolve().as_uri()
+    dom = _chromium(f"--user-data-dir={tmp_path / 'profile1'}", "--dump-dom", page)
+    body = re.search(r"<body[^>]*>", dom.stdout)
+    assert body, dom.stderr[-1500:]
+    assert 'data-ready="1"' in body.group(0), body.group(0)  # the scene was loaded and drawn
+    errors = re.search(r'data-errors="([^"]*)"', body.group(0))
+    assert errors and json.loads(errors.group(1).replace("&quot;", '"')) == [], body.group(0)
+
     shot = tmp_path / "shot.png"
-    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
-           "--hide-scrollbars", f"--screenshot={shot}", "--window-size=640,480", "--virtual-time-budget=8000",
-           page.resolve().as_uri()]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    proc = _chromium(f"--user-data-dir={tmp_path / 'profile2'}", f"--screenshot={shot}", page + "#info=off")
     assert shot.exists(), proc.stderr[-1500:]
     pytest.importorskip("matplotlib")
     assert _variance(shot) > 0.1  # not a blank page
-    assert _drawn_fraction(shot) > 0.05  # the object and the hand cover part of it
+    assert _drawn_fraction(shot, background=1.0) > 0.05  # the object and the hand cover part of it
+    res = bottle_scene[0]
+    for i, name in enumerate(res.finger_names):  # each region's colour is on screen (legend hidden)
+        assert _hue_pixels(shot, region_colour(i)) >= 10, name
+
+
+def test_plan_command_writes_png_html_and_glb(tmp_path):
+    import sys
+
+    out = {k: tmp_path / f"plan.{k}" for k in ("json", "png", "html", "glb")}
+    cmd = [sys.executable, "-m", "reach_icr", "plan", "circle", "--hand", "planar3", "--directions", "6",
+           "--pose-budget", "2", "--top", "1", "--quiet", *[a for k, p in out.items() for a in (f"--{k}", str(p))]]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert out["glb"].read_bytes()[:4] == b"glTF"
+    assert "THREE.GLTFLoader" in out["html"].read_text()
+    assert out["png"].stat().st_size > 5000

@@ -2,7 +2,7 @@
 
 ``reach-icr plan OBJECT --hand HAND [--fingers a,b,c] [--object-scale S] [--mu --edges --layers
 --alpha --test ...] [--extend paper|certified] [--top K] [--seed S] [--score volume|min_region|
-quality] --json PATH [--png PATH] [--html PATH]``
+quality] --json PATH [--png PATH] [--html PATH] [--glb PATH]``
 
 Writes the plan JSON (:meth:`reach_icr.planning.planner.PlanResult.to_dict`), a one-line summary per
 result on stdout and progress on stderr. When no pose gives an attainable force-closure grasp the
@@ -46,6 +46,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--json", metavar="PATH", required=True, help="write the plan as JSON ('-' for stdout)")
     p.add_argument("--png", metavar="PATH", help="picture of the best pose (matplotlib)")
     p.add_argument("--html", metavar="PATH", help="self-contained offline 3D viewer of the best pose")
+    p.add_argument("--glb", metavar="PATH", help="binary glTF scene of the best pose (Blender, glTF viewers)")
     p.set_defaults(func=run)
 
 
@@ -94,7 +95,7 @@ def run(args) -> int:
     print(f"{c['poses']} poses, {c['candidates']} candidates, {c['ik_calls']} IK calls, "
           f"{c['collision_checks']} object collision checks, {c['finger_pair_checks']} finger checks; "
           f"time [s]: {stages}, total {t.get('total', 0.0):.2f}")
-    if args.png or args.html:
+    if args.png or args.html or args.glb:
         from ..geometry.objects import get_object
         from ..hand.model import load_hand
 
@@ -110,4 +111,8 @@ def run(args) -> int:
             from ..viz.html import write_plan_html
 
             write_plan_html(res, obj, hand, args.html)
+        if args.glb:
+            from ..viz.scene3d import write_plan_glb
+
+            write_plan_glb(res, obj, hand, args.glb)
     return 0

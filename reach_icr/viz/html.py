@@ -1,27 +1,22 @@
 """Pictures of a plan: the object with each finger's region coloured and the hand posed at the
-initial grasp. A PNG (matplotlib, imported lazily) and a self-contained offline HTML viewer
-(inline JavaScript drawing on a 2D canvas, no network, mouse rotation and wheel zoom).
+initial grasp. A PNG (matplotlib, imported lazily); the offline HTML viewer and the ``.glb`` are
+built from a :class:`trimesh.Scene` in :mod:`reach_icr.viz.scene3d`.
 
-Everything is drawn in the **object frame**; the hand's links are its URDF collision geometry
+Everything is drawn in the **object frame**; the PNG's hand links are its URDF collision geometry
 posed by Pinocchio forward kinematics at the initial grasp's joint values.
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InvalidParameterError, MissingDependencyError
+from .scene3d import FINGER_COLOURS
 
 __all__ = ["FINGER_COLOURS", "hand_meshes", "plan_scene", "plot_plan_png", "write_plan_html"]
 
-#: RGB colours of the fingers' regions, in finger order (cycled).
-FINGER_COLOURS = (
-    (0.89, 0.10, 0.11), (0.22, 0.49, 0.72), (0.30, 0.69, 0.29), (0.60, 0.31, 0.64),
-    (1.00, 0.50, 0.00), (0.65, 0.34, 0.16),
-)
 _OBJECT_GREY = (0.78, 0.78, 0.76)
 _HAND_COLOUR = (0.55, 0.58, 0.62)
 
@@ -171,116 +166,11 @@ def plot_plan_png(result, obj, hand, path, rank: int = 1, dpi: int = 110) -> Pat
     return path
 
 
-# ---------------------------------------------------------------------------------------------
-_HTML = """<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>__TITLE__</title>
-<style>html,body{margin:0;height:100%;background:#fafafa;font:13px sans-serif}
-#c{display:block;width:100%;height:100%;cursor:grab}
-#info{position:absolute;left:8px;top:6px;background:rgba(255,255,255,.8);padding:4px 6px}</style>
-</head><body><canvas id="c"></canvas><div id="info"></div>
-<script id="scene" type="application/json">__SCENE__</script>
-<script>
-"use strict";
-const S = JSON.parse(document.getElementById("scene").textContent);
-document.getElementById("info").textContent = S.title + " \\u2014 drag to rotate, wheel to zoom";
-const cv = document.getElementById("c"), ctx = cv.getContext("2d");
-// triangles: [ax,ay,az,bx,by,bz,cx,cy,cz,r,g,b,alpha]
-const T = [];
-function addMesh(V, F, colourOf, alpha) {
-  for (const f of F) {
-    const a = V[f[0]], b = V[f[1]], c = V[f[2]], col = colourOf(f);
-    T.push([a[0],a[1],a[2],b[0],b[1],b[2],c[0],c[1],c[2],col[0],col[1],col[2],alpha]);
-  }
-}
-if (S.faces) {
-  addMesh(S.points, S.faces, f => [0,1,2].map(k => (S.colours[f[0]][k]+S.colours[f[1]][k]+S.colours[f[2]][k])/3), 1.0);
-}
-for (const h of S.hand) addMesh(h.v, h.f, () => S.hand_colour, 0.55);
-let lo = [1e9,1e9,1e9], hi = [-1e9,-1e9,-1e9];
-for (const p of S.points.concat(...S.hand.map(h => h.v)))
-  for (let k=0;k<3;k++) { lo[k]=Math.min(lo[k],p[k]); hi[k]=Math.max(hi[k],p[k]); }
-const C = [0,1,2].map(k => (lo[k]+hi[k])/2), R = Math.max(...[0,1,2].map(k => hi[k]-lo[k]))/2 || 1;
-let yaw = 0.6, pitch = -0.4, zoom = 1.0;
-function rot(p) {
-  const x=p[0]-C[0], y=p[1]-C[1], z=p[2]-C[2];
-  const cy=Math.cos(yaw), sy=Math.sin(yaw), cp=Math.cos(pitch), sp=Math.sin(pitch);
-  const x1 = cy*x - sy*y, y1 = sy*x + cy*y;          // about z (object up)
-  return [x1, cp*z - sp*y1, sp*z + cp*y1];           // screen x, screen y (up), depth
-}
-function draw() {
-  const w = cv.clientWidth, h = cv.clientHeight, dpr = window.devicePixelRatio || 1;
-  if (cv.width !== w*dpr || cv.height !== h*dpr) { cv.width = w*dpr; cv.height = h*dpr; }
-  ctx.setTransform(dpr,0,0,dpr,0,0);
-  ctx.fillStyle = "#fafafa"; ctx.fillRect(0,0,w,h);
-  const s = 0.45*Math.min(w,h)*zoom/R, L = [0.35,0.5,0.79];
-  const P = [];
-  for (const t of T) {
-    const a = rot(t.slice(0,3)), b = rot(t.slice(3,6)), c = rot(t.slice(6,9));
-    const u=[b[0]-a[0],b[1]-a[1],b[2]-a[2]], v=[c[0]-a[0],c[1]-a[1],c[2]-a[2]];
-    const n=[u[1]*v[2]-u[2]*v[1], u[2]*v[0]-u[0]*v[2], u[0]*v[1]-u[1]*v[0]];
-    const nl = Math.hypot(n[0],n[1],n[2]) || 1;
-    const lam = 0.35 + 0.65*Math.abs((n[0]*L[0]+n[1]*L[1]+n[2]*L[2])/nl);
-    P.push([a,b,c,(a[2]+b[2]+c[2])/3,lam,t]);
-  }
-  P.sort((p,q) => q[3]-p[3]);
-  for (const [a,b,c,,lam,t] of P) {
-    const col = "rgba(" + [9,10,11].map(k => Math.round(255*Math.min(1,t[k]*lam))).join(",") + "," + t[12] + ")";
-    ctx.fillStyle = col; ctx.strokeStyle = col; ctx.lineWidth = 0.5;
-    ctx.beginPath();
-    ctx.moveTo(w/2+s*a[0], h/2-s*a[1]); ctx.lineTo(w/2+s*b[0], h/2-s*b[1]); ctx.lineTo(w/2+s*c[0], h/2-s*c[1]);
-    ctx.closePath(); ctx.fill(); ctx.stroke();
-  }
-  if (!S.faces) {  // contour: points coloured by region
-    for (let i=0;i<S.points.length;i++) {
-      const p = rot(S.points[i]), c = S.colours[i];
-      ctx.fillStyle = "rgb(" + c.map(x => Math.round(255*x)).join(",") + ")";
-      ctx.beginPath(); ctx.arc(w/2+s*p[0], h/2-s*p[1], 3, 0, 2*Math.PI); ctx.fill();
-    }
-  }
-  ctx.fillStyle = "#000";
-  for (const q of S.contacts) {
-    const p = rot(q); ctx.beginPath(); ctx.arc(w/2+s*p[0], h/2-s*p[1], 4, 0, 2*Math.PI); ctx.fill();
-  }
-}
-let drag = null;
-cv.addEventListener("mousedown", e => { drag = [e.clientX, e.clientY]; cv.style.cursor = "grabbing"; });
-window.addEventListener("mouseup", () => { drag = null; cv.style.cursor = "grab"; });
-window.addEventListener("mousemove", e => {
-  if (!drag) return;
-  yaw += 0.01*(e.clientX-drag[0]); pitch += 0.01*(e.clientY-drag[1]);
-  pitch = Math.max(-1.55, Math.min(1.55, pitch)); drag = [e.clientX, e.clientY]; draw();
-});
-cv.addEventListener("wheel", e => { e.preventDefault(); zoom *= Math.exp(-0.001*e.deltaY); draw(); }, {passive:false});
-window.addEventListener("resize", draw);
-draw();
-document.title = S.title;
-window.REACH_ICR_READY = true;
-</script></body></html>
-"""
-
-
 def write_plan_html(result, obj, hand, path, rank: int = 1) -> Path:
-    """Self-contained offline HTML 3D viewer of one plan result (no network, inline script)."""
-    sc = plan_scene(result, obj, hand, rank)
+    """Self-contained offline HTML 3D viewer of one plan result (three.js inline, no network).
 
-    def r6(a):
-        return np.round(np.asarray(a, dtype=float), 6).tolist()
+    See :func:`reach_icr.viz.scene3d.write_plan_html` (the hand's visual meshes, WebGL).
+    """
+    from .scene3d import write_plan_html as write
 
-    data = {
-        "title": sc["title"],
-        "points": r6(sc["points"]),
-        "faces": None if sc["faces"] is None else sc["faces"].tolist(),
-        "colours": np.round(sc["colours"], 3).tolist(),
-        "contacts": r6(sc["contacts"]),
-        "hand": [{"v": r6(v), "f": f.tolist()} for v, f in sc["hand"]],
-        "hand_colour": list(_HAND_COLOUR),
-    }
-    text = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
-    html = _HTML.replace("__TITLE__", sc["title"].replace("<", "&lt;")).replace("__SCENE__", text)
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(html, encoding="utf-8")
-    except OSError as exc:
-        raise InvalidParameterError(f"cannot write HTML to '{path}': {exc.strerror}") from None
-    return path
+    return write(result, obj, hand, path, rank)
