@@ -8,6 +8,7 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from . import logs as _logs  # noqa: F401  (the reach_icr logger's NullHandler)
 from .database.store import GraspDatabase, open_database
 from .errors import (
     DatabaseError,

@@ -83,12 +83,12 @@ def _ellipsoid(radii):
 
 
 def _prism(n: int, radius: float, height: float):
+    """A regular ``n``-gon prism, ``0 <= z <= height`` (a trimesh cylinder with ``n`` sections: no
+    polygon library needed)."""
     import trimesh
-    from shapely.geometry import Polygon
 
-    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    poly = Polygon(np.c_[radius * np.cos(t), radius * np.sin(t)])
-    m = trimesh.creation.extrude_polygon(poly, height)
+    m = trimesh.creation.cylinder(radius=radius, height=height, sections=n)
+    m.apply_translation([0.0, 0.0, height / 2])
     return m.subdivide().subdivide()
 
 

@@ -94,11 +94,12 @@ def plan_options(args) -> dict:
 def run_build(args) -> int:
     """Handler of ``reach-icr db build``."""
     from ..database.store import build
+    from ..logs import progress_stream
     from .main import write_json
 
     rep = build(
         args.objects, args.hand, args.out, workers=args.workers, scheduler=args.scheduler,
-        retry=args.retry, wait=args.wait, progress=None if args.quiet else sys.stderr,
+        retry=args.retry, wait=args.wait, progress=None if args.quiet else progress_stream("reach_icr.db"),
         **plan_options(args),
     )
     where = f"Dask at {rep.scheduler}" if rep.scheduler else f"{rep.workers} local workers"

@@ -236,6 +236,9 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
 def main(argv=None) -> int:
     """Entry point of the ``reach-icr`` console script."""
     warnings.formatwarning = _one_line_warning
+    from ..logs import cli_logging
+
+    cli_logging()  # progress: records of the `reach_icr` logger, drawn on stderr
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -66,6 +66,7 @@ def _standoffs(text):
 
 def run(args) -> int:
     """Handler of ``reach-icr plan``."""
+    from ..logs import progress_stream
     from ..planning.planner import plan
     from .main import EXIT_NOT_FOUND, write_json
 
@@ -73,7 +74,8 @@ def run(args) -> int:
         args.object, args.hand, fingers=args.fingers, object_scale=args.object_scale, mu=args.mu,
         edges=args.edges, layers=args.layers, normal_ray=args.normal_ray, alpha=args.alpha,
         test=args.test, extend=args.extend, top=args.top, seed=args.seed, score=args.score,
-        progress=None if args.quiet else sys.stderr, directions=args.directions, rolls=args.rolls,
+        progress=None if args.quiet else progress_stream("reach_icr.plan"),
+        directions=args.directions, rolls=args.rolls,
         standoffs=_standoffs(args.standoffs), pose_budget=args.pose_budget,
         use_cache=not args.no_cache,
     )
