@@ -213,12 +213,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_icr)
 
     from . import db as cli_db
+    from . import hand as cli_hand
     from . import optimal as cli_optimal
     from . import plan as cli_plan
 
     cli_optimal.add_parser(sub)
     cli_plan.add_parser(sub)
     cli_db.add_parser(sub)
+    cli_hand.add_parser(sub)
 
     p = sub.add_parser("bench", help="benchmarks that print tables")
     bsub = p.add_subparsers(dest="bench", required=True, parser_class=_Parser)

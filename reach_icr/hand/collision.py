@@ -219,6 +219,14 @@ class CollisionChecker:
             fr = model.frames[model.getFrameId(f.tip_frame)]
             if fr.type != pin.BODY:
                 tip_link[f.name] = model.frames[fr.parentFrame].name
+        for fname, link in list(tip_link.items()):  # a geometry-less tip link (a site): the link it is fixed to
+            for _ in range(3):
+                lk = robot.link_map.get(link)
+                up = next((j for j in robot.robot.joints if j.child == link and j.type == "fixed"), None)
+                if lk is None or lk.collisions or up is None:
+                    break
+                link = up.parent
+            tip_link[fname] = link
         selected = set(hand.finger_names)
         geoms = []
         for link in _hand_links(robot, hand.palm_frame):
@@ -315,6 +323,10 @@ class CollisionChecker:
         self._time = 0.0
         self._skip_pairs: set[tuple[int, int]] = set()
         self._skip_pairs = self._always_colliding(seed)
+        disabled = {tuple(p) for p in getattr(hand, "disabled_collision_pairs", ())}
+        if disabled:  # an SRDF's disable_collisions pairs
+            self._skip_pairs |= {(a, b) for a in range(len(geoms)) for b in range(a + 1, len(geoms))
+                                 if tuple(sorted((geoms[a].link, geoms[b].link))) in disabled}
 
     # -- geometry poses ------------------------------------------------------------------------
     def _poses_in_palm(self, q_full: np.ndarray, geoms) -> list[np.ndarray]:

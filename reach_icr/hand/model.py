@@ -7,8 +7,10 @@ Hand description (TOML)
     name = "allegro"                       # optional, defaults to the file stem
     description = "Allegro right hand"     # optional, free text
     urdf = "example-robot-data:robots/allegro_hand_description/urdf/allegro_right_hand.urdf"
+                                           # or mjcf = "hand.xml" (MuJoCo; reach_icr.hand.mjcf)
     palm_frame = "palm_link"
     package_dirs = []                      # optional, extra roots for package:// mesh URIs
+    srdf = "hand.srdf"                     # optional, its disable_collisions pairs are skipped
     approach_direction = [1.0, 0.0, 0.0]   # optional, palm frame: the side objects are grasped on
     planar = false                         # optional, true: hand works in the z = 0 plane
 
@@ -210,6 +212,20 @@ class Hand:
     grasps (description key ``approach_direction``, default ``+z``)."""
     planar: bool
     """Whether the hand works in the palm's ``z = 0`` plane (for 2D contours)."""
+    disabled_collision_pairs: tuple = ()
+    """``((link_a, link_b), ...)``: link pairs the finger-finger check skips (an SRDF's
+    ``disable_collisions``), each pair sorted."""
+
+    @classmethod
+    def from_urdf(cls, path_or_model, palm: str, fingers: dict, tip_radius: float | None = None, **options):
+        """A hand straight from a URDF or MJCF file, without a TOML description.
+
+        See :func:`reach_icr.hand.builder.hand_from_urdf` (pad direction, tip point and cone
+        derived from the tip links' geometry where not given).
+        """
+        from .builder import hand_from_urdf
+
+        return hand_from_urdf(path_or_model, palm=palm, fingers=fingers, tip_radius=tip_radius, **options)
 
     @property
     def finger_names(self) -> tuple[str, ...]:
@@ -413,17 +429,39 @@ def load_hand(name_or_path, fingers=None) -> Hand:
         UnsupportedJointError: a finger joint is not 1-DoF revolute or prismatic.
         UnknownFingerError: ``fingers`` names a finger the hand does not have.
     """
+    desc_path = _resolve_description(name_or_path)
+    return hand_from_description(_read_toml(desc_path), desc_path, fingers)
+
+
+def hand_from_description(doc: dict, desc_path: Path, fingers=None, srdf=None) -> Hand:
+    """Build a hand from a parsed description (the TOML's tables; :func:`load_hand`'s core).
+
+    Args:
+        doc: the description, as read from TOML (module docstring).
+        desc_path: where it comes from (relative ``urdf`` and ``package_dirs`` resolve against its
+            folder; the database keys hands by this file's hash). For a hand built without a TOML
+            file (:func:`reach_icr.hand.builder.hand_from_urdf`) this is the URDF/MJCF file.
+        fingers: finger subset, as in :func:`load_hand`.
+        srdf: an SRDF file whose ``disable_collisions`` pairs the finger-finger check skips; the
+            description key ``srdf`` (relative to ``desc_path``) when ``None``.
+
+    Raises:
+        Everything :func:`load_hand` raises.
+    """
     import pinocchio as pin
 
-    desc_path = _resolve_description(name_or_path)
+    desc_path = Path(desc_path)
     where = str(desc_path)
-    doc = _read_toml(desc_path)
     if not isinstance(doc, dict):
         raise HandDescriptionError(f"{where}: top level must be a table")
     name = _get(doc, "name", where, str, required=False, default=desc_path.stem)
-    urdf_spec = _get(doc, "urdf", where, str)
+    urdf_spec = _get(doc, "mjcf" if "mjcf" in doc and "urdf" not in doc else "urdf", where, str)
     palm_frame = _get(doc, "palm_frame", where, str)
     urdf = _resolve_urdf(urdf_spec, desc_path.parent)
+    if urdf.suffix.lower() in (".xml", ".mjcf"):  # MuJoCo MJCF: Pinocchio's parser, as an equivalent URDF
+        from .mjcf import mjcf_to_urdf
+
+        urdf = mjcf_to_urdf(urdf)
     urdf_bytes = urdf.read_bytes()
     sha = hashlib.sha256(urdf_bytes).hexdigest()
 
@@ -466,6 +504,8 @@ def load_hand(name_or_path, fingers=None) -> Hand:
     if not isinstance(raw_fingers, list) or not raw_fingers:
         raise HandDescriptionError(f"{where}: needs at least one [[fingers]] table")
 
+    srdf_spec = srdf if srdf is not None else doc.get("srdf")
+    disabled = () if srdf_spec is None else read_srdf_disabled_pairs(_resolve_urdf(str(srdf_spec), desc_path.parent))
     full = _build_model(urdf)
     palm_fid = _frame_id(full, palm_frame, "palm_frame", urdf)
     palm_joint = int(full.frames[palm_fid].parentJoint)
@@ -617,7 +657,28 @@ def load_hand(name_or_path, fingers=None) -> Hand:
         tip_penetration_tol=tip_tol,
         approach_direction=_ro(approach / np.linalg.norm(approach)),
         planar=planar,
+        disabled_collision_pairs=disabled,
     )
+
+
+def read_srdf_disabled_pairs(path: Path) -> tuple:
+    """The ``<disable_collisions link1=... link2=...>`` pairs of an SRDF file, each sorted.
+
+    Raises:
+        HandDescriptionError: the file cannot be read or is not XML.
+    """
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(str(path)).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise HandDescriptionError(f"cannot read SRDF {path}: {exc}") from None
+    pairs = set()
+    for el in root.iter("disable_collisions"):
+        a, b = el.get("link1"), el.get("link2")
+        if a and b and a != b:
+            pairs.add(tuple(sorted((a, b))))
+    return tuple(sorted(pairs))
 
 
 def _ro(a) -> np.ndarray:

@@ -1,0 +1,63 @@
+"""``reach-icr hand HAND [--fingers a,b] [--object OBJ] [--png PATH] [--json PATH]``: hand diagnostic.
+
+Prints the hand's fingers, joints, tip frames, pad directions and cones, each finger's workspace
+extent and the hand's span; with ``--object``, how many palm poses and candidate points survive
+each stage, per finger, naming the stage that removes the most
+(:func:`reach_icr.hand.diagnostic.diagnose_hand`). ``--png`` draws each finger's workspace samples
+against the object at the best pose.
+"""
+
+from __future__ import annotations
+
+from .. import defaults
+
+
+def add_parser(subparsers) -> None:
+    """Register the ``hand`` subcommand."""
+    p = subparsers.add_parser("hand", help="diagnose a hand: fingers, workspaces, and what survives on an object")
+    p.add_argument("hand", help="shipped hand name or hand description .toml")
+    p.add_argument("--fingers", help="finger subset, e.g. thumb,index,middle (default: all)")
+    p.add_argument("--object", help="built-in object name or mesh file: count what survives each stage")
+    p.add_argument("--object-scale", type=float, default=1.0, help="uniform object scale (default 1)")
+    p.add_argument("--directions", type=int, default=defaults.PLAN_DIRECTIONS,
+                   help=f"approach directions (default {defaults.PLAN_DIRECTIONS})")
+    p.add_argument("--rolls", type=int, default=defaults.PLAN_ROLLS,
+                   help=f"roll angles (default {defaults.PLAN_ROLLS})")
+    p.add_argument("--standoffs", help="comma-separated stand-offs [m] (default: scaled to the hand)")
+    p.add_argument("--pose-budget", type=int, default=defaults.PLAN_POSE_BUDGET,
+                   help=f"poses given the planner's grasp search (default {defaults.PLAN_POSE_BUDGET})")
+    p.add_argument("--mu", type=float, default=defaults.MU, help=f"friction coefficient (default {defaults.MU})")
+    p.add_argument("--seed", type=int, default=defaults.SEED, help="seed of the planner's search")
+    p.add_argument("--no-plan", action="store_true", help="skip the planner's stages (searched, grasped, confirmed)")
+    p.add_argument("--png", metavar="PATH", help="picture of the fingertip workspaces (at the best pose)")
+    p.add_argument("--json", metavar="PATH", help="write the report as JSON ('-' for stdout)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Handler of ``reach-icr hand``."""
+    from ..errors import InvalidParameterError
+    from ..hand.diagnostic import diagnose_hand, plot_hand_report
+    from ..hand.model import load_hand
+    from .main import write_json
+    from .plan import _standoffs
+
+    hand = load_hand(args.hand, fingers=args.fingers)
+    obj = None
+    if args.object:
+        from ..geometry.objects import get_object
+
+        if not args.object_scale > 0:
+            raise InvalidParameterError(f"--object-scale must be > 0, got {args.object_scale}")
+        obj = get_object(args.object)
+        if args.object_scale != 1.0:
+            obj = obj.moved(scale=args.object_scale)
+    report = diagnose_hand(hand, obj, directions=args.directions, rolls=args.rolls,
+                           standoffs=_standoffs(args.standoffs), run_plan=not args.no_plan, mu=args.mu,
+                           seed=args.seed, pose_budget=args.pose_budget)
+    print(report.format())
+    if args.json:
+        write_json(args.json, report.to_dict())
+    if args.png:
+        plot_hand_report(report, hand, obj, args.png)
+    return 0
