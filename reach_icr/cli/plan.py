@@ -72,7 +72,8 @@ def run(args) -> int:
 
     res = plan(
         args.object, args.hand, fingers=args.fingers, object_scale=args.object_scale, mu=args.mu,
-        edges=args.edges, layers=args.layers, normal_ray=args.normal_ray, alpha=args.alpha,
+        edges=args.edges, layers=args.layers, normal_ray=args.normal_ray, contact=args.contact,
+        mu_torsion=args.mu_torsion, alpha=args.alpha,
         test=args.test, extend=args.extend, top=args.top, seed=args.seed, score=args.score,
         progress=None if args.quiet else progress_stream("reach_icr.plan"),
         directions=args.directions, rolls=args.rolls,
