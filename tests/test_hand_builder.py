@@ -20,8 +20,8 @@ def _angle_deg(a, b):
     return float(np.degrees(np.arccos(np.clip(np.dot(a, b) / np.linalg.norm(a) / np.linalg.norm(b), -1, 1))))
 
 
-@pytest.mark.parametrize("name, urdf, palm, offset_tol, radius_tol",
-                         [("allegro", ALLEGRO, "palm_link", 1e-3, 1e-3), ("panda_hand", PANDA, "panda_hand", 5e-3, 5e-3)])
+@pytest.mark.parametrize("name, urdf, palm, offset_tol, radius_tol", [
+    ("allegro", ALLEGRO, "palm_link", 1e-3, 1e-3), ("panda_hand", PANDA, "panda_hand", 5e-3, 5e-3)])
 def test_derived_tip_geometry_matches_the_hand_written_descriptions(name, urdf, palm, offset_tol, radius_tol):
     """The shipped TOMLs were written from the products' geometry by hand: the derivation finds the
     same pads (within a few degrees), tip points and radii."""
