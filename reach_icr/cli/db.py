@@ -75,6 +75,13 @@ def add_parser(subparsers) -> None:
     s.add_argument("--json", metavar="PATH", help="write the statistics as JSON")
     s.set_defaults(func=run_stats)
 
+    e = dsub.add_parser("export", help="one record per run and result: JSON Lines, .npz, or a SQL view")
+    e.add_argument("database", help="database file")
+    e.add_argument("--format", required=True, choices=("jsonl", "npz", "sql"),
+                   help="jsonl, npz, or sql (installs the view result_fingers and writes its SQL)")
+    e.add_argument("--out", required=True, metavar="PATH", help="output file")
+    e.set_defaults(func=run_export)
+
 
 def plan_options(args) -> dict:
     """``plan()`` keywords from parsed ``db build`` options (only those given)."""
@@ -150,4 +157,14 @@ def run_stats(args) -> int:
     print(st.format())
     if args.json:
         write_json(args.json, st.to_dict())
+    return 0
+
+
+def run_export(args) -> int:
+    """Handler of ``reach-icr db export``."""
+    from ..database.export import VIEW_NAME, export_database
+
+    n = export_database(args.database, args.format, args.out)
+    what = f"view {VIEW_NAME} installed ({n} rows)" if args.format == "sql" else f"{n} records"
+    print(f"{args.database}: {what}; written to {args.out}")
     return 0

@@ -13,7 +13,7 @@ its visual ones; the link that owns the tip frame):
   the grasp are what a precision grasp uses. Without a moving joint it is the direction to that
   centre;
 - the **tip point** (``tip_offset``) and **tip radius**: a sphere fitted (least squares) to the
-  distal part of the geometry (the vertices in the last 35% along ``d``). A rounded fingertip fits
+  distal part of the geometry (surface samples in the last 35% along ``d``). A rounded fingertip fits
   well (residual under 15% of the radius): its centre is the tip point, its radius the tip radius,
   and the pad cone spans the sphere's angular extent about the pad direction (clipped to
   [15, ``defaults.PAD_HALF_ANGLE_DEG``] degrees). A flat pad (a box, a parallel-jaw finger) fits
@@ -85,12 +85,14 @@ def _link_vertices(robot, link: str, hand_like) -> np.ndarray:
 
 def _fit_sphere(P: np.ndarray, rounds: int = 3) -> tuple[np.ndarray, float, float]:
     """Sphere ``(centre, radius, rms residual)`` through points ``(n, 3)``: least squares, then
-    refitted on the points within 5% of the radius (a capsule's side next to a fingertip sphere
-    drops out) while at least half of them remain."""
+    refitted on the outer shell (points within 5% of the 90th-percentile distance from the centre:
+    a thinner capsule's side next to a fingertip sphere drops out) while at least 30% remain."""
     c, r, res = _fit_sphere_once(P)
     for _ in range(rounds):
-        keep = np.abs(np.linalg.norm(P - c, axis=1) - r) < 0.05 * r
-        if keep.sum() < max(8, len(P) // 2) or keep.all():
+        dist = np.linalg.norm(P - c, axis=1)
+        outer = float(np.percentile(dist, 90))  # the rounded tip is the outer shell
+        keep = np.abs(dist - outer) < 0.05 * outer
+        if keep.sum() < max(8, 0.3 * len(P)) or keep.all():
             break
         c, r, res = _fit_sphere_once(P[keep])
     return c, r, res
