@@ -138,9 +138,10 @@ def plot_plan_png(result, obj, hand, path, rank: int = 1, dpi: int = 110) -> Pat
     if faces is not None:
         fc = sc["colours"][faces].mean(axis=1)
         ax.add_collection3d(Poly3DCollection(pts[faces], facecolors=fc, edgecolors="none", alpha=0.9))
-    else:
-        ax.plot(*np.vstack([pts, pts[:1]]).T, color="0.5")
-        ax.scatter(*pts.T, c=sc["colours"], s=8)
+    else:  # a contour, or a sampled surface (points, no faces over them)
+        if obj.dim == 2:
+            ax.plot(*np.vstack([pts, pts[:1]]).T, color="0.5")
+        ax.scatter(*pts.T, c=sc["colours"], s=8 if obj.dim == 2 else 2, depthshade=False)
     for v, f in sc["hand"]:
         ax.add_collection3d(Poly3DCollection(v[f], facecolors=_HAND_COLOUR, edgecolors="none", alpha=0.35))
     ax.scatter(*sc["contacts"].T, color="k", s=30, depthshade=False)
