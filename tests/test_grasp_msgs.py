@@ -79,3 +79,18 @@ def test_bad_arguments(planned):
         moveit_grasp(g, hand, "world", object_in_frame=np.ones((4, 4)))
     with pytest.raises(InvalidParameterError):
         pre_grasp(g, hand, backoff=-1)
+
+
+def test_plan_takes_a_trimesh_the_caller_holds():
+    """A trimesh.Trimesh plans exactly like the same mesh from a file."""
+    import trimesh
+
+    from reach_icr.geometry.objects import get_object
+
+    mesh = trimesh.creation.cylinder(radius=0.025, height=0.08, sections=24)
+    obj = get_object(mesh)
+    np.testing.assert_allclose(obj.points, mesh.vertices)
+    small = {"directions": 4, "rolls": 2, "pose_budget": 2, "top": 1, "seed": 0}
+    a = plan(mesh, "allegro", fingers="thumb,index,middle", **small)
+    b = plan(obj, "allegro", fingers="thumb,index,middle", **small)
+    assert [r.grasp.tolist() for r in a.results] == [r.grasp.tolist() for r in b.results]

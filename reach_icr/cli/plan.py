@@ -80,7 +80,10 @@ def run(args) -> int:
         standoffs=_standoffs(args.standoffs), pose_budget=args.pose_budget,
         use_cache=not args.no_cache,
     )
-    write_json(args.json, res.to_dict())
+    obj, hand = _object_and_hand(args)
+    from ..planning.plan_json import plan_document
+
+    write_json(args.json, plan_document(res, hand, obj))
     t = res.timing_s
     stages = ", ".join(f"{k} {t.get(k, 0.0):.2f}" for k in
                        ("workspace", "filter", "initial_grasp", "icr", "ik", "collision", "extension"))
@@ -99,13 +102,6 @@ def run(args) -> int:
           f"{c['collision_checks']} object collision checks, {c['finger_pair_checks']} finger checks; "
           f"time [s]: {stages}, total {t.get('total', 0.0):.2f}")
     if args.png or args.html or args.glb:
-        from ..geometry.objects import get_object
-        from ..hand.model import load_hand
-
-        obj = get_object(args.object)
-        if args.object_scale != 1.0:
-            obj = obj.moved(scale=args.object_scale)
-        hand = load_hand(args.hand, fingers=args.fingers)
         if args.png:
             from ..viz.html import plot_plan_png
 
@@ -119,3 +115,14 @@ def run(args) -> int:
 
             write_plan_glb(res, obj, hand, args.glb)
     return 0
+
+
+def _object_and_hand(args):
+    """The object (same surface and scale as the planner's) and the hand (same fingers)."""
+    from ..geometry.objects import get_object
+    from ..hand.model import load_hand
+
+    obj = get_object(args.object)
+    if args.object_scale != 1.0:
+        obj = obj.moved(scale=args.object_scale)
+    return obj, load_hand(args.hand, fingers=args.fingers)

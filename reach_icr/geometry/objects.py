@@ -590,7 +590,8 @@ def get_object(name_or_path, strict: bool = False, surface: str | None = None, s
     """A built-in object by name, or a mesh loaded from a path.
 
     Args:
-        name_or_path: built-in name, mesh file path, or a ``SurfaceModel`` (returned as is,
+        name_or_path: built-in name, mesh file path, a ``trimesh.Trimesh`` (through
+            :func:`from_trimesh`, its vertices by default), or a ``SurfaceModel`` (returned as is,
             scaled by ``scale``).
         strict: refuse an open mesh.
         surface: ``vertices`` or ``sampled``; ``None`` gives ``vertices`` for the built-ins and
@@ -606,6 +607,12 @@ def get_object(name_or_path, strict: bool = False, surface: str | None = None, s
     scale = _check_scale(scale)
     if isinstance(name_or_path, SurfaceModel):
         return name_or_path if scale == 1.0 else name_or_path.moved(scale=scale)
+    import trimesh
+
+    if isinstance(name_or_path, trimesh.Trimesh):  # a mesh the caller already holds
+        name = str(name_or_path.metadata.get("name") or name_or_path.metadata.get("file_name") or "mesh")
+        return from_trimesh(name_or_path, name=Path(name).stem, strict=strict, surface=surface or "vertices",
+                            spacing=spacing, seed=seed, tip_radius=tip_radius, scale=scale)
     key = str(name_or_path)
     options = {"spacing": spacing, "seed": seed, "tip_radius": tip_radius, "scale": scale}
     if key in BUILTIN_OBJECTS:

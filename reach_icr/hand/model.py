@@ -30,7 +30,8 @@ Hand description (TOML)
 
 - ``urdf`` is a path relative to the TOML file (or absolute), or
   ``example-robot-data:<relative path>``, resolved under the installed example-robot-data data
-  folder (``site-packages/cmeel.prefix/share/example-robot-data``).
+  folder (``site-packages/cmeel.prefix/share/example-robot-data``), else under the copy shipped
+  in ``robots/example-robot-data/`` (the files of the Allegro and Panda hands only).
 - The **tip point** of a finger is the tip frame's origin moved by ``tip_offset`` (in the tip
   frame). A contact at surface point ``p`` with outward normal ``n`` puts the tip point at
   ``p + tip_radius * n`` (for a spherical fingertip: its centre). The **pad normal** is
@@ -386,7 +387,15 @@ def _resolve_description(name_or_path) -> Path:
 def _resolve_urdf(spec: str, base: Path) -> Path:
     if spec.startswith(ERD_PREFIX):
         rel = spec[len(ERD_PREFIX) :].lstrip("/")
-        path = example_robot_data_dir() / rel
+        shipped = robots_dir() / "example-robot-data" / rel  # the two shipped hands' files
+        try:
+            path = example_robot_data_dir() / rel
+        except HandDescriptionError:
+            if not shipped.is_file():
+                raise
+            path = shipped
+        if not path.is_file() and shipped.is_file():
+            path = shipped
     else:
         path = Path(spec)
         if not path.is_absolute():
