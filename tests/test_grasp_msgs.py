@@ -69,6 +69,7 @@ def test_moveit_grasp_has_the_message_fields_and_the_pose(planned):
     r = m["post_grasp_retreat"]["direction"]["vector"]
     np.testing.assert_allclose([r["x"], r["y"], r["z"]], -hand.approach_direction)
     assert m["grasp_quality"] == g.quality and m["max_contact_force"] <= 0
+    assert g.to_moveit_grasp(hand, frame_id="world", object_in_frame=world_from_object) == m
 
 
 def test_bad_arguments(planned):

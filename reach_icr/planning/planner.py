@@ -222,6 +222,13 @@ class PlannedGrasp:
         """``{finger name: (k,) joint values}`` at the initial grasp."""
         return {f.name: f.initial_configuration for f in self.fingers}
 
+    def to_moveit_grasp(self, hand, frame_id: str, **options) -> dict:
+        """A plain dict shaped like ``moveit_msgs/Grasp`` (no ROS needed): see
+        :func:`reach_icr.planning.grasp_msgs.moveit_grasp` (``hand``: the hand planned with)."""
+        from .grasp_msgs import moveit_grasp
+
+        return moveit_grasp(self, hand, frame_id, **options)
+
     def to_dict(self) -> dict:
         """JSON-ready dict (one entry of the plan JSON's ``results``)."""
         return {
