@@ -2,7 +2,7 @@
 
 ``reach-icr plan OBJECT --hand HAND [--fingers a,b,c] [--object-scale S] [--mu --edges --layers
 --alpha --test ...] [--extend paper|certified] [--top K] [--seed S] [--score volume|min_region|
-quality] --json PATH [--png PATH] [--html PATH]``
+quality] --json PATH [--png PATH] [--html PATH] [--glb PATH]``
 
 Writes the plan JSON (:meth:`reach_icr.planning.planner.PlanResult.to_dict`), a one-line summary per
 result on stdout and progress on stderr. When no pose gives an attainable force-closure grasp the
@@ -46,6 +46,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--json", metavar="PATH", required=True, help="write the plan as JSON ('-' for stdout)")
     p.add_argument("--png", metavar="PATH", help="picture of the best pose (matplotlib)")
     p.add_argument("--html", metavar="PATH", help="self-contained offline 3D viewer of the best pose")
+    p.add_argument("--glb", metavar="PATH", help="binary glTF scene of the best pose (Blender, glTF viewers)")
     p.set_defaults(func=run)
 
 
@@ -63,7 +64,7 @@ def _standoffs(text):
     return vals
 
 
-def _print_jaw(res, args) -> int:
+def _print_jaw(res, args, obj, hand) -> int:
     for r in res.results:
         j = r.parallel_jaw
         tol = j["palm_pose_tolerance"]
@@ -79,31 +80,28 @@ def _print_jaw(res, args) -> int:
           "searched; time [s]: " + ", ".join(f"{k} {t.get(k, 0.0):.2f}" for k in
                                              ("filter", "initial_grasp", "icr", "tolerance", "collision"))
           + f", total {t.get('total', 0.0):.2f}")
-    _pictures(res, args)
+    _pictures(res, args, obj, hand)
     return 0
 
 
-def _pictures(res, args) -> None:
-    if args.png or args.html:
-        from ..geometry.objects import get_object
-        from ..hand.model import load_hand
+def _pictures(res, args, obj, hand) -> None:
+    if args.png:
+        from ..viz.html import plot_plan_png
 
-        obj = get_object(args.object)
-        if args.object_scale != 1.0:
-            obj = obj.moved(scale=args.object_scale)
-        hand = load_hand(args.hand, fingers=args.fingers)
-        if args.png:
-            from ..viz.html import plot_plan_png
+        plot_plan_png(res, obj, hand, args.png)
+    if args.html:
+        from ..viz.html import write_plan_html
 
-            plot_plan_png(res, obj, hand, args.png)
-        if args.html:
-            from ..viz.html import write_plan_html
+        write_plan_html(res, obj, hand, args.html)
+    if args.glb:
+        from ..viz.scene3d import write_plan_glb
 
-            write_plan_html(res, obj, hand, args.html)
+        write_plan_glb(res, obj, hand, args.glb)
 
 
 def run(args) -> int:
     """Handler of ``reach-icr plan``."""
+    from ..logs import progress_stream
     from ..planning.planner import plan
     from .main import EXIT_NOT_FOUND, write_json
 
@@ -112,11 +110,15 @@ def run(args) -> int:
         edges=args.edges, layers=args.layers, normal_ray=args.normal_ray, contact=args.contact,
         mu_torsion=args.mu_torsion, alpha=args.alpha,
         test=args.test, extend=args.extend, top=args.top, seed=args.seed, score=args.score,
-        progress=None if args.quiet else sys.stderr, directions=args.directions, rolls=args.rolls,
+        progress=None if args.quiet else progress_stream("reach_icr.plan"),
+        directions=args.directions, rolls=args.rolls,
         standoffs=_standoffs(args.standoffs), pose_budget=args.pose_budget,
         use_cache=not args.no_cache,
     )
-    write_json(args.json, res.to_dict())
+    obj, hand = _object_and_hand(args)
+    from ..planning.plan_json import plan_document
+
+    write_json(args.json, plan_document(res, hand, obj))
     t = res.timing_s
     stages = ", ".join(f"{k} {t.get(k, 0.0):.2f}" for k in
                        ("workspace", "filter", "initial_grasp", "icr", "ik", "collision", "extension"))
@@ -124,7 +126,7 @@ def run(args) -> int:
         print(f"reach-icr: nothing found: {' '.join(res.reason.split())}", file=sys.stderr)
         return EXIT_NOT_FOUND
     if res.parameters.get("gripper") == "parallel_jaw":
-        return _print_jaw(res, args)
+        return _print_jaw(res, args, obj, hand)
     for r in res.results:
         print(
             f"#{r.rank}: {res.object_name} with {res.hand_name} ({', '.join(res.finger_names)}): grasp "
@@ -136,5 +138,16 @@ def run(args) -> int:
     print(f"{c['poses']} poses, {c['candidates']} candidates, {c['ik_calls']} IK calls, "
           f"{c['collision_checks']} object collision checks, {c['finger_pair_checks']} finger checks; "
           f"time [s]: {stages}, total {t.get('total', 0.0):.2f}")
-    _pictures(res, args)
+    _pictures(res, args, obj, hand)
     return 0
+
+
+def _object_and_hand(args):
+    """The object (same surface and scale as the planner's) and the hand (same fingers)."""
+    from ..geometry.objects import get_object
+    from ..hand.model import load_hand
+
+    obj = get_object(args.object)
+    if args.object_scale != 1.0:
+        obj = obj.moved(scale=args.object_scale)
+    return obj, load_hand(args.hand, fingers=args.fingers)
