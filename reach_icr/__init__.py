@@ -8,30 +8,49 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from .database.store import GraspDatabase, open_database
-from .errors import (
-    DatabaseError,
-    DegenerateMeshError,
-    GraspIndexError,
-    InvalidParameterError,
-    MeshLoadError,
-    NoGraspFoundError,
-    NonFiniteInputError,
-    NotForceClosureError,
-    NotWatertightError,
-    ObjectTooLargeError,
-    ReachICRError,
-    ReachICRWarning,
-    UnknownObjectError,
-)
-from .geometry.closure import GraspHull, grasp_hull, grasp_quality, lp_force_closure
-from .geometry.objects import SurfaceModel, get_object, load_mesh
-from .geometry.wrenches import WrenchSet, primitive_wrenches
-from .hand.model import Hand, load_hand
-from .icr.extension import ExtensionResult, extend_icr
-from .icr.grasp_space import OptimalICR, optimal_icr
-from .icr.regions import Audit, ICRResult, audit_regions, compute_icr, random_grasp
-from .planning.planner import FingerResult, PlannedGrasp, PlanResult, plan
+#: Where each public name lives; imported on first use, so that ``import reach_icr`` (and
+#: ``reach-icr --version``) does not load SciPy, trimesh or Pinocchio.
+_EXPORTS = {
+    "Audit": ".icr.regions",
+    "DatabaseError": ".errors",
+    "DegenerateMeshError": ".errors",
+    "ExtensionResult": ".icr.extension",
+    "FingerResult": ".planning.planner",
+    "GraspDatabase": ".database.store",
+    "GraspHull": ".geometry.closure",
+    "GraspIndexError": ".errors",
+    "Hand": ".hand.model",
+    "ICRResult": ".icr.regions",
+    "InvalidParameterError": ".errors",
+    "MeshLoadError": ".errors",
+    "NoGraspFoundError": ".errors",
+    "NonFiniteInputError": ".errors",
+    "NotForceClosureError": ".errors",
+    "NotWatertightError": ".errors",
+    "ObjectTooLargeError": ".errors",
+    "OptimalICR": ".icr.grasp_space",
+    "PlanResult": ".planning.planner",
+    "PlannedGrasp": ".planning.planner",
+    "ReachICRError": ".errors",
+    "ReachICRWarning": ".errors",
+    "SurfaceModel": ".geometry.objects",
+    "UnknownObjectError": ".errors",
+    "WrenchSet": ".geometry.wrenches",
+    "audit_regions": ".icr.regions",
+    "compute_icr": ".icr.regions",
+    "extend_icr": ".icr.extension",
+    "get_object": ".geometry.objects",
+    "grasp_hull": ".geometry.closure",
+    "grasp_quality": ".geometry.closure",
+    "load_hand": ".hand.model",
+    "load_mesh": ".geometry.objects",
+    "lp_force_closure": ".geometry.closure",
+    "open_database": ".database.store",
+    "optimal_icr": ".icr.grasp_space",
+    "plan": ".planning.planner",
+    "primitive_wrenches": ".geometry.wrenches",
+    "random_grasp": ".icr.regions",
+}
 
 __all__ = [
     "Audit",
@@ -75,3 +94,18 @@ __all__ = [
     "primitive_wrenches",
     "random_grasp",
 ]
+
+
+def __getattr__(name: str):
+    mod = _EXPORTS.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'reach_icr' has no attribute '{name}'")
+    import importlib
+
+    value = getattr(importlib.import_module(mod, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

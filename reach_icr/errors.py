@@ -102,6 +102,21 @@ class UncertifiedRegionsError(ReachICRError, ValueError):
     """A certified extension was asked for regions that carry no certificate (unsound initial test)."""
 
 
+# --- sizes and outputs ------------------------------------------------------------------------
+class ProblemTooLargeError(ReachICRError, MemoryError):
+    """A request would need more memory than the budget (:mod:`reach_icr.limits`); the message
+    says how much, and which parameter to lower."""
+
+
+class OutputPathError(ReachICRError, OSError):
+    """An output path cannot be written: its folder is missing or read-only, it is a folder, or
+    its extension is not one the writer supports. Checked before any work starts."""
+
+
+class InternalError(ReachICRError, RuntimeError):
+    """A bug in reach-icr (an unexpected exception), reported on one line by the CLI."""
+
+
 # --- optional dependencies --------------------------------------------------------------------
 class MissingDependencyError(ReachICRError, ImportError):
     """An optional dependency is not installed (matplotlib for pictures: the ``viz`` extra)."""

@@ -306,17 +306,38 @@ def test_writer_killed_at_random_moments_never_half_writes(built, tmp_path):
     assert content_rows(target) == content_rows(reference)
 
 
+class _Stream:
+    """A progress stream that sets an event when a line containing ``needle`` is written."""
+
+    def __init__(self, needle: str):
+        import threading
+
+        self.needle, self.seen, self.text = needle, threading.Event(), ""
+
+    def write(self, text):
+        self.text += text
+        if self.needle in self.text:
+            self.seen.set()
+
+    def flush(self):
+        pass
+
+
 def test_second_build_of_the_same_file_refuses_or_waits(meshes, tmp_path):
+    """Event-driven: the holder keeps the lock until told to release it, whatever the load."""
+    import threading
+
     target = tmp_path / "locked.db"
     holder = subprocess.Popen(
         [sys.executable, "-c", textwrap.dedent(f"""
-            import sys, time
+            import sys
             from pathlib import Path
             from reach_icr.database.store import _BuildLock
             with _BuildLock(Path({str(target)!r}), wait=False):
                 print("locked", flush=True)
-                time.sleep(float(sys.argv[1]))
-        """), "3"], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+                sys.stdin.readline()  # hold the lock until the test says so
+            print("released", flush=True)
+        """)], cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "locked"
         res = _cli("db", "build", "--hand", "panda_hand", "--objects", meshes / "bad.stl",
@@ -326,14 +347,31 @@ def test_second_build_of_the_same_file_refuses_or_waits(meshes, tmp_path):
         assert "--wait" in res.stderr
         with pytest.raises(DatabaseBusyError):
             build([meshes / "bad.stl"], "panda_hand", target, workers=1, **SMALL)
-        t0 = time.time()
-        rep = build([meshes / "bad.stl"], "panda_hand", target, workers=1, wait=True, **SMALL)
-        assert holder.poll() is not None or time.time() - t0 > 0.5  # it queued behind the holder
-        assert rep.n_failed == 1
+        stream = _Stream("waiting for the build holding")
+        released = threading.Event()
+        outcome = {}
+
+        def queued():
+            outcome["report"] = build([meshes / "bad.stl"], "panda_hand", target, workers=1, wait=True,
+                                      progress=stream, **SMALL)
+            outcome["after_release"] = released.is_set()
+
+        t = threading.Thread(target=queued)
+        t.start()
+        assert stream.seen.wait(timeout=300), stream.text  # it queued behind the holder
+        assert "report" not in outcome
+        released.set()
+        holder.stdin.write("go\n")
+        holder.stdin.flush()
+        assert holder.stdout.readline().strip() == "released"
+        t.join(timeout=300)
+        assert not t.is_alive()
+        assert outcome["after_release"] and outcome["report"].n_failed == 1
     finally:
         holder.kill()
         holder.wait()
         holder.stdout.close()
+        holder.stdin.close()
     assert _check_consistent(target) == 1
 
 
@@ -399,6 +437,10 @@ def test_query_errors_are_clear(built, tmp_path):
     # settings every run would fail on are refused before anything starts
     res = _cli("db", "build", "--hand", "allegro", "--objects", tmp_path, "--out", tmp_path / "z.db",
                "--score", "bogus")
+    assert res.returncode == 2 and "--score" in res.stderr and "'bogus'" in res.stderr
+    assert not (tmp_path / "z.db").exists()
+    res = _cli("db", "build", "--hand", "allegro", "--objects", tmp_path, "--out", tmp_path / "z.db",
+               "--plan-option", 'score="bogus"')
     assert res.returncode == 2 and "unknown score 'bogus'" in res.stderr
     assert not (tmp_path / "z.db").exists()
 

@@ -21,15 +21,17 @@ import numpy as np
 
 
 def add_parser(subparsers) -> None:
+    from ..cli.args import add_output_args, int_list, nonneg_int, positive_int
+
     p = subparsers.add_parser("db", help="grasp-database build: objects/min with 1 and 2 workers, "
                                          "writer transactions/s")
-    p.add_argument("--count", type=int, default=24, help="generated objects (>= 20, default 24)")
+    p.add_argument("--count", type=positive_int, default=24, help="generated objects (default 24)")
     p.add_argument("--hand", default="allegro", help="hand (default allegro)")
-    p.add_argument("--workers", default="1,2", help="worker counts to compare (default 1,2)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the shape generator")
-    p.add_argument("--writer-runs", type=int, default=2000, help="transactions in the writer test")
+    p.add_argument("--workers", type=int_list(1), default=(1, 2), help="worker counts to compare (default 1,2)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the shape generator")
+    p.add_argument("--writer-runs", type=positive_int, default=2000, help="transactions in the writer test")
     p.add_argument("--keep", metavar="DIR", help="keep the meshes and databases in DIR")
-    p.add_argument("--json", metavar="PATH")
+    add_output_args(p)
     p.set_defaults(func=run)
 
 
@@ -226,16 +228,10 @@ def format_result(res: dict) -> str:
 
 def run(args) -> int:
     """Handler of ``reach-icr bench db``."""
-    from ..errors import InvalidParameterError
+    from ..cli.common import write_outputs
 
-    try:
-        workers = tuple(int(x) for x in str(args.workers).split(",") if x.strip())
-    except ValueError:
-        raise InvalidParameterError(f"--workers must be comma-separated counts, got '{args.workers}'") from None
+    workers = tuple(args.workers)
     res = bench_db(args.count, args.hand, workers, args.seed, args.writer_runs, args.keep)
     print(format_result(res))
-    if args.json:
-        from ..cli.main import write_json
-
-        write_json(args.json, res)
+    write_outputs(args, res)
     return 0

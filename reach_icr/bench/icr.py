@@ -22,16 +22,19 @@ CASES = (
 
 
 def add_parser(subparsers) -> None:
+    from ..cli.args import add_output_args, add_trials_arg, choice_list, fraction, nonneg_int, positive_int
+
     p = subparsers.add_parser("icr", help="per-grasp ICR time per inclusion test (bottle, box)")
-    p.add_argument("--trials", type=int, default=50, help="random grasps per case (default 50)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--alpha", type=float, default=0.5)
-    p.add_argument("--edges", type=int, default=6)
-    p.add_argument("--layers", type=int, default=1)
+    add_trials_arg(p, 50)
+    p.add_argument("--seed", type=nonneg_int, default=0)
+    p.add_argument("--alpha", type=fraction, default=0.5)
+    p.add_argument("--edges", type=positive_int, default=6)
+    p.add_argument("--layers", type=positive_int, default=1)
     p.add_argument("--normal-ray", action="store_true", help="add the normal force (peer's convention)")
-    p.add_argument("--tests", default=",".join(defaults.TESTS), help="comma-separated inclusion tests")
-    p.add_argument("--audit", type=int, default=0, metavar="SAMPLES", help="also audit each result")
-    p.add_argument("--json", metavar="PATH")
+    p.add_argument("--tests", type=choice_list(defaults.TESTS), default=defaults.TESTS,
+                   help="comma-separated inclusion tests (default all)")
+    p.add_argument("--audit", type=nonneg_int, default=0, metavar="SAMPLES", help="also audit each result")
+    add_output_args(p)
 
 
 def bench_icr(trials=50, seed=0, alpha=0.5, edges=6, layers=1, normal_ray=False, tests=defaults.TESTS,
@@ -89,13 +92,12 @@ def format_rows(rows) -> str:
 
 
 def run(args) -> int:
-    tests = tuple(t for t in args.tests.split(",") if t)
+    from ..cli.common import write_outputs
+
+    tests = tuple(args.tests)
     rows = bench_icr(args.trials, args.seed, args.alpha, args.edges, args.layers, args.normal_ray, tests, args.audit)
     print(f"ICR time per grasp (hull + planes + growth), alpha = {args.alpha}, "
           f"{args.edges} edges x {args.layers} layers{' + normal ray' if args.normal_ray else ''}")
     print(format_rows(rows))
-    if args.json:
-        from ..cli.main import write_json
-
-        write_json(args.json, {"rows": rows})
+    write_outputs(args, {"rows": rows})
     return 0

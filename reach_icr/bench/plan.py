@@ -22,13 +22,16 @@ TARGETS = {"cold": 60.0, "warm": 15.0}
 
 
 def add_parser(subparsers) -> None:
+    from .. import defaults
+    from ..cli.args import add_output_args, positive_int
+
     p = subparsers.add_parser("plan", help="end-to-end plan time (bottle, Allegro), cold and warm cache")
-    p.add_argument("--object", default="bottle")
-    p.add_argument("--hand", default="allegro")
-    p.add_argument("--fingers", default=None)
-    p.add_argument("--extend", choices=("paper", "certified"))
-    p.add_argument("--warm-runs", type=int, default=2, help="warm runs (default 2; the median is shown)")
-    p.add_argument("--json", metavar="PATH")
+    p.add_argument("--object", default="bottle", help="built-in name or mesh file (default bottle)")
+    p.add_argument("--hand", default="allegro", help="hand name or description file (default allegro)")
+    p.add_argument("--fingers", default=None, help="finger subset (default: all)")
+    p.add_argument("--extend", choices=defaults.EXTENSION_METHODS)
+    p.add_argument("--warm-runs", type=positive_int, default=2, help="warm runs (default 2, >= 1; the median is shown)")
+    add_output_args(p)
     p.set_defaults(func=run)
 
 
@@ -82,11 +85,26 @@ def format_result(r: dict) -> str:
     return "\n".join(lines)
 
 
+def _check_inputs(args) -> None:
+    """The object and hand load (and the finger subset exists) before any timed run."""
+    from ..geometry.objects import get_object
+    from ..hand.model import load_hand
+
+    get_object(args.object)
+    load_hand(args.hand, fingers=args.fingers)
+
+
 def run(args) -> int:
+    from ..cli.common import write_outputs
+    from ..errors import ReachICRError
+
+    _check_inputs(args)
     r = bench_plan(args)
     print(format_result(r))
-    if args.json:
-        from ..cli.main import write_json
-
-        write_json(args.json, r)
+    write_outputs(args, r)
+    failed = [name for name in ("cold", "warm") if r[name]["exit"] != 0]
+    if failed:
+        row = r[failed[0]]
+        raise ReachICRError(f"the {' and '.join(failed)} plan run(s) failed (exit {row['exit']}): "
+                            f"{' '.join(str(row.get('error', '')).split())[-300:]}")
     return 0

@@ -41,15 +41,19 @@ def _object(name):
 
 
 def add_parser(subparsers) -> None:
+    from ..cli.args import add_output_args, add_trials_arg, choice_list, fraction, nonneg_int, positive_int
+
     p = subparsers.add_parser("soundness", help="audited soundness of each inclusion test per benchmark")
-    p.add_argument("--trials", type=int, default=20)
-    p.add_argument("--samples", type=int, default=400, help="placements per audit when not exhaustive")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--alpha", type=float, default=0.5)
-    p.add_argument("--tests", default=",".join(defaults.TESTS))
-    p.add_argument("--cases", default="", help="comma-separated case labels (default: all)")
-    p.add_argument("--json", metavar="PATH")
-    p.add_argument("--markdown", metavar="PATH")
+    add_trials_arg(p, 20)
+    p.add_argument("--samples", type=positive_int, default=400, help="placements per audit when not exhaustive")
+    p.add_argument("--seed", type=nonneg_int, default=0)
+    p.add_argument("--alpha", type=fraction, default=0.5)
+    p.add_argument("--tests", type=choice_list(defaults.TESTS), default=defaults.TESTS,
+                   help="comma-separated inclusion tests (default all)")
+    labels = tuple(dict.fromkeys(c[0] for c in CASES))
+    p.add_argument("--cases", type=choice_list(labels), default=None,
+                   help=f"comma-separated case labels among {', '.join(labels)} (default: all)")
+    add_output_args(p, markdown=True)
 
 
 def bench_soundness(trials=20, samples=400, seed=0, alpha=0.5, tests=defaults.TESTS, cases=None,
@@ -104,17 +108,10 @@ def format_rows(rows, alpha) -> str:
 
 
 def run(args) -> int:
-    tests = tuple(t for t in args.tests.split(",") if t)
-    cases = tuple(c for c in args.cases.split(",") if c) or None
-    rows = bench_soundness(args.trials, args.samples, args.seed, args.alpha, tests, cases)
+    from ..cli.common import write_outputs
+
+    rows = bench_soundness(args.trials, args.samples, args.seed, args.alpha, tuple(args.tests), args.cases)
     text = format_rows(rows, args.alpha)
     print(text)
-    if args.json:
-        from ..cli.main import write_json
-
-        write_json(args.json, {"alpha": args.alpha, "rows": rows})
-    if args.markdown:
-        from pathlib import Path
-
-        Path(args.markdown).write_text(text + "\n")
+    write_outputs(args, {"alpha": args.alpha, "rows": rows}, text)
     return 0

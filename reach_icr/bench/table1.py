@@ -16,10 +16,8 @@ ICRs are force-closure boxes; pass ``criterion="fc"`` (``--criterion fc``) for t
 
 from __future__ import annotations
 
-import json
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -214,21 +212,23 @@ def to_markdown(result: dict) -> str:
 # ---------------------------------------------------------------------------------------------
 def add_parser(subparsers) -> None:
     """``reach-icr bench table1 [--trials 400] [--seed 0] [--fingers 2,3,4] --json --markdown``."""
+    from ..cli.args import add_output_args, add_trials_arg, choice_list, fraction, nonneg_int
+
     p = subparsers.add_parser("table1", help="the seed paper's Table I on 2D objects")
-    p.add_argument("--trials", type=int, default=400, help="random grasps per case (default 400)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--fingers", default="2,3,4",
-                   help="comma-separated finger counts (default 2,3,4)")
-    p.add_argument("--objects", default="ellipse,polar", help="comma-separated 2D objects")
-    p.add_argument("--alpha", type=float, default=defaults.TABLE1_ALPHA,
+    add_trials_arg(p, 400)
+    p.add_argument("--seed", type=nonneg_int, default=0)
+    p.add_argument("--fingers", type=choice_list(("2", "3", "4")), default=("2", "3", "4"),
+                   help="comma-separated finger counts among 2, 3, 4 (default 2,3,4)")
+    p.add_argument("--objects", type=choice_list(("ellipse", "polar", "circle")), default=("ellipse", "polar"),
+                   help="comma-separated 2D objects (default ellipse,polar)")
+    p.add_argument("--alpha", type=fraction, default=defaults.TABLE1_ALPHA,
                    help=f"quality fraction of every mode (default {defaults.TABLE1_ALPHA})")
     p.add_argument("--criterion", choices=("quality", "fc"), default="quality",
                    help="validity of the optimal ICRs' cells (default quality)")
-    p.add_argument("--audit", type=int, default=200, metavar="SAMPLES",
+    p.add_argument("--audit", type=nonneg_int, default=200, metavar="SAMPLES",
                    help="placements per audit (0: no audit)")
     p.add_argument("--no-optimal", action="store_true", help="skip the optimal ICRs")
-    p.add_argument("--json", metavar="PATH", help="write the results as JSON")
-    p.add_argument("--markdown", metavar="PATH", help="write the table as markdown")
+    add_output_args(p, markdown=True)
 
 
 def _int_list(text: str, what: str) -> tuple[int, ...]:
@@ -245,18 +245,17 @@ def _int_list(text: str, what: str) -> tuple[int, ...]:
 
 def cli_table1(args) -> int:
     """Handler of ``reach-icr bench table1``."""
-    fingers = _int_list(args.fingers, "--fingers")
-    names = str(getattr(args, "objects", "ellipse,polar")).split(",")
-    objects = tuple(x.strip() for x in names if x.strip())
+    from ..cli.common import write_outputs
+
+    fingers = _int_list(",".join(args.fingers) if not isinstance(args.fingers, str) else args.fingers, "--fingers")
+    names = getattr(args, "objects", ("ellipse", "polar"))
+    objects = tuple(x.strip() for x in (names.split(",") if isinstance(names, str) else names) if x.strip())
     result, md = run_table1(
         trials=args.trials, seed=args.seed, fingers=fingers, objects=objects, alpha=args.alpha,
         criterion=getattr(args, "criterion", "quality"), audit_samples=getattr(args, "audit", 200),
         optimal=not getattr(args, "no_optimal", False), progress=sys.stderr,
     )
-    if getattr(args, "json", None):
-        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
-    if getattr(args, "markdown", None):
-        Path(args.markdown).write_text(md)
+    write_outputs(args, result, md)
     print(md)
     return 0
 

@@ -206,27 +206,25 @@ def format_markdown(out: dict) -> str:
 
 def add_parser(subparsers) -> None:
     """Register ``table2`` under ``reach-icr bench``."""
+    from ..cli.args import add_output_args, add_trials_arg, fraction, int_list, nonneg_int
+
     p = subparsers.add_parser("table2", help="Table II: ICR extension on the 3D objects (box, bottle)")
-    p.add_argument("--trials", type=int, default=400, help="random grasps per cell (default 400)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--alpha", type=float, default=defaults.ALPHA)
-    p.add_argument("--audit", type=int, default=100, metavar="SAMPLES",
+    add_trials_arg(p, 400, "random grasps per cell")
+    p.add_argument("--seed", type=nonneg_int, default=0)
+    p.add_argument("--alpha", type=fraction, default=defaults.ALPHA)
+    p.add_argument("--audit", type=nonneg_int, default=100, metavar="SAMPLES",
                    help="placements sampled per audit (default 100; 0 disables)")
-    p.add_argument("--fingers", default="3,4", help="comma-separated finger counts (default 3,4)")
-    p.add_argument("--json", metavar="PATH", help="write the result as JSON")
-    p.add_argument("--markdown", metavar="PATH", help="write the markdown table")
+    p.add_argument("--fingers", type=int_list(2), default=(3, 4), help="comma-separated finger counts (default 3,4)")
+    add_output_args(p, markdown=True)
 
 
 def run(args) -> int:
     """Entry point of ``reach-icr bench table2``."""
-    fingers = tuple(int(x) for x in str(getattr(args, "fingers", "3,4")).split(",") if x.strip())
+    from ..cli.common import write_outputs
+
+    fingers = tuple(getattr(args, "fingers", (3, 4)))
     out, md = run_table2(trials=args.trials, seed=args.seed, alpha=args.alpha, fingers=fingers,
                          audit_samples=getattr(args, "audit", 100))
     print(md)
-    if getattr(args, "json", None):
-        with open(args.json, "w") as fh:
-            json.dump(out, fh, indent=2)
-    if getattr(args, "markdown", None):
-        with open(args.markdown, "w") as fh:
-            fh.write(md)
+    write_outputs(args, out, md)
     return 0

@@ -1,113 +1,43 @@
 """Command-line interface: ``reach-icr <command> ...``.
 
-Every command writes a human-readable summary to stdout and, with ``--json PATH``, the machine
-contract documented in the README. Invalid input prints one line to stderr and exits with
-status 2; no traceback.
+Every command writes a human-readable summary to stdout (to stderr when ``--json -`` puts the
+JSON on stdout) and, with ``--json PATH``, the machine contract documented in the README.
+Options are checked when parsed (:mod:`reach_icr.cli.args`), output paths included, before any
+work. Invalid input prints one line to stderr and exits with status 2, no traceback. Any other
+exception is a bug: one line saying so and where to report it; ``--debug`` (or
+``REACH_ICR_DEBUG=1``) shows the traceback instead.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
+import os
 import sys
 import time
 import warnings
-from pathlib import Path
-
-import numpy as np
 
 from .. import defaults
-from ..errors import InvalidParameterError, ReachICRError
+from ..errors import ReachICRError
+from .args import (
+    EXIT_INPUT,
+    Parser,
+    add_contact_args,
+    add_grasp_args,
+    add_object_args,
+    fraction,
+    json_output,
+    nonneg_int,
+)
+from .common import load_object, load_wrenches, resolve_grasp, summary_stream, write_json
 
-EXIT_INPUT = 2
-EXIT_NOT_FOUND = 3
-
-
-class _Parser(argparse.ArgumentParser):
-    """Argument parser whose errors are one line on stderr."""
-
-    def error(self, message):  # pragma: no cover - exercised through subprocess tests
-        self.exit(EXIT_INPUT, f"{self.prog}: error: {message}\n")
-
-
-def _json_default(o):
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serializable: {type(o)}")
-
-
-def write_json(path, data) -> None:
-    """Write ``data`` as JSON to ``path`` (parents created); ``-`` means stdout."""
-    text = json.dumps(data, default=_json_default, indent=1)
-    if str(path) == "-":
-        sys.stdout.write(text + "\n")
-        return
-    p = Path(path)
-    try:
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(text + "\n")
-    except OSError as exc:
-        raise InvalidParameterError(f"cannot write JSON to '{path}': {exc.strerror}") from None
-
-
-def parse_index_list(text: str, what: str = "--grasp") -> list[int]:
-    """Parse ``"1,2,3"`` into ints, with a clear error."""
-    try:
-        return [int(x) for x in str(text).split(",") if x.strip() != ""]
-    except ValueError:
-        raise InvalidParameterError(f"{what} must be comma-separated point indices, got '{text}'") from None
-
-
-# ---------------------------------------------------------------------------------------------
-def add_contact_args(p: argparse.ArgumentParser, layers: bool = True) -> None:
-    """Friction-cone options shared by commands."""
-    p.add_argument("--mu", type=float, default=defaults.MU, help=f"friction coefficient (default {defaults.MU})")
-    p.add_argument("--edges", type=int, default=defaults.N_EDGES, help="cone edges (3D) / rays (2D)")
-    if layers:
-        p.add_argument("--layers", type=int, default=defaults.N_LAYERS, help="cone layers (3D)")
-    p.add_argument("--normal-ray", action="store_true", help="add the pure normal force as a primitive")
-
-
-def add_grasp_args(p: argparse.ArgumentParser) -> None:
-    """``--grasp I,J,K`` or ``--random-grasp --fingers N --seed S``."""
-    g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--grasp", help="initial grasp: comma-separated point indices")
-    g.add_argument("--random-grasp", action="store_true", help="draw a random force-closure grasp")
-    p.add_argument("--fingers", type=int, default=3, help="fingers of a random grasp (default 3)")
-    p.add_argument("--seed", type=int, default=defaults.SEED, help="seed of the random grasp")
-
-
-def resolve_grasp(args, ws) -> np.ndarray:
-    """The initial grasp from parsed ``--grasp`` / ``--random-grasp`` options."""
-    from ..icr.regions import random_grasp
-
-    if args.grasp is not None:
-        return ws.obj.check_indices(parse_index_list(args.grasp))
-    return random_grasp(ws, args.fingers, seed=args.seed)
-
-
-def load_wrenches(args):
-    """Object and primitive wrenches from parsed options."""
-    from ..geometry.objects import get_object
-    from ..geometry.wrenches import primitive_wrenches
-
-    obj = get_object(args.object)
-    return primitive_wrenches(
-        obj, mu=args.mu, n_edges=args.edges, n_layers=getattr(args, "layers", 1), normal_ray=args.normal_ray
-    )
+#: Exit status of an unexpected internal error.
+EXIT_INTERNAL = 70
+#: Where to report bugs.
+REPORT_TO = "the reach-icr issue tracker (with the command line and the output of --debug)"
 
 
 # ---------------------------------------------------------------------------------------------
 def cmd_object(args) -> int:
-    from ..geometry.objects import get_object
-
-    obj = get_object(args.object)
+    obj = load_object(args)
     out = {
         "name": obj.name,
         "dim": obj.dim,
@@ -117,15 +47,16 @@ def cmd_object(args) -> int:
         "neighbors": obj.neighbor_lists(),
         "center": obj.center,
         "rho": obj.rho,
+        "object_scale": args.object_scale,
     }
-    centre = np.round(obj.center, 6).tolist()
+    centre = [round(float(c), 6) for c in obj.center]
     line = f"{obj.name}: {obj.dim}D, {obj.n_points} points, rho = {obj.rho:.4g}, centre = {centre}"
     if args.wrenches:
-        ws = load_wrenches(args)
+        ws = load_wrenches(args, obj)
         out["wrenches"] = ws.wrenches
         out["mu"], out["n_edges"], out["n_layers"], out["normal_ray"] = ws.mu, ws.n_edges, ws.n_layers, ws.normal_ray
         line += f", {ws.n_per_point} primitive wrenches per point"
-    print(line)
+    print(line, file=summary_stream(args.json))
     if args.json:
         write_json(args.json, out)
     return 0
@@ -134,6 +65,7 @@ def cmd_object(args) -> int:
 def cmd_icr(args) -> int:
     from ..icr.regions import compute_icr
 
+    say = summary_stream(args.json)
     ws = load_wrenches(args)
     t0 = time.perf_counter()
     grasp = resolve_grasp(args, ws)
@@ -145,12 +77,12 @@ def cmd_icr(args) -> int:
     print(
         f"{ws.obj.name}: grasp {res.grasp.tolist()} Q0 = {res.quality:.4g}, alpha = {res.alpha}, "
         f"test = {res.test}: region sizes {list(res.sizes)}, volume {res.volume}, "
-        f"{res.timing_s['icr'] * 1e3:.2f} ms"
+        f"{res.timing_s['icr'] * 1e3:.2f} ms", file=say,
     )
     if args.audit:
         a = res.audit(samples=args.audit, seed=args.seed)
         out["audit"] = a.to_dict()
-        print(_audit_line("initial", a))
+        print(_audit_line("initial", a), file=say)
     if args.extend:
         from ..icr.extension import extend_icr
 
@@ -158,12 +90,12 @@ def cmd_icr(args) -> int:
         e = ext.to_dict()
         print(
             f"extended ({args.extend}): region sizes {list(ext.sizes)}, volume {ext.volume}, "
-            f"{ext.timing_s.get('extension', float('nan')) * 1e3:.2f} ms"
+            f"{ext.timing_s.get('extension', float('nan')) * 1e3:.2f} ms", file=say,
         )
         if args.audit:
             ea = ext.audit(samples=args.audit, seed=args.seed)
             e["audit"] = ea.to_dict()
-            print(_audit_line("extended", ea))
+            print(_audit_line("extended", ea), file=say)
         out["extension"] = e
     if args.json:
         write_json(args.json, out)
@@ -182,73 +114,98 @@ def _audit_line(label, a) -> str:
 def cmd_bench(args) -> int:
     import importlib
 
-    return importlib.import_module(f".bench.{args.bench}", __package__).run(args)
+    return int(importlib.import_module(f"..bench.{args.bench}", __package__).run(args) or 0)
 
 
 # ---------------------------------------------------------------------------------------------
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> Parser:
     """The ``reach-icr`` argument parser."""
     from .. import __version__
-
-    parser = _Parser(prog="reach-icr", description="Independent contact regions for grasp planning.")
-    parser.add_argument("--version", action="version", version=f"reach-icr {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-
-    p = sub.add_parser("object", help="describe an object; export its surface model as JSON")
-    p.add_argument("object", help="built-in name or mesh file")
-    add_contact_args(p)
-    p.add_argument("--wrenches", action="store_true", help="also export primitive wrenches (N, m, d)")
-    p.add_argument("--json", metavar="PATH", help="write the model as JSON ('-' for stdout)")
-    p.set_defaults(func=cmd_object)
-
-    p = sub.add_parser("icr", help="compute independent contact regions around a grasp")
-    p.add_argument("object", help="built-in name or mesh file")
-    add_grasp_args(p)
-    add_contact_args(p)
-    p.add_argument("--alpha", type=float, default=defaults.ALPHA, help=f"quality fraction (default {defaults.ALPHA})")
-    p.add_argument("--test", choices=defaults.TESTS, default=defaults.TEST, help="inclusion test (default vertex)")
-    p.add_argument("--audit", type=int, metavar="SAMPLES", default=0, help="audit with this many placements")
-    p.add_argument("--extend", choices=("paper", "certified"), help="extend the regions (issue 4)")
-    p.add_argument("--json", metavar="PATH", help="write results as JSON")
-    p.set_defaults(func=cmd_icr)
-
+    from ..bench import add_bench_parsers
     from . import db as cli_db
     from . import optimal as cli_optimal
     from . import plan as cli_plan
+
+    parser = Parser(prog="reach-icr", description="Independent contact regions for grasp planning.",
+                    epilog="--debug (anywhere) or REACH_ICR_DEBUG=1: show the traceback of an internal error.")
+    parser.add_argument("--version", action="version", version=f"reach-icr {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+
+    p = sub.add_parser("object", help="describe an object; export its surface model as JSON")
+    add_object_args(p)
+    add_contact_args(p)
+    p.add_argument("--wrenches", action="store_true", help="also export primitive wrenches (N, m, d)")
+    p.add_argument("--json", metavar="PATH", type=json_output, help="write the model as JSON ('-' for stdout)")
+    p.set_defaults(func=cmd_object)
+
+    p = sub.add_parser("icr", help="compute independent contact regions around a grasp")
+    add_object_args(p)
+    add_grasp_args(p)
+    add_contact_args(p)
+    p.add_argument("--alpha", type=fraction, default=defaults.ALPHA,
+                   help=f"quality fraction in (0, 1] (default {defaults.ALPHA})")
+    p.add_argument("--test", choices=defaults.TESTS, default=defaults.TEST, help="inclusion test (default vertex)")
+    p.add_argument("--audit", type=nonneg_int, metavar="SAMPLES", default=0, help="audit with this many placements")
+    p.add_argument("--extend", choices=defaults.EXTENSION_METHODS, help="extend the regions beyond the initial ICRs")
+    p.add_argument("--json", metavar="PATH", type=json_output, help="write results as JSON ('-' for stdout)")
+    p.set_defaults(func=cmd_icr)
 
     cli_optimal.add_parser(sub)
     cli_plan.add_parser(sub)
     cli_db.add_parser(sub)
 
     p = sub.add_parser("bench", help="benchmarks that print tables")
-    bsub = p.add_subparsers(dest="bench", required=True, parser_class=_Parser)
-    from ..bench import add_bench_parsers
-
+    bsub = p.add_subparsers(dest="bench", required=True, parser_class=Parser)
     add_bench_parsers(bsub)
     p.set_defaults(func=cmd_bench)
     return parser
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):
-    return f"reach-icr: warning: {message}\n"
+    return f"reach-icr: warning: {' '.join(str(message).split())}\n"
+
+
+def _debug(argv: list[str]) -> tuple[bool, list[str]]:
+    env = os.environ.get("REACH_ICR_DEBUG", "").strip().lower() not in ("", "0", "false", "no")
+    if "--debug" in argv:
+        return True, [a for a in argv if a != "--debug"]
+    return env, argv
 
 
 def main(argv=None) -> int:
     """Entry point of the ``reach-icr`` console script."""
+    debug, argv = _debug(list(sys.argv[1:] if argv is None else argv))
     warnings.formatwarning = _one_line_warning
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
+        args = build_parser().parse_args(argv)
         return int(args.func(args) or 0)
     except ReachICRError as exc:
+        if debug:
+            raise
         msg = " ".join(str(exc).split())
         print(f"reach-icr: error: {msg}", file=sys.stderr)
         return getattr(exc, "exit_code", EXIT_INPUT)
     except KeyboardInterrupt:
         print("reach-icr: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:  # pragma: no cover
+    except BrokenPipeError:  # pragma: no cover - `| head`
         return 0
+    except SystemExit:
+        raise
+    except MemoryError:
+        if debug:
+            raise
+        print("reach-icr: error: out of memory; lower --edges, --layers or the fingers, or use a "
+              "coarser mesh (REACH_ICR_MEMORY_BUDGET sets the budget that refuses such requests up front)",
+              file=sys.stderr)
+        return EXIT_INPUT
+    except Exception as exc:
+        if debug:
+            raise
+        msg = " ".join(str(exc).split()) or "(no message)"
+        print(f"reach-icr: internal error: {type(exc).__name__}: {msg[:300]}; this is a bug, please "
+              f"report it to {REPORT_TO}", file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":  # pragma: no cover

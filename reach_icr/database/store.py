@@ -79,6 +79,7 @@ from ..errors import (
     NotInDatabaseError,
     ReachICRError,
 )
+from ..limits import check_grasp_size
 
 __all__ = [
     "MESH_SUFFIXES",
@@ -95,6 +96,7 @@ __all__ = [
     "RunRecord",
     "StoredPlan",
     "build",
+    "check_scheduler_address",
     "collect_mesh_paths",
     "content_rows",
     "open_database",
@@ -535,8 +537,9 @@ def _check_parameters(params: dict) -> None:
 
     def one_of(key, allowed):
         if key in params and params[key] not in allowed:
+            names = ", ".join(str(a) for a in allowed if a is not None)
             raise InvalidParameterError(
-                f"unknown {key} '{params[key]}': use one of {', '.join(str(a) for a in allowed)}"
+                f"unknown {key} '{params[key]}': use one of {names}" + (" (or leave it out)" if None in allowed else "")
             )
 
     one_of("score", defaults.PLAN_SCORES)
@@ -549,6 +552,23 @@ def _check_parameters(params: dict) -> None:
         v = params.get(key)
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
             raise InvalidParameterError(f"{key} must be an integer >= {lo}, got {v!r}")
+    for key in ("directions", "rolls"):
+        v = params.get(key)
+        if v is None or isinstance(v, list):
+            continue  # a list of directions or angles is checked by plan() when it builds the poses
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise InvalidParameterError(f"{key} must be an integer >= 1 (or a list), got {v!r}")
+    v = params.get("standoffs")
+    if v is not None:
+        vals = v if isinstance(v, list) else [v]
+        if not vals or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and 0 < x < float("inf")
+                                for x in vals):
+            raise InvalidParameterError(f"standoffs must be positive numbers [m], got {v!r}")
+    fingers = params.get("fingers")
+    if fingers is not None and (not isinstance(fingers, list) or len(fingers) < 2):
+        raise InvalidParameterError(
+            f"fingers must name at least 2 fingers (comma-separated, e.g. thumb,index,middle), got {fingers!r}"
+        )
     for key in ("mu", "object_scale"):
         v = params.get(key)
         if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0
@@ -638,10 +658,37 @@ def run_job(job: dict) -> dict:
 
 # ---------------------------------------------------------------------------------------------
 # connection, lock, writer
+def _uri(path: Path, query: str) -> str:
+    from urllib.parse import quote
+
+    return f"file:{quote(str(Path(path).resolve()))}?{query}"
+
+
+def _connect_readonly(path: Path) -> sqlite3.Connection:
+    """A read-only connection; on read-only storage (WAL needs a writable ``-shm`` beside the
+    file) an immutable one, unless un-checkpointed writes sit in the ``-wal`` file."""
+    con = sqlite3.connect(_uri(path, "mode=ro"), uri=True, isolation_level=None, timeout=30)
+    try:
+        con.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()
+        return con
+    except sqlite3.OperationalError as exc:
+        con.close()
+        first = exc
+    wal = Path(str(path) + "-wal")
+    if wal.exists() and wal.stat().st_size > 0:
+        raise DatabaseError(
+            f"cannot read '{path}': it is on read-only storage ({first}) and its last writes are still "
+            f"in '{wal.name}'; copy the database with its -wal file to writable storage and read it there"
+        )
+    con = sqlite3.connect(_uri(path, "immutable=1"), uri=True, isolation_level=None, timeout=30)
+    con.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()
+    return con
+
+
 def _connect(path: Path, readonly: bool = False) -> sqlite3.Connection:
     try:
         if readonly:
-            con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, isolation_level=None, timeout=30)
+            con = _connect_readonly(path)
         else:
             con = sqlite3.connect(str(path), isolation_level=None, timeout=30)
         con.execute("PRAGMA foreign_keys = ON")
@@ -654,6 +701,43 @@ def _connect(path: Path, readonly: bool = False) -> sqlite3.Connection:
         return con
     except sqlite3.DatabaseError as exc:
         raise DatabaseError(f"'{path}' is not a usable SQLite database: {exc}") from None
+
+
+_OUR_TABLES = ("meta", "objects", "hands", "runs", "results", "regions")
+
+
+def _check_build_target(path: Path) -> None:
+    """Refuse, before anything is written, a build into a file that is not ours.
+
+    Raises:
+        DatabaseError: ``path`` is a folder, not an SQLite file, an SQLite file without the
+            reach-icr tables, or one that cannot be opened.
+    """
+    if path.is_dir():
+        raise DatabaseError(f"'{path}' is a folder; give a database file path (e.g. {path / 'grasps.db'})")
+    if not path.exists() or path.stat().st_size == 0:
+        return
+    with open(path, "rb") as fh:
+        header = fh.read(16)
+    if header != b"SQLite format 3\x00":
+        raise DatabaseError(f"'{path}' exists and is not an SQLite database; build into a new file "
+                            "(nothing was changed)")
+    try:
+        con = _connect_readonly(path)
+        try:
+            tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        finally:
+            con.close()
+    except sqlite3.DatabaseError as exc:
+        raise DatabaseError(f"'{path}' cannot be opened as a database: {exc}") from None
+    if not tables:
+        return  # an empty SQLite file: ours to initialise
+    if "meta" not in tables or not tables <= set(_OUR_TABLES):
+        shown = ", ".join(sorted(tables)[:6])
+        raise DatabaseError(
+            f"'{path}' is an SQLite database but not a reach-icr grasp database (its tables: {shown}); "
+            "build into a new file (nothing was changed)"
+        )
 
 
 def _init_schema(con: sqlite3.Connection, path: Path) -> None:
@@ -674,22 +758,35 @@ def _init_schema(con: sqlite3.Connection, path: Path) -> None:
 class _BuildLock:
     """Exclusive advisory lock on ``<db>.lock`` for the duration of a build."""
 
-    def __init__(self, db_path: Path, wait: bool):
+    def __init__(self, db_path: Path, wait: bool, progress=None):
         self.path = db_path.with_name(db_path.name + ".lock")
         self.wait = wait
+        self.progress = progress
         self.fh = None
 
     def __enter__(self):
-        self.fh = open(self.path, "a+")
+        try:
+            self.fh = open(self.path, "a+")
+        except OSError as exc:
+            raise DatabaseError(
+                f"cannot create the lock file '{self.path}' ({exc.strerror or exc}): a build needs a "
+                "writable folder; build into a writable folder, or copy the database there first"
+            ) from None
         try:
             import fcntl
 
-            flags = fcntl.LOCK_EX | (0 if self.wait else fcntl.LOCK_NB)
             try:
-                fcntl.flock(self.fh.fileno(), flags)
+                fcntl.flock(self.fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 self.fh.seek(0)
                 holder = self.fh.read().strip() or "unknown process"
+                if self.wait:
+                    if self.progress is not None:
+                        self.progress.write(f"db build: waiting for the build holding "
+                                            f"'{self.path.name[:-5]}' ({holder})\n")
+                        self.progress.flush()
+                    fcntl.flock(self.fh.fileno(), fcntl.LOCK_EX)
+                    return self._mark()
                 self.fh.close()
                 raise DatabaseBusyError(
                     f"'{self.path.name[:-5]}' is being written by another build ({holder}); wait "
@@ -710,6 +807,9 @@ class _BuildLock:
                             "for it to finish, or pass --wait"
                         ) from None
                     time.sleep(0.5)
+        return self._mark()
+
+    def _mark(self):
         self.fh.seek(0)
         self.fh.truncate()
         self.fh.write(f"pid {os.getpid()} on {socket.gethostname()}, since "
@@ -978,53 +1078,101 @@ def _iter_local(jobs: Iterator[dict], workers: int) -> Iterator[tuple[dict, dict
         pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _iter_dask(jobs: Iterator[dict], scheduler) -> Iterator[tuple[dict, dict]]:
-    """(job, result) pairs as they complete on a Dask distributed cluster."""
+def _dask_client(address: str):
+    """A ``distributed.Client`` connected to ``address`` within the scheduler timeout.
+
+    Raises:
+        MissingDependencyError: Dask distributed is not installed.
+        DatabaseError: the scheduler cannot be reached in time.
+    """
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError:
         from ..errors import MissingDependencyError
 
         raise MissingDependencyError(
             "--scheduler needs Dask distributed: pip install 'reach-icr[dask]'"
         ) from None
-    own = isinstance(scheduler, str)
+    timeout = _scheduler_timeout()
     try:
-        client = Client(scheduler, timeout=30) if own else scheduler
-    except (OSError, TimeoutError) as exc:
-        raise DatabaseError(f"cannot reach the Dask scheduler at '{scheduler}': {exc}") from None
+        return Client(address, timeout=timeout)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise DatabaseError(
+            f"cannot reach the Dask scheduler at '{address}' within {timeout:g} s "
+            f"({type(exc).__name__}: {' '.join(str(exc).split())[:160]}); check the address and that the "
+            "scheduler runs (REACH_ICR_SCHEDULER_TIMEOUT sets the wait)"
+        ) from None
+
+
+def _iter_dask(jobs: Iterator[dict], client) -> Iterator[tuple[dict, dict]]:
+    """(job, result) pairs as they complete on a Dask distributed cluster (a connected client)."""
+    from distributed import as_completed
+
+    n_threads = max(1, sum(client.nthreads().values()))
+    window = 2 * n_threads + 2
+    jobs = iter(jobs)
+    by_key: dict = {}
+
+    def submit():
+        job = next(jobs, None)
+        if job is None:
+            return None
+        fut = client.submit(run_job, job, pure=False)
+        by_key[fut.key] = job
+        return fut
+
+    first = [f for f in (submit() for _ in range(window)) if f is not None]
+    if not first:
+        return
+    ac = as_completed(first)
+    for fut in ac:
+        job = by_key.pop(fut.key)
+        try:
+            res = fut.result()
+        except Exception as exc:  # KilledWorker, a worker lost...
+            res = _failed(job, f"Dask task failed: {type(exc).__name__}: {exc}")
+        fut.release()
+        yield job, res
+        nxt = submit()
+        if nxt is not None:
+            ac.add(nxt)
+
+
+#: Seconds to wait for a Dask scheduler (``REACH_ICR_SCHEDULER_TIMEOUT`` overrides).
+SCHEDULER_TIMEOUT_S = 10.0
+_SCHEMES = ("tcp", "tls", "ws", "wss", "inproc", "ucx")
+
+
+def check_scheduler_address(address: str) -> str:
+    """A Dask scheduler address, checked for form: ``[scheme://]host:port``.
+
+    Raises:
+        InvalidParameterError: no port, a port that is not 1-65535, or an unknown scheme.
+    """
+    text = str(address).strip()
+    scheme, sep, rest = text.partition("://")
+    if not sep:
+        scheme, rest = "tcp", text
+    if scheme == "inproc":
+        return text
+    host, colon, port = rest.rpartition(":")
+    hint = "give the scheduler's address as tcp://host:port (e.g. tcp://10.0.0.5:8786)"
+    if scheme not in _SCHEMES:
+        raise InvalidParameterError(f"--scheduler '{text}' has an unknown scheme '{scheme}'; {hint}")
+    if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise InvalidParameterError(f"--scheduler '{text}' is not a host:port address; {hint}")
+    return f"{scheme}://{host}:{int(port)}"
+
+
+def _scheduler_timeout() -> float:
+    text = os.environ.get("REACH_ICR_SCHEDULER_TIMEOUT", "")
     try:
-        n_threads = max(1, sum(client.nthreads().values()))
-        window = 2 * n_threads + 2
-        jobs = iter(jobs)
-        by_key: dict = {}
-
-        def submit():
-            job = next(jobs, None)
-            if job is None:
-                return None
-            fut = client.submit(run_job, job, pure=False)
-            by_key[fut.key] = job
-            return fut
-
-        first = [f for f in (submit() for _ in range(window)) if f is not None]
-        if not first:
-            return
-        ac = as_completed(first)
-        for fut in ac:
-            job = by_key.pop(fut.key)
-            try:
-                res = fut.result()
-            except Exception as exc:  # KilledWorker, a worker lost...
-                res = _failed(job, f"Dask task failed: {type(exc).__name__}: {exc}")
-            fut.release()
-            yield job, res
-            nxt = submit()
-            if nxt is not None:
-                ac.add(nxt)
-    finally:
-        if own:
-            client.close()
+        v = float(text) if text else SCHEDULER_TIMEOUT_S
+    except ValueError:
+        v = float("nan")
+    if not v > 0:
+        raise InvalidParameterError(f"REACH_ICR_SCHEDULER_TIMEOUT must be seconds > 0, got '{text}'")
+    return v
 
 
 def _failed(job: dict, why: str) -> dict:
@@ -1040,6 +1188,11 @@ def _hand_info(spec: str, fingers) -> tuple:
     from ..hand.model import load_hand
 
     hand = load_hand(spec, fingers=fingers)
+    if hand.n_fingers < 2:
+        raise InvalidParameterError(
+            f"planning needs at least 2 fingers, hand '{hand.name}' has {hand.n_fingers} "
+            f"({', '.join(hand.finger_names)}); pick more with --fingers"
+        )
     desc_bytes = Path(hand.description_path).read_bytes()
     desc_sha = hashlib.sha256(desc_bytes).hexdigest()
     key = _sha256_text(f"{desc_sha}:{hand.urdf_sha256}")
@@ -1104,13 +1257,35 @@ def build(
     params = plan_parameters(**plan_options)
     params_json = _dumps(params)
     param_hash = _sha256_text(params_json)
+    if isinstance(scheduler, str):
+        scheduler = check_scheduler_address(scheduler)
     hand_infos = [_hand_info(h, params.get("fingers")) for h in hands]
+    per_point = int(params.get("edges") or 1) * int(params.get("layers") or 1) + bool(params.get("normal_ray"))
+    for hand, _ in hand_infos:
+        check_grasp_size(hand.n_fingers, per_point, 3 if hand.planar else 6)
     paths = collect_mesh_paths(objects)
     if not paths:
         raise MeshLoadError("no mesh files found in --objects; give mesh files, folders or a list")
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with _BuildLock(out, wait):
+    _check_build_target(out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DatabaseError(f"cannot create the folder of '{out}': {exc.strerror or exc}") from None
+    address = scheduler if isinstance(scheduler, str) else None
+    client = _dask_client(address) if address else scheduler  # reached before anything is written
+    try:
+        return _build_locked(out, wait, client, address, hands, hand_infos, paths, params, params_json,
+                             param_hash, retry, workers, progress, t_start)
+    finally:
+        if address and client is not None:
+            client.close()
+
+
+def _build_locked(out, wait, scheduler, address, hands, hand_infos, paths, params, params_json, param_hash,
+                  retry, workers, progress, t_start) -> BuildReport:
+    """The part of :func:`build` that holds the lock and writes."""
+    with _BuildLock(out, wait, progress):
         con = _connect(out)
         try:
             _init_schema(con, out)
@@ -1174,8 +1349,7 @@ def build(
         path=out, n_jobs=len(plan_jobs), n_skipped=n_skipped, n_done=n_done, n_failed=n_failed,
         elapsed_s=elapsed, workers=None if scheduler is not None else workers,
         scheduler=None if scheduler is None else (
-            scheduler if isinstance(scheduler, str)
-            else str(getattr(getattr(scheduler, "scheduler", None), "address", "a Dask client"))),
+            address or str(getattr(getattr(scheduler, "scheduler", None), "address", "a Dask client"))),
         runs_per_minute=computed / elapsed * 60 if elapsed > 0 else 0.0, failures=tuple(failures),
     )
 

@@ -21,6 +21,7 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 
 from .. import defaults
+from ..limits import BYTES_PER_FACET, check_memory, hull_facets
 
 __all__ = ["GraspHull", "convex_hull", "grasp_hull", "grasp_quality", "lp_force_closure", "qualities"]
 
@@ -43,6 +44,9 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
         QhullError: the default build fails too (degenerate input).
     """
     pts = np.asarray(points, dtype=float)
+    if pts.ndim == 2 and pts.shape[1] >= 4:  # sizes that would not fit are refused up front
+        check_memory(hull_facets(len(pts), pts.shape[1]) * BYTES_PER_FACET,
+                     f"the convex hull of {len(pts)} grasp wrenches", "--edges or --layers, or the fingers")
     if pts.shape[1] >= 5 and len(pts) <= defaults.UNMERGED_HULL_MAX_POINTS:
         try:
             hull = ConvexHull(pts, qhull_options="Q0")

@@ -327,7 +327,12 @@ def _mesh_model(vertices, faces, name, source_index=None, strict=False) -> Surfa
     """Build a model from a mesh whose vertices are already clean (used by all 3D builders)."""
     import trimesh
 
-    mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    # normals, winding and centre are computed on a copy scaled to unit size: trimesh's
+    # tolerances are absolute (1e-8), so a tiny mesh (e.g. 50 nm) would lose its normals
+    v_in = np.asarray(vertices, dtype=float)
+    unit = float(np.ptp(v_in, axis=0).max()) if len(v_in) else 1.0
+    unit = unit if np.isfinite(unit) and unit > 0 else 1.0
+    mesh = trimesh.Trimesh(v_in / unit, faces, process=False, validate=False)
     watertight = bool(mesh.is_watertight)
     if not watertight:
         msg = (
@@ -343,11 +348,11 @@ def _mesh_model(vertices, faces, name, source_index=None, strict=False) -> Surfa
     if np.any(bad):
         raise DegenerateMeshError(f"mesh '{name}' has {int(bad.sum())} vertices without a normal")
     if watertight and mesh.volume > 0:
-        center = np.asarray(mesh.center_mass, dtype=float)
+        center = np.asarray(mesh.center_mass, dtype=float) * unit
     else:
         areas = mesh.area_faces
-        center = (mesh.triangles_center * areas[:, None]).sum(axis=0) / areas.sum()
-    pts = np.asarray(mesh.vertices, dtype=float)
+        center = (mesh.triangles_center * areas[:, None]).sum(axis=0) / areas.sum() * unit
+    pts = v_in
     fc = np.asarray(mesh.faces, dtype=np.int64)
     indptr, indices = _csr_from_edges(len(pts), mesh.edges_unique)
     return SurfaceModel(
@@ -373,7 +378,9 @@ def _clean(vertices: np.ndarray, faces: np.ndarray, name: str):
     v = np.asarray(vertices, dtype=float)
     f = np.asarray(faces)
     if v.size == 0:
-        raise MeshLoadError(f"mesh '{name}' has no vertices: the file is empty or not a mesh")
+        raise MeshLoadError(
+            f"mesh '{name}' has no triangles: the file is not a mesh, or holds only points or lines"
+        )
     if v.ndim != 2 or v.shape[1] != 3:
         raise MeshLoadError(f"mesh '{name}' vertices must have shape (N, 3), got {v.shape}")
     if not np.all(np.isfinite(v)):
@@ -463,6 +470,8 @@ def load_mesh(path, name: str | None = None, strict: bool = False) -> SurfaceMod
 
     p = Path(path)
     label = name or p.stem
+    if p.is_dir():
+        raise MeshLoadError(f"'{path}' is a folder, not a mesh file")
     if not p.is_file():
         raise MeshLoadError(f"mesh file '{path}' does not exist")
     if p.stat().st_size == 0:
@@ -601,8 +610,13 @@ def get_object(name_or_path, strict: bool = False) -> SurfaceModel:
     key = str(name_or_path)
     if key in BUILTIN_OBJECTS:
         return BUILTIN_OBJECTS[key]()
-    if Path(key).exists():
+    path = Path(key)
+    if path.is_dir():
+        raise MeshLoadError(f"'{key}' is a folder, not a mesh file; give a file in it (.stl, .obj, .ply...)")
+    if path.exists():
         return load_mesh(key, strict=strict)
+    if path.suffix or "/" in key or "\\" in key:  # meant as a file
+        raise MeshLoadError(f"mesh file '{key}' does not exist; check the path")
     raise UnknownObjectError(
         f"unknown object '{key}': use a built-in ({', '.join(BUILTIN_OBJECTS)}) or a mesh file path"
     )

@@ -16,6 +16,7 @@ import numpy as np
 
 from .. import defaults
 from ..errors import InvalidParameterError
+from ..limits import check_memory
 from .objects import SurfaceModel
 
 __all__ = ["WrenchSet", "check_cone_parameters", "primitive_forces", "primitive_wrenches"]
@@ -136,6 +137,10 @@ def primitive_wrenches(
     Returns:
         A :class:`WrenchSet` with ``wrenches`` of shape ``(N, m, w)``.
     """
+    mu_f, ne, nl = check_cone_parameters(mu, n_edges, n_layers, obj.dim)
+    per_point = ne * (nl if obj.dim == 3 else 1) + bool(normal_ray)
+    check_memory(4 * 8.0 * obj.n_points * per_point * (6 if obj.dim == 3 else 3),  # forces, torques, wrenches
+                 f"the primitive wrenches ({obj.n_points} points x {per_point} per point)", "--edges or --layers")
     f = primitive_forces(obj.normals, obj.tangents, mu, n_edges, n_layers, normal_ray)
     r = (obj.points - obj.center)[:, None, :]
     if obj.dim == 2:
@@ -145,5 +150,4 @@ def primitive_wrenches(
     w = np.concatenate([f, tau / obj.rho], axis=2)
     f.setflags(write=False)
     w.setflags(write=False)
-    mu_f, ne, nl = check_cone_parameters(mu, n_edges, n_layers, obj.dim)
     return WrenchSet(obj, mu_f, ne, nl, bool(normal_ray), f, w)

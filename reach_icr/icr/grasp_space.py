@@ -77,6 +77,7 @@ from .. import defaults
 from ..errors import InvalidParameterError, NotForceClosureError, UncertifiedRegionsError
 from ..geometry.closure import grasp_quality
 from ..geometry.wrenches import WrenchSet
+from ..limits import check_memory, memory_budget
 
 __all__ = [
     "CRITERIA",
@@ -107,6 +108,12 @@ SEED_LINES: dict = defaults.GS_SEED_LINES
 
 # ---------------------------------------------------------------------------------------------
 # batched quality
+def _n_triples(p: int, m: int) -> int:
+    """``len(_triples(p, m))``, without building them."""
+    fan = m - 1 + (1 if m > 2 else 0)
+    return p * fan * (p - 1) * m + (p * (p - 1) * (p - 2) // 6) * m**3
+
+
 @functools.lru_cache(maxsize=32)
 def _triples(p: int, m: int) -> np.ndarray:
     """Candidate facet triples of ``p`` contacts with ``m`` coplanar rays each: ``(T, 3)`` int.
@@ -153,6 +160,10 @@ def batched_quality(wrenches, n_fingers: int, chunk: int = 32,
     B, k, w = W.shape
     if w != 3 or k % n_fingers:
         raise InvalidParameterError(f"batched_quality needs (B, p*m, 3) wrenches, got {W.shape}")
+    per_grasp = 8.0 * (k + 8) * _n_triples(int(n_fingers), k // int(n_fingers))  # S, n, e1, e2... per grasp
+    check_memory(per_grasp, f"the grasp-space facet table ({n_fingers} fingers x {k // int(n_fingers)} "
+                 "primitive wrenches)", "--edges")
+    chunk = int(max(1, min(chunk, memory_budget() // 4 // max(per_grasp, 1))))
     tri = _triples(int(n_fingers), k // int(n_fingers))
     q = np.zeros(B)
     nrm = np.full((B, 3), np.nan)

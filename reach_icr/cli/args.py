@@ -1,0 +1,265 @@
+"""The CLI's argument layer: one parser class, typed converters, shared option groups.
+
+Every verb (``object``, ``icr``, ``optimal``, ``plan``, ``db ...``, ``bench ...``) builds its
+options from here, so the same option is checked the same way everywhere, at parse time, before
+any work starts: a bad value is one line on stderr and exit status 2.
+
+Converters (``type=`` of ``add_argument``) raise :class:`argparse.ArgumentTypeError`, which the
+parser turns into ``reach-icr <verb>: error: argument --trials: must be an integer >= 1, got
+'0'``. :func:`output_path` checks an output file up front: the extension is one the writer
+supports, the path is not a folder, and the folder exists (or can be created) and is writable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+import tempfile
+from pathlib import Path
+
+from .. import defaults
+
+EXIT_INPUT = 2
+EXIT_NOT_FOUND = 3
+
+#: Tokens that are values, not options, although they start with a dash: ``-1``, ``-1,2,3``,
+#: ``-0.5``, ``-1e-3`` (argparse alone only knows ``-1`` and ``-0.5``).
+_NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d)[\d.,eE+-]*$")
+
+
+class Parser(argparse.ArgumentParser):
+    """Argument parser whose errors are one line on stderr (exit status 2), and which reads
+    ``-1,2,3`` as a value."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_VALUE
+
+    def error(self, message):
+        self.exit(EXIT_INPUT, f"{self.prog}: error: {' '.join(str(message).split())}\n")
+
+
+# ---------------------------------------------------------------------------------------------
+# converters
+def _number(text, kind, what):
+    try:
+        v = kind(str(text).strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be {what}, got '{text}'") from None
+    if kind is float and not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be {what} (finite), got '{text}'")
+    return v
+
+
+def int_at_least(lo: int):
+    """Converter: an integer ``>= lo``."""
+
+    def convert(text) -> int:
+        v = _number(text, int, f"an integer >= {lo}")
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got '{text}'")
+        return v
+
+    convert.__name__ = f"integer >= {lo}"
+    return convert
+
+
+positive_int = int_at_least(1)
+nonneg_int = int_at_least(0)
+
+
+def finite_float(text) -> float:
+    """Converter: a finite number."""
+    return _number(text, float, "a number")
+
+
+def nonneg_float(text) -> float:
+    """Converter: a finite number ``>= 0``."""
+    v = _number(text, float, "a number >= 0")
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, got '{text}'")
+    return v
+
+
+def positive_float(text) -> float:
+    """Converter: a finite number ``> 0``."""
+    v = _number(text, float, "a number > 0")
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got '{text}'")
+    return v
+
+
+def fraction(text) -> float:
+    """Converter: a number in (0, 1] (``alpha``)."""
+    v = _number(text, float, "a number in (0, 1]")
+    if not 0 < v <= 1:
+        raise argparse.ArgumentTypeError(f"must be a number in (0, 1], got '{text}'")
+    return v
+
+
+def int_list(lo: int = 1):
+    """Converter: comma-separated integers, each ``>= lo`` (``--fingers 2,3,4``)."""
+
+    def convert(text) -> tuple[int, ...]:
+        parts = [x.strip() for x in str(text).split(",") if x.strip()]
+        try:
+            vals = tuple(int(x) for x in parts)
+        except ValueError:
+            vals = ()
+        if not vals or min(vals) < lo:
+            raise argparse.ArgumentTypeError(f"must be comma-separated integers >= {lo}, got '{text}'")
+        return vals
+
+    convert.__name__ = "integer list"
+    return convert
+
+
+def positive_float_list(text) -> tuple[float, ...]:
+    """Converter: comma-separated numbers ``> 0`` (``--standoffs 0.05,0.08`` [m])."""
+    parts = [x.strip() for x in str(text).split(",") if x.strip()]
+    try:
+        vals = tuple(float(x) for x in parts)
+    except ValueError:
+        vals = ()
+    if not vals or not all(math.isfinite(v) and v > 0 for v in vals):
+        raise argparse.ArgumentTypeError(f"must be comma-separated numbers > 0, got '{text}'")
+    return vals
+
+
+def choice_list(choices):
+    """Converter: comma-separated names, each one of ``choices`` (``--tests vertex,convex``)."""
+    allowed = tuple(str(c) for c in choices)
+
+    def convert(text) -> tuple[str, ...]:
+        vals = tuple(x.strip() for x in str(text).split(",") if x.strip())
+        bad = [v for v in vals if v not in allowed]
+        if not vals or bad:
+            raise argparse.ArgumentTypeError(
+                f"must be comma-separated names among {', '.join(allowed)}; got '{text}'"
+            )
+        return vals
+
+    convert.__name__ = "name list"
+    return convert
+
+
+def index_list(text) -> tuple[int, ...]:
+    """Converter: comma-separated point indices (``--grasp 3,17,40``); ranges are checked later
+    against the object."""
+    parts = [x.strip() for x in str(text).split(",") if x.strip()]
+    try:
+        vals = tuple(int(x) for x in parts)
+    except ValueError:
+        vals = ()
+    if not vals:
+        raise argparse.ArgumentTypeError(f"must be comma-separated point indices, got '{text}'")
+    return vals
+
+
+# ---------------------------------------------------------------------------------------------
+# output paths
+def writable_folder_problem(folder: Path) -> str | None:
+    """Why files cannot be created in ``folder`` (or its nearest existing ancestor); ``None``
+    when they can. Probes with a real temporary file, so read-only mounts count too."""
+    probe = folder
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        return f"'{probe}' is not a folder"
+    try:
+        with tempfile.NamedTemporaryFile(dir=probe, prefix=".reach-icr-probe-"):
+            pass
+    except OSError as exc:
+        return f"cannot create files in folder '{probe}' ({exc.strerror or exc})"
+    return None
+
+
+def check_output_path(path, exts: tuple[str, ...] = (), stdout: bool = False) -> str:
+    """Check an output file before any work; return it as given.
+
+    Args:
+        path: the file (``-`` is stdout when ``stdout``).
+        exts: supported extensions (``(".png",)``); empty: any.
+        stdout: ``-`` means stdout.
+
+    Raises:
+        argparse.ArgumentTypeError: bad extension, a folder, or a folder that cannot be written.
+    """
+    text = str(path)
+    if stdout and text == "-":
+        return text
+    if not text.strip():
+        raise argparse.ArgumentTypeError("needs a file path, got an empty string")
+    p = Path(text).expanduser()
+    if exts and p.suffix.lower() not in exts:
+        raise argparse.ArgumentTypeError(
+            f"'{text}' has extension '{p.suffix}', this option writes {' or '.join(exts)}; "
+            f"name the file e.g. '{p.with_suffix(exts[0]).name}'"
+        )
+    if p.is_dir():
+        raise argparse.ArgumentTypeError(f"'{text}' is a folder; give a file path inside it")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise argparse.ArgumentTypeError(f"'{text}' exists and is not writable; give another path")
+    problem = writable_folder_problem(p.parent)
+    if problem:
+        raise argparse.ArgumentTypeError(f"cannot write '{text}': {problem}; write it somewhere else")
+    return text
+
+
+def output_path(*exts: str, stdout: bool = False):
+    """Converter: an output file checked by :func:`check_output_path` at parse time."""
+
+    def convert(text) -> str:
+        return check_output_path(text, tuple(e.lower() for e in exts), stdout=stdout)
+
+    convert.__name__ = "output path"
+    return convert
+
+
+json_output = output_path(".json", stdout=True)
+json_file = output_path(".json")
+
+
+# ---------------------------------------------------------------------------------------------
+# option groups shared by verbs
+def add_contact_args(p: argparse.ArgumentParser, layers: bool = True) -> None:
+    """Friction-cone options shared by commands."""
+    p.add_argument("--mu", type=nonneg_float, default=defaults.MU,
+                   help=f"friction coefficient (default {defaults.MU})")
+    p.add_argument("--edges", type=positive_int, default=defaults.N_EDGES, help="cone edges (3D) / rays (2D)")
+    if layers:
+        p.add_argument("--layers", type=positive_int, default=defaults.N_LAYERS, help="cone layers (3D)")
+    p.add_argument("--normal-ray", action="store_true", help="add the pure normal force as a primitive")
+
+
+def add_grasp_args(p: argparse.ArgumentParser) -> None:
+    """``--grasp I,J,K`` or ``--random-grasp --fingers N --seed S``."""
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--grasp", type=index_list, help="initial grasp: comma-separated point indices")
+    g.add_argument("--random-grasp", action="store_true", help="draw a random force-closure grasp")
+    p.add_argument("--fingers", type=int_at_least(2), default=3, help="fingers of a random grasp (default 3)")
+    p.add_argument("--seed", type=nonneg_int, default=defaults.SEED, help="seed of the random grasp")
+
+
+def add_object_args(p: argparse.ArgumentParser) -> None:
+    """The object and its scale."""
+    p.add_argument("object", help="built-in name or mesh file")
+    p.add_argument("--object-scale", type=positive_float, default=1.0,
+                   help="uniform object scale (default 1; e.g. 0.001 for a mesh in millimetres)")
+
+
+def add_output_args(p: argparse.ArgumentParser, markdown: bool = False) -> None:
+    """``--json PATH`` (and ``--markdown PATH``) of a benchmark, checked at parse time."""
+    p.add_argument("--json", metavar="PATH", type=json_output, help="write the results as JSON ('-' for stdout)")
+    if markdown:
+        p.add_argument("--markdown", metavar="PATH", type=output_path(".md", ".markdown", ".txt"),
+                       help="write the table as markdown")
+
+
+def add_trials_arg(p: argparse.ArgumentParser, default: int, what: str = "random grasps per case") -> None:
+    """``--trials N`` (N >= 1) of a benchmark."""
+    p.add_argument("--trials", type=positive_int, default=default, help=f"{what} (default {default}, >= 1)")
