@@ -136,6 +136,15 @@ class DatabaseBusyError(DatabaseError):
     """Another build is writing the same database file."""
 
 
+class BuildInterruptedError(DatabaseError):
+    """A build was stopped (SIGTERM, SIGINT) after storing the runs that had finished; running the
+    same build again resumes it. ``exit_code`` is 128 + the signal number, as a shell reports it."""
+
+    def __init__(self, message: str, exit_code: int = 130):
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
 class NotInDatabaseError(DatabaseError, KeyError):
     """A query names an object, hand or parameter set the database does not hold (or several)."""
 

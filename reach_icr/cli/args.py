@@ -195,13 +195,13 @@ def check_output_path(path, exts: tuple[str, ...] = (), stdout: bool = False) ->
     if not text.strip():
         raise argparse.ArgumentTypeError("needs a file path, got an empty string")
     p = Path(text).expanduser()
+    if p.is_dir():
+        raise argparse.ArgumentTypeError(f"'{text}' is a folder; give a file path inside it")
     if exts and p.suffix.lower() not in exts:
         raise argparse.ArgumentTypeError(
             f"'{text}' has extension '{p.suffix}', this option writes {' or '.join(exts)}; "
             f"name the file e.g. '{p.with_suffix(exts[0]).name}'"
         )
-    if p.is_dir():
-        raise argparse.ArgumentTypeError(f"'{text}' is a folder; give a file path inside it")
     if p.exists() and not os.access(p, os.W_OK):
         raise argparse.ArgumentTypeError(f"'{text}' exists and is not writable; give another path")
     problem = writable_folder_problem(p.parent)

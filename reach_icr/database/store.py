@@ -72,6 +72,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import (
+    BuildInterruptedError,
     DatabaseBusyError,
     DatabaseError,
     InvalidParameterError,
@@ -1002,7 +1003,9 @@ def _local_pool(workers: int):
     methods = mp.get_all_start_methods()
     if "forkserver" in methods:
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["reach_icr.database.store", "reach_icr.planning.planner"])
+        # the guard first: the forkserver dies with this process, even on kill -9
+        ctx.set_forkserver_preload(["reach_icr.database._forkserver_guard", "reach_icr.database.store",
+                                    "reach_icr.planning.planner"])
     else:  # pragma: no cover - Windows
         ctx = mp.get_context("spawn")
     # one BLAS thread per worker process: the workers already fill the cores
@@ -1011,7 +1014,8 @@ def _local_pool(workers: int):
         if v is None:
             os.environ[k] = "1"
     try:
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                                   initargs=(os.getpid(),))
         # start the processes now, while the environment says one thread
         list(pool.map(_noop, range(workers)))
     finally:
@@ -1025,15 +1029,37 @@ def _noop(i):
     return i
 
 
-def _worker_init() -> None:
-    """Pool workers leave Ctrl-C to the writer, which shuts them down."""
+def _worker_init(build_pid: int | None = None) -> None:
+    """Pool workers leave SIGINT and SIGTERM to the writer, which stops them, and die with
+    their parent (the forkserver, which dies with the build)."""
     import signal
 
+    from .hygiene import die_with_parent
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    die_with_parent()
 
 
-def _iter_local(jobs: Iterator[dict], workers: int) -> Iterator[tuple[dict, dict]]:
-    """(job, result) pairs as they complete on a local process pool."""
+def _kill_pool(pool) -> None:
+    """Stop a pool now: kill its workers (their runs are recomputed by the next build), reap them."""
+    procs = list(getattr(pool, "_processes", None) or {})
+    procs = [pool._processes[k] for k in procs] if procs else []
+    for proc in procs:
+        with contextlib.suppress(Exception):
+            proc.kill()
+    pool.shutdown(wait=True, cancel_futures=True)
+    for proc in procs:
+        with contextlib.suppress(Exception):
+            proc.join(timeout=5)
+
+
+def _iter_local(jobs: Iterator[dict], workers: int, stop=None) -> Iterator[tuple[dict, dict]]:
+    """(job, result) pairs as they complete on a local process pool.
+
+    When ``stop`` (a ``threading.Event``) is set, the runs already finished are still yielded,
+    then the workers are killed and the iteration ends (checked every ``0.5`` s).
+    """
     from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
 
@@ -1042,11 +1068,13 @@ def _iter_local(jobs: Iterator[dict], workers: int) -> Iterator[tuple[dict, dict
     pending: dict = {}
     attempts: dict = {}
     retry_queue: list[dict] = []
+    stopping = False
     try:
         jobs = iter(jobs)
         exhausted = False
         while True:
-            while len(pending) < window and not (exhausted and not retry_queue):
+            stopping = stop is not None and stop.is_set()
+            while not stopping and len(pending) < window and not (exhausted and not retry_queue):
                 job = retry_queue.pop() if retry_queue else next(jobs, None)
                 if job is None:
                     exhausted = True
@@ -1054,7 +1082,9 @@ def _iter_local(jobs: Iterator[dict], workers: int) -> Iterator[tuple[dict, dict
                 pending[pool.submit(run_job, job)] = job
             if not pending:
                 break
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            finished, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            if stopping:  # only what is done now
+                finished = [f for f in pending if f.done()]
             broken = False
             for fut in finished:
                 job = pending.pop(fut)
@@ -1069,13 +1099,18 @@ def _iter_local(jobs: Iterator[dict], workers: int) -> Iterator[tuple[dict, dict
                         retry_queue.append(job)
                     continue
                 yield job, res
-            if broken:
+            if stopping:
+                break
+            if broken and not (stop is not None and stop.is_set()):
                 retry_queue.extend(pending.values())
                 pending.clear()
                 pool.shutdown(wait=False, cancel_futures=True)
                 pool = _local_pool(workers)
     finally:
-        pool.shutdown(wait=False, cancel_futures=True)
+        if stopping or pending:
+            _kill_pool(pool)
+        else:
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _dask_client(address: str):
@@ -1104,7 +1139,7 @@ def _dask_client(address: str):
         ) from None
 
 
-def _iter_dask(jobs: Iterator[dict], client) -> Iterator[tuple[dict, dict]]:
+def _iter_dask(jobs: Iterator[dict], client, stop=None) -> Iterator[tuple[dict, dict]]:
     """(job, result) pairs as they complete on a Dask distributed cluster (a connected client)."""
     from distributed import as_completed
 
@@ -1133,6 +1168,10 @@ def _iter_dask(jobs: Iterator[dict], client) -> Iterator[tuple[dict, dict]]:
             res = _failed(job, f"Dask task failed: {type(exc).__name__}: {exc}")
         fut.release()
         yield job, res
+        if stop is not None and stop.is_set():
+            for other in by_key:
+                client.cancel([other])
+            return
         nxt = submit()
         if nxt is not None:
             ac.add(nxt)
@@ -1285,7 +1324,10 @@ def build(
 def _build_locked(out, wait, scheduler, address, hands, hand_infos, paths, params, params_json, param_hash,
                   retry, workers, progress, t_start) -> BuildReport:
     """The part of :func:`build` that holds the lock and writes."""
-    with _BuildLock(out, wait, progress):
+    from .hygiene import StopSignals
+
+    with StopSignals() as signals, _BuildLock(out, wait, progress):
+        stop = signals.event
         con = _connect(out)
         try:
             _init_schema(con, out)
@@ -1325,11 +1367,12 @@ def _build_locked(out, wait, scheduler, address, hands, hand_infos, paths, param
             bar.update()
             n_done = n_failed = 0
             failures = []
+            signals.deferred = True  # from here a signal stops the loop, which stores finished runs
             if todo:
                 if scheduler is not None:
-                    it = _iter_dask(jobs(), scheduler)
+                    it = _iter_dask(jobs(), scheduler, stop)
                 else:
-                    it = _iter_local(jobs(), min(workers, len(todo)))
+                    it = _iter_local(jobs(), min(workers, len(todo)), stop)
                 for job, res in it:
                     writer.write(job, rows.pop(job["run_id"]), res)
                     hand_name = hand_names[job["hand"]]
@@ -1343,6 +1386,12 @@ def _build_locked(out, wait, scheduler, address, hands, hand_infos, paths, param
             bar.close()
         finally:
             con.close()
+    if stop.is_set():
+        raise BuildInterruptedError(
+            f"build of '{out}' stopped by {signals.name}: {n_done + n_failed} runs stored now "
+            f"({n_skipped} before), {len(todo) - n_done - n_failed} left; run the same command again to resume",
+            exit_code=128 + int(signals.signum or 2),
+        )
     elapsed = time.perf_counter() - t_start
     computed = n_done + n_failed
     return BuildReport(
