@@ -472,8 +472,9 @@ def test_missing_dask_is_a_clear_error(meshes, tmp_path, monkeypatch):
 
 
 def test_module_has_no_pickle():
-    src = Path(dbm.__file__).read_text()
-    assert "import pickle" not in src and "pickle.loads" not in src
+    for path in Path(dbm.__file__).parent.glob("*.py"):
+        src = path.read_text()
+        assert "import pickle" not in src and "pickle.loads" not in src, path
 
 
 def test_benchmark_shapes_are_varied_and_loadable(tmp_path):

@@ -520,7 +520,9 @@ def compute_icr(
             f"initial grasp {g.tolist()} on '{obj.name}' is not force closure (Q = {hull.quality:.3g}: "
             f"{hull.reason}); pick other points or raise mu"
         )
-    r = a * hull.quality
+    # the relative slack of the audit's Q >= alpha*Q0 check: at alpha = 1 the initial contacts'
+    # own wrenches lie exactly on the radius-Q0 planes, and rounding must not push them out
+    r = a * hull.quality * (1 - defaults.QUALITY_RTOL)
     planes = [_finger_planes(hull, i) for i in range(n)]
     t1 = time.perf_counter()
     regions, tests_run = [], 0
