@@ -383,3 +383,14 @@ def test_subprocess_table_subset_has_no_traceback(tmp_path):
         p = _cli(*args)
         _check(p.returncode, p.stderr)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_unreachable_scheduler_is_one_line_within_the_timeout(inputs, tmp_path, capsys, monkeypatch):
+    pytest.importorskip("distributed")
+    monkeypatch.setenv("REACH_ICR_SCHEDULER_TIMEOUT", "3")
+    out = tmp_path / "x.db"
+    rc, _o, err = _run(["db", "build", "--hand", "panda_hand", "--objects", inputs / "junk.stl", "--out", out,
+                        "--scheduler", "tcp://127.0.0.1:9"], capsys)
+    line = _check(rc, err, "cannot reach the Dask scheduler at 'tcp://127.0.0.1:9' within 3 s")
+    assert "REACH_ICR_SCHEDULER_TIMEOUT" in line
+    assert list(tmp_path.iterdir()) == []  # refused before the database was created

@@ -234,6 +234,12 @@ def add_contact_args(p: argparse.ArgumentParser, layers: bool = True) -> None:
     if layers:
         p.add_argument("--layers", type=positive_int, default=defaults.N_LAYERS, help="cone layers (3D)")
     p.add_argument("--normal-ray", action="store_true", help="add the pure normal force as a primitive")
+    p.add_argument("--contact", choices=defaults.CONTACT_KINDS, default=defaults.CONTACT,
+                   help="contact model: point (hard finger, default) or soft (also resists a moment about "
+                        "the normal; 3D only; docs/contact-models.md)")
+    p.add_argument("--mu-torsion", type=finite_float, default=None, metavar="M",
+                   help=f"soft contacts: torsional friction [m], moment per newton of normal force "
+                        f"(default {defaults.MU_TORSION})")
 
 
 def add_grasp_args(p: argparse.ArgumentParser) -> None:

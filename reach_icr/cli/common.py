@@ -125,7 +125,8 @@ def load_wrenches(args, obj=None):
 
     obj = load_object(args) if obj is None else obj
     return primitive_wrenches(
-        obj, mu=args.mu, n_edges=args.edges, n_layers=getattr(args, "layers", 1), normal_ray=args.normal_ray
+        obj, mu=args.mu, n_edges=args.edges, n_layers=getattr(args, "layers", 1), normal_ray=args.normal_ray,
+        contact=args.contact, mu_torsion=args.mu_torsion,
     )
 
 

@@ -38,6 +38,8 @@ _PLAN_FLAGS = (
     ("--mu", "mu", nonneg_float, None, "friction coefficient"),
     ("--edges", "edges", positive_int, None, "friction cone edges"),
     ("--layers", "layers", positive_int, None, "friction cone layers"),
+    ("--contact", "contact", str, defaults.CONTACT_KINDS, "contact model: point or soft"),
+    ("--mu-torsion", "mu_torsion", float, None, "soft contacts: torsional friction [m]"),
     ("--alpha", "alpha", fraction, None, "quality fraction of the regions, in (0, 1]"),
     ("--test", "test", str, defaults.TESTS, "ICR inclusion test"),
     ("--extend", "extend", str, defaults.EXTENSION_METHODS, "extend the regions"),

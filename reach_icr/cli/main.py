@@ -55,6 +55,7 @@ def cmd_object(args) -> int:
         ws = load_wrenches(args, obj)
         out["wrenches"] = ws.wrenches
         out["mu"], out["n_edges"], out["n_layers"], out["normal_ray"] = ws.mu, ws.n_edges, ws.n_layers, ws.normal_ray
+        out["contact"], out["mu_torsion"] = ws.contact, ws.mu_torsion
         line += f", {ws.n_per_point} primitive wrenches per point"
     print(line, file=summary_stream(args.json))
     if args.json:
@@ -73,6 +74,7 @@ def cmd_icr(args) -> int:
     res = compute_icr(ws, grasp, alpha=args.alpha, test=args.test)
     out = res.to_dict()
     out["object"] = ws.obj.name
+    out["contact_model"] = ws.contact_model
     out["timing_s"]["initial_grasp"] = t_grasp
     print(
         f"{ws.obj.name}: grasp {res.grasp.tolist()} Q0 = {res.quality:.4g}, alpha = {res.alpha}, "

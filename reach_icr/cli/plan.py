@@ -74,12 +74,14 @@ def run(args) -> int:
         _plt()  # matplotlib missing: say so before the work
     say = summary_stream(args.json)
     obj = load_object(args, warn=False)  # the planner says when an object is too large for the hand
-    per_point = args.edges * (args.layers if obj.dim == 3 else 1) + bool(args.normal_ray)
+    per_point = (args.edges * (args.layers if obj.dim == 3 else 1) + bool(args.normal_ray)
+                 + (2 if args.contact == "soft" else 0))
     n_fingers = len([f for f in (args.fingers or "").split(",") if f.strip()]) or 4
     check_grasp_size(n_fingers, per_point, 6 if obj.dim == 3 else 3)
     res = plan(
         args.object, args.hand, fingers=args.fingers, object_scale=args.object_scale, mu=args.mu,
-        edges=args.edges, layers=args.layers, normal_ray=args.normal_ray, alpha=args.alpha,
+        edges=args.edges, layers=args.layers, normal_ray=args.normal_ray, contact=args.contact,
+        mu_torsion=args.mu_torsion, alpha=args.alpha,
         test=args.test, extend=args.extend, top=args.top, seed=args.seed, score=args.score,
         progress=None if args.quiet else sys.stderr, directions=args.directions, rolls=args.rolls,
         standoffs=None if args.standoffs is None else list(args.standoffs), pose_budget=args.pose_budget,

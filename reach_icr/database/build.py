@@ -210,7 +210,8 @@ def build(
     if isinstance(scheduler, str):
         scheduler = check_scheduler_address(scheduler)
     hand_infos = [_hand_info(h, params.get("fingers")) for h in hands]
-    per_point = int(params.get("edges") or 1) * int(params.get("layers") or 1) + bool(params.get("normal_ray"))
+    per_point = (int(params.get("edges") or 1) * int(params.get("layers") or 1) + bool(params.get("normal_ray"))
+                 + (2 if params.get("contact") == "soft" else 0))
     for hand, _ in hand_infos:
         check_grasp_size(hand.n_fingers, per_point, 3 if hand.planar else 6)
     paths = collect_mesh_paths(objects)

@@ -327,11 +327,12 @@ def _mesh_model(vertices, faces, name, source_index=None, strict=False) -> Surfa
     """Build a model from a mesh whose vertices are already clean (used by all 3D builders)."""
     import trimesh
 
-    # normals, winding and centre are computed on a copy scaled to unit size: trimesh's
-    # tolerances are absolute (1e-8), so a tiny mesh (e.g. 50 nm) would lose its normals
+    # a mesh far from metre scale gets its normals, winding and centre on a copy scaled to unit
+    # size: trimesh's tolerances are absolute (1e-8), so a tiny mesh (e.g. 50 nm) would lose its
+    # normals. Meshes of 1 mm to 1 km are computed as given (results identical to before)
     v_in = np.asarray(vertices, dtype=float)
-    unit = float(np.ptp(v_in, axis=0).max()) if len(v_in) else 1.0
-    unit = unit if np.isfinite(unit) and unit > 0 else 1.0
+    size = float(np.ptp(v_in, axis=0).max()) if len(v_in) else 1.0
+    unit = size if np.isfinite(size) and size > 0 and not 1e-3 <= size <= 1e3 else 1.0
     mesh = trimesh.Trimesh(v_in / unit, faces, process=False, validate=False)
     watertight = bool(mesh.is_watertight)
     if not watertight:
