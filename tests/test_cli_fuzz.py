@@ -394,3 +394,22 @@ def test_unreachable_scheduler_is_one_line_within_the_timeout(inputs, tmp_path, 
     line = _check(rc, err, "cannot reach the Dask scheduler at 'tcp://127.0.0.1:9' within 3 s")
     assert "REACH_ICR_SCHEDULER_TIMEOUT" in line
     assert list(tmp_path.iterdir()) == []  # refused before the database was created
+
+
+def test_help_of_every_verb_is_clean():
+    """No verb's help refers to issues; every verb and benchmark has a help page."""
+    import argparse
+
+    from reach_icr.cli.main import build_parser
+
+    def walk(parser, path):
+        yield path, parser.format_help()
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    yield from walk(sub, [*path, name])
+
+    pages = dict((" ".join(p), h) for p, h in walk(build_parser(), ["reach-icr"]))
+    assert {"reach-icr db build", "reach-icr bench table2", "reach-icr plan"} <= set(pages)
+    for name, text in pages.items():
+        assert "(issue" not in text.lower(), name

@@ -3,7 +3,7 @@
 The cold run builds the fingertip workspaces into an empty temporary cache folder; the warm run
 loads them from it. Each run is a fresh process (``python -m reach_icr plan ...``), so imports
 count too, as a user sees them. The plan's own per-stage times (workspace, filter,
-initial_grasp, icr, ik, collision, extension) come from its JSON. Targets (issue 5): warm
+initial_grasp, icr, ik, collision, extension) come from its JSON. Targets: warm
 <= 15 s, cold <= 60 s on the 2-core machine; printed for comparison, never asserted.
 """
 
