@@ -251,11 +251,29 @@ def add_grasp_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=nonneg_int, default=defaults.SEED, help="seed of the random grasp")
 
 
-def add_object_args(p: argparse.ArgumentParser) -> None:
-    """The object and its scale."""
+def add_object_args(p: argparse.ArgumentParser, surface: bool = True) -> None:
+    """The object, its scale and (``surface``) the options of its surface model."""
     p.add_argument("object", help="built-in name or mesh file")
-    p.add_argument("--object-scale", type=positive_float, default=1.0,
-                   help="uniform object scale (default 1; e.g. 0.001 for a mesh in millimetres)")
+    if surface:
+        add_surface_args(p)
+    else:
+        p.add_argument("--object-scale", type=positive_float, default=1.0,
+                       help="uniform object scale (default 1; e.g. 0.001 for a mesh in millimetres)")
+
+
+def add_surface_args(p: argparse.ArgumentParser, scale: bool = True) -> None:
+    """Surface-model options shared by ``object`` and ``icr``."""
+    p.add_argument("--surface", choices=defaults.SURFACES,
+                   help="points of a mesh: sampled (a blue-noise sample, independent of the tessellation) or "
+                        f"vertices (the file's own, in file order; built-ins always); default: {defaults.MESH_SURFACE} "
+                        "for mesh files")
+    p.add_argument("--spacing", type=positive_float, metavar="MM",
+                   help="sample spacing [mm] of the sampled surface (default: from the object's size and the hand)")
+    p.add_argument("--surface-seed", type=nonneg_int, default=defaults.SEED,
+                   help="seed of the surface sample (default 0)")
+    if scale:
+        p.add_argument("--object-scale", type=positive_float, default=1.0,
+                       help="uniform object scale applied first, e.g. 0.001 for a file in millimetres (default 1)")
 
 
 def add_output_args(p: argparse.ArgumentParser, markdown: bool = False) -> None:

@@ -106,14 +106,16 @@ def warn_implausible_size(obj) -> None:
     )
 
 
-def load_object(args, warn: bool = True):
-    """The object of parsed options, scaled by ``--object-scale``, with a size warning."""
+def load_object(args, warn: bool = True, tip_radius: float | None = None):
+    """The surface model named by parsed ``object``, scale and surface options, with a size warning."""
+    from .. import defaults
     from ..geometry.objects import get_object
 
-    obj = get_object(args.object)
-    scale = getattr(args, "object_scale", 1.0)
-    if scale != 1.0:
-        obj = obj.moved(scale=scale)
+    spacing = getattr(args, "spacing", None)
+    obj = get_object(args.object, surface=getattr(args, "surface", None),
+                     spacing=None if spacing is None else spacing / 1000.0,
+                     seed=getattr(args, "surface_seed", defaults.SEED), tip_radius=tip_radius,
+                     scale=getattr(args, "object_scale", 1.0))
     if warn:
         warn_implausible_size(obj)
     return obj

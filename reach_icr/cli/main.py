@@ -37,7 +37,12 @@ REPORT_TO = "the reach-icr issue tracker (with the command line and the output o
 
 # ---------------------------------------------------------------------------------------------
 def cmd_object(args) -> int:
-    obj = load_object(args)
+    tip = None
+    if args.hand:  # the automatic spacing follows the hand's fingertips, as in a plan
+        from ..hand.model import load_hand
+
+        tip = min(f.tip_radius for f in load_hand(args.hand).fingers)
+    obj = load_object(args, tip_radius=tip)
     out = {
         "name": obj.name,
         "dim": obj.dim,
@@ -48,9 +53,16 @@ def cmd_object(args) -> int:
         "center": obj.center,
         "rho": obj.rho,
         "object_scale": args.object_scale,
+        "surface": obj.surface,
+        "spacing_mm": None if obj.spacing is None else 1000.0 * obj.spacing,
+        "surface_seed": obj.sample_seed,
+        "mesh_sha256": obj.source_sha256,
+        "point_area": obj.point_area,
     }
     centre = [round(float(c), 6) for c in obj.center]
     line = f"{obj.name}: {obj.dim}D, {obj.n_points} points, rho = {obj.rho:.4g}, centre = {centre}"
+    if obj.surface == "sampled":
+        line += f", sampled at {1000 * obj.spacing:.3g} mm"
     if args.wrenches:
         ws = load_wrenches(args, obj)
         out["wrenches"] = ws.wrenches
@@ -79,7 +91,7 @@ def cmd_icr(args) -> int:
     print(
         f"{ws.obj.name}: grasp {res.grasp.tolist()} Q0 = {res.quality:.4g}, alpha = {res.alpha}, "
         f"test = {res.test}: region sizes {list(res.sizes)}, volume {res.volume}, "
-        f"{res.timing_s['icr'] * 1e3:.2f} ms", file=say,
+        f"tolerance [mm] {[round(t, 2) for t in res.tolerance_mm]}, {res.timing_s['icr'] * 1e3:.2f} ms", file=say,
     )
     if args.audit:
         a = res.audit(samples=args.audit, seed=args.seed)
@@ -136,6 +148,7 @@ def build_parser() -> Parser:
     p = sub.add_parser("object", help="describe an object; export its surface model as JSON")
     add_object_args(p)
     add_contact_args(p)
+    p.add_argument("--hand", help="choose the automatic spacing for this hand's fingertips, as plan --hand does")
     p.add_argument("--wrenches", action="store_true", help="also export primitive wrenches (N, m, d)")
     p.add_argument("--json", metavar="PATH", type=json_output, help="write the model as JSON ('-' for stdout)")
     p.set_defaults(func=cmd_object)

@@ -32,7 +32,7 @@ from .common import atomic_output, load_object, summary_stream, write_json
 def add_parser(subparsers) -> None:
     """Register the ``plan`` subcommand."""
     p = subparsers.add_parser("plan", help="plan palm poses with reachable ICRs for a hand")
-    add_object_args(p)
+    add_object_args(p, surface=False)
     p.add_argument("--hand", required=True, help="shipped hand name (allegro, panda_hand, planar3) or .toml file")
     p.add_argument("--fingers", help="finger subset, e.g. thumb,index,middle (default: all)")
     add_contact_args(p)
