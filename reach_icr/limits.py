@@ -10,9 +10,9 @@ environment variable ``REACH_ICR_MEMORY_BUDGET`` (bytes, or with a unit: ``512M`
 fraction of the machine's memory: ``0.25``).
 
 Convex hulls of grasp wrenches are the one structure whose size is not a product of the inputs:
-a 6D hull of ``n`` primitive wrenches has about ``HULL_FACETS_6D[0] * (n / 18) **
-HULL_FACETS_6D[1]`` facets (fitted on sphere grasps, 18 to 288 wrenches: 240, 1336, 7749,
-49550 and 337617 facets; the fit overestimates each), and Qhull plus the growth tables cost about
+a 6D hull of ``n`` primitive wrenches has at most about ``HULL_FACETS_6D[0] * (n / 18) **
+HULL_FACETS_6D[1]`` facets (fitted above sphere grasps of 12 to 288 wrenches: 83, 240, 1336,
+7749, 49550 and 337617 facets; the bound exceeds each), and Qhull plus the growth tables cost about
 :data:`BYTES_PER_FACET` per facet (measured: 379 MB peak at 337 617 facets).
 """
 
@@ -25,7 +25,7 @@ from .errors import InvalidParameterError, ProblemTooLargeError
 #: Default budget: this fraction of the machine's physical memory.
 DEFAULT_FRACTION = 0.5
 #: Facets of a 6D grasp hull of ``n`` wrenches: ``a * (n / 18) ** b`` (see the module docstring).
-HULL_FACETS_6D = (240.0, 2.7)
+HULL_FACETS_6D = (300.0, 2.7)
 #: Memory per hull facet, Qhull and the growth's plane tables together [bytes].
 BYTES_PER_FACET = 1000
 

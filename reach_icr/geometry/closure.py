@@ -138,6 +138,9 @@ def _hull_facets(pts: np.ndarray, tol: float):
         QhullError: the merged build fails too.
     """
     qhull_s = 0.0
+    if pts.ndim == 2 and pts.shape[1] >= 4:  # sizes that would not fit are refused up front
+        check_memory(hull_facets(len(pts), pts.shape[1]) * BYTES_PER_FACET,
+                     f"the convex hull of {len(pts)} grasp wrenches", "--edges or --layers, or the fingers")
     if pts.shape[1] >= 5 and len(pts) <= defaults.UNMERGED_HULL_MAX_POINTS:
         t = time.perf_counter()
         try:
