@@ -8,6 +8,8 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from . import logs as _logs  # noqa: F401  (the reach_icr logger's NullHandler)
+
 #: Where each public name lives; imported on first use, so that ``import reach_icr`` (and
 #: ``reach-icr --version``) does not load SciPy, trimesh or Pinocchio.
 _EXPORTS = {

@@ -17,12 +17,13 @@ import tempfile
 import time
 from pathlib import Path
 
+from .. import defaults
+
 STAGES = ("workspace", "filter", "initial_grasp", "icr", "ik", "collision", "extension")
 TARGETS = {"cold": 60.0, "warm": 15.0}
 
 
 def add_parser(subparsers) -> None:
-    from .. import defaults
     from ..cli.args import add_output_args, positive_int
 
     p = subparsers.add_parser("plan", help="end-to-end plan time (bottle, Allegro), cold and warm cache")

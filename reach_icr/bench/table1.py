@@ -44,7 +44,7 @@ def _extension():
         from ..icr.extension import extend_icr
     except ImportError:
         return None, ()
-    methods = getattr(defaults, "EXTENSION_METHODS", ("paper", "certified"))
+    methods = defaults.EXTENSION_METHODS
     return extend_icr, tuple(methods)
 
 
@@ -223,7 +223,7 @@ def add_parser(subparsers) -> None:
                    help="comma-separated 2D objects (default ellipse,polar)")
     p.add_argument("--alpha", type=fraction, default=defaults.TABLE1_ALPHA,
                    help=f"quality fraction of every mode (default {defaults.TABLE1_ALPHA})")
-    p.add_argument("--criterion", choices=("quality", "fc"), default="quality",
+    p.add_argument("--criterion", choices=defaults.EXTENSION_CRITERIA, default="quality",
                    help="validity of the optimal ICRs' cells (default quality)")
     p.add_argument("--audit", type=nonneg_int, default=200, metavar="SAMPLES",
                    help="placements per audit (0: no audit)")

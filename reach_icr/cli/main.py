@@ -137,6 +137,7 @@ def build_parser() -> Parser:
     from .. import __version__
     from ..bench import add_bench_parsers
     from . import db as cli_db
+    from . import hand as cli_hand
     from . import optimal as cli_optimal
     from . import plan as cli_plan
 
@@ -168,6 +169,7 @@ def build_parser() -> Parser:
     cli_optimal.add_parser(sub)
     cli_plan.add_parser(sub)
     cli_db.add_parser(sub)
+    cli_hand.add_parser(sub)
 
     p = sub.add_parser("bench", help="benchmarks that print tables")
     bsub = p.add_subparsers(dest="bench", required=True, parser_class=Parser)
@@ -191,6 +193,9 @@ def main(argv=None) -> int:
     """Entry point of the ``reach-icr`` console script."""
     debug, argv = _debug(list(sys.argv[1:] if argv is None else argv))
     warnings.formatwarning = _one_line_warning
+    from ..logs import cli_logging
+
+    cli_logging()  # progress: records of the `reach_icr` logger, drawn on stderr
     try:
         args = build_parser().parse_args(argv)
         return int(args.func(args) or 0)

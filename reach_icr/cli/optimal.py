@@ -26,7 +26,7 @@ def add_parser(subparsers) -> None:
     add_contact_args(p, layers=False)
     p.add_argument("--alpha", type=fraction, default=defaults.ALPHA,
                    help=f"quality fraction in (0, 1] (default {defaults.ALPHA})")
-    p.add_argument("--criterion", choices=("quality", "fc"), default=defaults.GRASP_SPACE_CRITERION,
+    p.add_argument("--criterion", choices=defaults.EXTENSION_CRITERIA, default=defaults.GRASP_SPACE_CRITERION,
                    help="cell validity: Q >= alpha*Q0 (quality, default) or Q > 0 (fc)")
     p.add_argument("--json", metavar="PATH", type=json_output, help="write results as JSON ('-' for stdout)")
     p.add_argument("--png", metavar="PATH", type=output_path(".png"), help="write a picture (matplotlib)")

@@ -2,7 +2,7 @@
 
 ``reach-icr plan OBJECT --hand HAND [--fingers a,b,c] [--object-scale S] [--mu --edges --layers
 --alpha --test ...] [--extend paper|certified] [--top K] [--seed S] [--score volume|min_region|
-quality] --json PATH [--png PATH] [--html PATH]``
+quality] --json PATH [--png PATH] [--html PATH] [--glb PATH]``
 
 Writes the plan JSON (:meth:`reach_icr.planning.planner.PlanResult.to_dict`), a one-line summary per
 result on stdout and progress on stderr. When no pose gives an attainable force-closure grasp the
@@ -60,12 +60,15 @@ def add_parser(subparsers) -> None:
     p.add_argument("--png", metavar="PATH", type=output_path(".png"), help="picture of the best pose (matplotlib)")
     p.add_argument("--html", metavar="PATH", type=output_path(".html", ".htm"),
                    help="self-contained offline 3D viewer of the best pose")
+    p.add_argument("--glb", metavar="PATH", type=output_path(".glb"),
+                   help="binary glTF scene of the best pose (Blender, glTF viewers)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     """Handler of ``reach-icr plan``."""
     from ..limits import check_grasp_size
+    from ..logs import progress_stream
     from ..planning.planner import plan
 
     if args.png:
@@ -83,11 +86,15 @@ def run(args) -> int:
         edges=args.edges, layers=args.layers, normal_ray=args.normal_ray, contact=args.contact,
         mu_torsion=args.mu_torsion, alpha=args.alpha,
         test=args.test, extend=args.extend, top=args.top, seed=args.seed, score=args.score,
-        progress=None if args.quiet else sys.stderr, directions=args.directions, rolls=args.rolls,
+        progress=None if args.quiet else progress_stream("reach_icr.plan"),
+        directions=args.directions, rolls=args.rolls,
         standoffs=None if args.standoffs is None else list(args.standoffs), pose_budget=args.pose_budget,
         use_cache=not args.no_cache,
     )
-    write_json(args.json, res.to_dict())
+    obj, hand = _object_and_hand(args)
+    from ..planning.plan_json import plan_document
+
+    write_json(args.json, plan_document(res, hand, obj))
     t = res.timing_s
     stages = ", ".join(f"{k} {t.get(k, 0.0):.2f}" for k in
                        ("workspace", "filter", "initial_grasp", "icr", "ik", "collision", "extension"))
@@ -105,10 +112,7 @@ def run(args) -> int:
     print(f"{c['poses']} poses, {c['candidates']} candidates, {c['ik_calls']} IK calls, "
           f"{c['collision_checks']} object collision checks, {c['finger_pair_checks']} finger checks; "
           f"time [s]: {stages}, total {t.get('total', 0.0):.2f}", file=say)
-    if args.png or args.html:
-        from ..hand.model import load_hand
-
-        hand = load_hand(args.hand, fingers=args.fingers)
+    if args.png or args.html or args.glb:
         if args.png:
             from ..viz.html import plot_plan_png
 
@@ -119,4 +123,20 @@ def run(args) -> int:
 
             with atomic_output(args.html) as tmp:
                 write_plan_html(res, obj, hand, tmp)
+        if args.glb:
+            from ..viz.scene3d import write_plan_glb
+
+            with atomic_output(args.glb) as tmp:
+                write_plan_glb(res, obj, hand, tmp)
     return 0
+
+
+def _object_and_hand(args):
+    """The object (same surface and scale as the planner's) and the hand (same fingers)."""
+    from ..geometry.objects import get_object
+    from ..hand.model import load_hand
+
+    obj = get_object(args.object)
+    if args.object_scale != 1.0:
+        obj = obj.moved(scale=args.object_scale)
+    return obj, load_hand(args.hand, fingers=args.fingers)

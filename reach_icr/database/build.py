@@ -233,7 +233,7 @@ def build(
             client.close()
 
 
-def _build_locked(out, wait, scheduler, address, hands, hand_infos, paths, params, params_json, param_hash,
+def _build_locked(out, wait, scheduler, address, hands, hand_infos, paths, params, params_json, param_hash,  # noqa: PLR0913 (build()'s locals, split off to keep it short)
                   retry, workers, progress, t_start) -> BuildReport:
     """The part of :func:`build` that holds the lock and writes."""
     from .hygiene import StopSignals
