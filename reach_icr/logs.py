@@ -141,7 +141,7 @@ def cli_logging(stream=None, level: int = logging.INFO) -> StderrHandler:
     stream = stream if stream is not None else sys.stderr
     for h in logger.handlers:
         if isinstance(h, StderrHandler):
-            h.setStream(stream)
+            h.stream = stream  # not setStream: it flushes the old stream, which may be closed (main() run again)
             return h
     h = StderrHandler(stream)
     h.setFormatter(logging.Formatter("%(message)s"))
