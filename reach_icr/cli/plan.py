@@ -15,96 +15,72 @@ from __future__ import annotations
 import sys
 
 from .. import defaults
+from .args import (
+    EXIT_NOT_FOUND,
+    add_contact_args,
+    add_object_args,
+    fraction,
+    json_output,
+    nonneg_int,
+    output_path,
+    positive_float_list,
+    positive_int,
+)
+from .common import atomic_output, load_object, summary_stream, write_json
 
 
 def add_parser(subparsers) -> None:
     """Register the ``plan`` subcommand."""
-    from .main import add_contact_args
-
     p = subparsers.add_parser("plan", help="plan palm poses with reachable ICRs for a hand")
-    p.add_argument("object", help="built-in object name or mesh file")
+    add_object_args(p, surface=False)
     p.add_argument("--hand", required=True, help="shipped hand name (allegro, panda_hand, planar3) or .toml file")
     p.add_argument("--fingers", help="finger subset, e.g. thumb,index,middle (default: all)")
-    p.add_argument("--object-scale", type=float, default=1.0, help="uniform object scale (default 1)")
     add_contact_args(p, contact_default=None)
-    p.add_argument("--alpha", type=float, default=defaults.ALPHA, help=f"quality fraction (default {defaults.ALPHA})")
+    p.add_argument("--alpha", type=fraction, default=defaults.ALPHA,
+                   help=f"quality fraction in (0, 1] (default {defaults.ALPHA})")
     p.add_argument("--test", choices=defaults.TESTS, default=defaults.TEST, help="inclusion test (default vertex)")
     p.add_argument("--extend", choices=defaults.EXTENSION_METHODS, help="extend the reachable regions")
-    p.add_argument("--top", type=int, default=defaults.PLAN_TOP, help=f"poses returned (default {defaults.PLAN_TOP})")
-    p.add_argument("--seed", type=int, default=defaults.SEED, help="seed (the plan is deterministic given it)")
+    p.add_argument("--top", type=positive_int, default=defaults.PLAN_TOP,
+                   help=f"poses returned (default {defaults.PLAN_TOP})")
+    p.add_argument("--seed", type=nonneg_int, default=defaults.SEED, help="seed (the plan is deterministic given it)")
     p.add_argument("--score", choices=defaults.PLAN_SCORES, default=defaults.PLAN_SCORE,
                    help="pose score: volume (default), min_region or quality (Q0)")
-    p.add_argument("--directions", type=int, default=defaults.PLAN_DIRECTIONS,
+    p.add_argument("--directions", type=positive_int, default=defaults.PLAN_DIRECTIONS,
                    help=f"approach directions (default {defaults.PLAN_DIRECTIONS})")
-    p.add_argument("--rolls", type=int, default=defaults.PLAN_ROLLS,
+    p.add_argument("--rolls", type=positive_int, default=defaults.PLAN_ROLLS,
                    help=f"roll angles (default {defaults.PLAN_ROLLS})")
-    p.add_argument("--standoffs", help="comma-separated stand-offs [m] (default: scaled to the hand)")
-    p.add_argument("--pose-budget", type=int, default=defaults.PLAN_POSE_BUDGET,
+    p.add_argument("--standoffs", type=positive_float_list,
+                   help="comma-separated stand-offs [m] (default: scaled to the hand)")
+    p.add_argument("--pose-budget", type=positive_int, default=defaults.PLAN_POSE_BUDGET,
                    help=f"poses given the grasp search (default {defaults.PLAN_POSE_BUDGET})")
     p.add_argument("--no-cache", action="store_true", help="rebuild the fingertip workspaces, ignore the cache")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    p.add_argument("--json", metavar="PATH", required=True, help="write the plan as JSON ('-' for stdout)")
-    p.add_argument("--png", metavar="PATH", help="picture of the best pose (matplotlib)")
-    p.add_argument("--html", metavar="PATH", help="self-contained offline 3D viewer of the best pose")
-    p.add_argument("--glb", metavar="PATH", help="binary glTF scene of the best pose (Blender, glTF viewers)")
+    p.add_argument("--json", metavar="PATH", type=json_output, required=True,
+                   help="write the plan as JSON ('-' for stdout)")
+    p.add_argument("--png", metavar="PATH", type=output_path(".png"), help="picture of the best pose (matplotlib)")
+    p.add_argument("--html", metavar="PATH", type=output_path(".html", ".htm"),
+                   help="self-contained offline 3D viewer of the best pose")
+    p.add_argument("--glb", metavar="PATH", type=output_path(".glb"),
+                   help="binary glTF scene of the best pose (Blender, glTF viewers)")
     p.set_defaults(func=run)
-
-
-def _standoffs(text):
-    from ..errors import InvalidParameterError
-
-    if text is None:
-        return None
-    try:
-        vals = [float(x) for x in str(text).split(",") if x.strip()]
-    except ValueError:
-        raise InvalidParameterError(f"--standoffs must be comma-separated numbers [m], got '{text}'") from None
-    if not vals:
-        raise InvalidParameterError("--standoffs needs at least one value [m]")
-    return vals
-
-
-def _print_jaw(res, args, obj, hand) -> int:
-    for r in res.results:
-        j = r.parallel_jaw
-        tol = j["palm_pose_tolerance"]
-        print(
-            f"#{r.rank}: {res.object_name} with {res.hand_name} (parallel jaw): contacts {r.grasp.tolist()} "
-            f"Q0 = {r.quality:.4g}, region sizes {list(r.sizes)}, jaw opening {1e3 * j['opening_m']:.1f} mm, "
-            f"palm-pose tolerance {tol['translation_mm']:.1f} mm and {tol['rotation_deg']:.1f} deg together "
-            f"({tol['translation_only_mm']:.1f} mm alone, {tol['rotation_only_deg']:.1f} deg alone)"
-        )
-    t = res.timing_s
-    c = res.counts
-    print(f"{c['poses']} palm poses, {c['poses_valid']} closing on two pad contacts, {c['poses_searched']} "
-          "searched; time [s]: " + ", ".join(f"{k} {t.get(k, 0.0):.2f}" for k in
-                                             ("filter", "initial_grasp", "icr", "tolerance", "collision"))
-          + f", total {t.get('total', 0.0):.2f}")
-    _pictures(res, args, obj, hand)
-    return 0
-
-
-def _pictures(res, args, obj, hand) -> None:
-    if args.png:
-        from ..viz.html import plot_plan_png
-
-        plot_plan_png(res, obj, hand, args.png)
-    if args.html:
-        from ..viz.html import write_plan_html
-
-        write_plan_html(res, obj, hand, args.html)
-    if args.glb:
-        from ..viz.scene3d import write_plan_glb
-
-        write_plan_glb(res, obj, hand, args.glb)
 
 
 def run(args) -> int:
     """Handler of ``reach-icr plan``."""
+    from ..limits import check_grasp_size
     from ..logs import progress_stream
     from ..planning.planner import plan
-    from .main import EXIT_NOT_FOUND, write_json
 
+    if args.png:
+        from ..viz.png import _plt
+
+        _plt()  # matplotlib missing: say so before the work
+    say = summary_stream(args.json)
+    obj = load_object(args, warn=False)  # the planner says when an object is too large for the hand
+    per_point = (args.edges * (args.layers if obj.dim == 3 else 1) + bool(args.normal_ray)
+                 + (2 if args.contact == "soft" else 0))
+    n_fingers = len([f for f in (args.fingers or "").split(",") if f.strip()]) or 4
+    check_grasp_size(n_fingers, per_point, 6 if obj.dim == 3 else 3)
     res = plan(
         args.object, args.hand, fingers=args.fingers, object_scale=args.object_scale, mu=args.mu,
         edges=args.edges, layers=args.layers, normal_ray=args.normal_ray, contact=args.contact,
@@ -112,7 +88,7 @@ def run(args) -> int:
         test=args.test, extend=args.extend, top=args.top, seed=args.seed, score=args.score,
         progress=None if args.quiet else progress_stream("reach_icr.plan"),
         directions=args.directions, rolls=args.rolls,
-        standoffs=_standoffs(args.standoffs), pose_budget=args.pose_budget,
+        standoffs=None if args.standoffs is None else list(args.standoffs), pose_budget=args.pose_budget,
         use_cache=not args.no_cache,
     )
     obj, hand = _object_and_hand(args)
@@ -126,20 +102,53 @@ def run(args) -> int:
         print(f"reach-icr: nothing found: {' '.join(res.reason.split())}", file=sys.stderr)
         return EXIT_NOT_FOUND
     if res.parameters.get("gripper") == "parallel_jaw":
-        return _print_jaw(res, args, obj, hand)
-    for r in res.results:
-        print(
-            f"#{r.rank}: {res.object_name} with {res.hand_name} ({', '.join(res.finger_names)}): grasp "
-            f"{r.grasp.tolist()} Q0 = {r.quality:.4g}, reachable region sizes {list(r.sizes)} "
-            f"(volume {r.volume}, before IK {r.icr_volume}), finger contacts in "
-            f"{r.finger_pair_collisions}/{r.finger_pair_checks} sampled placements"
-        )
-    c = res.counts
-    print(f"{c['poses']} poses, {c['candidates']} candidates, {c['ik_calls']} IK calls, "
-          f"{c['collision_checks']} object collision checks, {c['finger_pair_checks']} finger checks; "
-          f"time [s]: {stages}, total {t.get('total', 0.0):.2f}")
-    _pictures(res, args, obj, hand)
+        _print_jaw(res, say)
+    else:
+        for r in res.results:
+            print(
+                f"#{r.rank}: {res.object_name} with {res.hand_name} ({', '.join(res.finger_names)}): grasp "
+                f"{r.grasp.tolist()} Q0 = {r.quality:.4g}, reachable region sizes {list(r.sizes)} "
+                f"(volume {r.volume}, before IK {r.icr_volume}), finger contacts in "
+                f"{r.finger_pair_collisions}/{r.finger_pair_checks} sampled placements", file=say,
+            )
+        c = res.counts
+        print(f"{c['poses']} poses, {c['candidates']} candidates, {c['ik_calls']} IK calls, "
+              f"{c['collision_checks']} object collision checks, {c['finger_pair_checks']} finger checks; "
+              f"time [s]: {stages}, total {t.get('total', 0.0):.2f}", file=say)
+    if args.png or args.html or args.glb:
+        if args.png:
+            from ..viz.html import plot_plan_png
+
+            with atomic_output(args.png) as tmp:
+                plot_plan_png(res, obj, hand, tmp)
+        if args.html:
+            from ..viz.html import write_plan_html
+
+            with atomic_output(args.html) as tmp:
+                write_plan_html(res, obj, hand, tmp)
+        if args.glb:
+            from ..viz.scene3d import write_plan_glb
+
+            with atomic_output(args.glb) as tmp:
+                write_plan_glb(res, obj, hand, tmp)
     return 0
+
+
+def _print_jaw(res, say) -> None:
+    for r in res.results:
+        j = r.parallel_jaw
+        tol = j["palm_pose_tolerance"]
+        print(
+            f"#{r.rank}: {res.object_name} with {res.hand_name} (parallel jaw): contacts {r.grasp.tolist()} "
+            f"Q0 = {r.quality:.4g}, region sizes {list(r.sizes)}, jaw opening {1e3 * j['opening_m']:.1f} mm, "
+            f"palm-pose tolerance {tol['translation_mm']:.1f} mm and {tol['rotation_deg']:.1f} deg together "
+            f"({tol['translation_only_mm']:.1f} mm alone, {tol['rotation_only_deg']:.1f} deg alone)", file=say,
+        )
+    t, c = res.timing_s, res.counts
+    print(f"{c['poses']} palm poses, {c['poses_valid']} closing on two pad contacts, {c['poses_searched']} "
+          "searched; time [s]: " + ", ".join(f"{k} {t.get(k, 0.0):.2f}" for k in
+                                             ("filter", "initial_grasp", "icr", "tolerance", "collision"))
+          + f", total {t.get('total', 0.0):.2f}", file=say)
 
 
 def _object_and_hand(args):

@@ -73,7 +73,9 @@ def _validated(vertices, faces, name: str) -> tuple[np.ndarray, np.ndarray]:
     v = np.asarray(vertices, dtype=float)
     f = np.asarray(faces)
     if v.size == 0:
-        raise MeshLoadError(f"mesh '{name}' has no vertices: the file is empty or not a mesh")
+        raise MeshLoadError(
+            f"mesh '{name}' has no triangles: the file is not a mesh, or holds only points or lines"
+        )
     if v.ndim != 2 or v.shape[1] != 3:
         raise MeshLoadError(f"mesh '{name}' vertices must have shape (N, 3), got {v.shape}")
     if not np.all(np.isfinite(v)):

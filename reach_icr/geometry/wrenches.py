@@ -20,6 +20,7 @@ import numpy as np
 
 from .. import defaults
 from ..errors import InvalidParameterError
+from ..limits import check_memory
 from .contact import check_contact_model, torsion_primitives
 from .objects import SurfaceModel
 
@@ -172,6 +173,10 @@ def primitive_wrenches(
             :func:`~reach_icr.geometry.contact.check_contact_model`).
     """
     kind, mt = check_contact_model(contact, mu_torsion, obj.dim)
+    mu_f, ne, nl = check_cone_parameters(mu, n_edges, n_layers, obj.dim)
+    per_point = ne * (nl if obj.dim == 3 else 1) + bool(normal_ray) + (2 if kind == "soft" else 0)
+    check_memory(4 * 8.0 * obj.n_points * per_point * (6 if obj.dim == 3 else 3),  # forces, torques, wrenches
+                 f"the primitive wrenches ({obj.n_points} points x {per_point} per point)", "--edges or --layers")
     f = primitive_forces(obj.normals, obj.tangents, mu, n_edges, n_layers, normal_ray)
     r = (obj.points - obj.center)[:, None, :]
     if obj.dim == 2:
@@ -179,7 +184,6 @@ def primitive_wrenches(
     else:
         tau = np.cross(np.broadcast_to(r, f.shape), f)
     w = np.concatenate([f, tau / obj.rho], axis=2)
-    mu_f, ne, nl = check_cone_parameters(mu, n_edges, n_layers, obj.dim)
     if kind == "soft" and mt > 0:
         extra = torsion_primitives(obj.points, obj.normals, obj.center, obj.rho, mu_f, mt, normal_ray)
         w = np.concatenate([w, extra], axis=1)
