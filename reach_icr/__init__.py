@@ -32,9 +32,11 @@ from .icr.extension import ExtensionResult, extend_icr
 from .icr.grasp_space import OptimalICR, optimal_icr
 from .icr.regions import Audit, ICRResult, audit_regions, compute_icr, random_grasp
 from .planning.planner import FingerResult, PlannedGrasp, PlanResult, plan
+from .settings import ContactModel, ICRSettings, PlanSettings
 
 __all__ = [
     "Audit",
+    "ContactModel",
     "DatabaseError",
     "DegenerateMeshError",
     "ExtensionResult",
@@ -44,6 +46,7 @@ __all__ = [
     "GraspIndexError",
     "Hand",
     "ICRResult",
+    "ICRSettings",
     "InvalidParameterError",
     "MeshLoadError",
     "NoGraspFoundError",
@@ -53,6 +56,7 @@ __all__ = [
     "ObjectTooLargeError",
     "OptimalICR",
     "PlanResult",
+    "PlanSettings",
     "PlannedGrasp",
     "ReachICRError",
     "ReachICRWarning",

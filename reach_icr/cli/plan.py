@@ -12,35 +12,64 @@ the exit status is 3.
 
 from __future__ import annotations
 
+import json
 import sys
 
 from .. import defaults
+from ..errors import InvalidParameterError
+from ..geometry.objects import get_object
+from ..hand.model import load_hand
+from ..planning.planner import plan
+from ..settings import PlanSettings, setting_info
+from .main import EXIT_NOT_FOUND, write_json
+
+#: Settings with a flag of their own: ``(flag, flat key, type)``; help text, unit and default come from
+#: :func:`reach_icr.settings.setting_info`. Every other setting is reachable as ``--setting KEY=VALUE``.
+SETTING_FLAGS: tuple[tuple[str, str, object], ...] = (
+    ("--fingers", "fingers", str),
+    ("--object-scale", "object_scale", float),
+    ("--mu", "mu", float),
+    ("--edges", "edges", int),
+    ("--layers", "layers", int),
+    ("--normal-ray", "normal_ray", bool),
+    ("--alpha", "alpha", float),
+    ("--test", "test", str),
+    ("--extend", "extend", str),
+    ("--top", "top", int),
+    ("--seed", "seed", int),
+    ("--score", "score", str),
+    ("--directions", "directions", int),
+    ("--rolls", "rolls", int),
+    ("--standoffs", "standoffs", "list"),
+    ("--pose-budget", "pose_budget", int),
+)
+#: Choices of the flags that take one of a few names.
+_CHOICES = {"test": defaults.TESTS, "extend": defaults.EXTENSION_METHODS, "score": defaults.PLAN_SCORES}
+
+
+def _add_setting_flag(p, flag: str, key: str, kind) -> None:
+    info = setting_info()[key]
+    unit = "" if info["unit"] in ("-", "count") else f" [{info['unit']}]"
+    default = info["default"]
+    shown = "all" if key == "fingers" else ("scaled to the hand" if key == "standoffs" else default)
+    help_ = f"{info['doc']}{unit} (default {shown})"
+    if kind is bool:
+        p.add_argument(flag, dest=key, action="store_true", default=default, help=info["doc"])
+    elif kind == "list":
+        p.add_argument(flag, dest=key, default=default, help=f"comma-separated {help_}")
+    else:
+        p.add_argument(flag, dest=key, type=kind, default=default, choices=_CHOICES.get(key), help=help_)
 
 
 def add_parser(subparsers) -> None:
     """Register the ``plan`` subcommand."""
-    from .main import add_contact_args
-
     p = subparsers.add_parser("plan", help="plan palm poses with reachable ICRs for a hand")
     p.add_argument("object", help="built-in object name or mesh file")
     p.add_argument("--hand", required=True, help="shipped hand name (allegro, panda_hand, planar3) or .toml file")
-    p.add_argument("--fingers", help="finger subset, e.g. thumb,index,middle (default: all)")
-    p.add_argument("--object-scale", type=float, default=1.0, help="uniform object scale (default 1)")
-    add_contact_args(p)
-    p.add_argument("--alpha", type=float, default=defaults.ALPHA, help=f"quality fraction (default {defaults.ALPHA})")
-    p.add_argument("--test", choices=defaults.TESTS, default=defaults.TEST, help="inclusion test (default vertex)")
-    p.add_argument("--extend", choices=defaults.EXTENSION_METHODS, help="extend the reachable regions")
-    p.add_argument("--top", type=int, default=defaults.PLAN_TOP, help=f"poses returned (default {defaults.PLAN_TOP})")
-    p.add_argument("--seed", type=int, default=defaults.SEED, help="seed (the plan is deterministic given it)")
-    p.add_argument("--score", choices=defaults.PLAN_SCORES, default=defaults.PLAN_SCORE,
-                   help="pose score: volume (default), min_region or quality (Q0)")
-    p.add_argument("--directions", type=int, default=defaults.PLAN_DIRECTIONS,
-                   help=f"approach directions (default {defaults.PLAN_DIRECTIONS})")
-    p.add_argument("--rolls", type=int, default=defaults.PLAN_ROLLS,
-                   help=f"roll angles (default {defaults.PLAN_ROLLS})")
-    p.add_argument("--standoffs", help="comma-separated stand-offs [m] (default: scaled to the hand)")
-    p.add_argument("--pose-budget", type=int, default=defaults.PLAN_POSE_BUDGET,
-                   help=f"poses given the grasp search (default {defaults.PLAN_POSE_BUDGET})")
+    for flag, key, kind in SETTING_FLAGS:
+        _add_setting_flag(p, flag, key, kind)
+    p.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE",
+                   help="any other planner setting (reach_icr.settings; VALUE read as JSON), e.g. ik_tolerance=1e-5")
     p.add_argument("--no-cache", action="store_true", help="rebuild the fingertip workspaces, ignore the cache")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--json", metavar="PATH", required=True, help="write the plan as JSON ('-' for stdout)")
@@ -50,8 +79,6 @@ def add_parser(subparsers) -> None:
 
 
 def _standoffs(text):
-    from ..errors import InvalidParameterError
-
     if text is None:
         return None
     try:
@@ -63,19 +90,39 @@ def _standoffs(text):
     return vals
 
 
+def _extra_settings(items) -> dict:
+    flags = {key: flag for flag, key, _ in SETTING_FLAGS}
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise InvalidParameterError(f"--setting takes KEY=VALUE, got '{item}'")
+        if key in flags:
+            raise InvalidParameterError(f"--setting {key}=...: use {flags[key]} for this setting")
+        try:
+            out[key] = json.loads(text)
+        except json.JSONDecodeError:
+            out[key] = text
+    return out
+
+
+def settings_from_args(args) -> PlanSettings:
+    """The :class:`~reach_icr.settings.PlanSettings` of parsed ``plan`` arguments.
+
+    Raises:
+        InvalidParameterError: a bad value or an unknown ``--setting`` key.
+    """
+    values = {key: getattr(args, key) for _, key, _ in SETTING_FLAGS}
+    values["standoffs"] = _standoffs(values["standoffs"])
+    return PlanSettings.from_dict(values, **_extra_settings(args.setting))
+
+
 def run(args) -> int:
     """Handler of ``reach-icr plan``."""
-    from ..planning.planner import plan
-    from .main import EXIT_NOT_FOUND, write_json
-
-    res = plan(
-        args.object, args.hand, fingers=args.fingers, object_scale=args.object_scale, mu=args.mu,
-        edges=args.edges, layers=args.layers, normal_ray=args.normal_ray, alpha=args.alpha,
-        test=args.test, extend=args.extend, top=args.top, seed=args.seed, score=args.score,
-        progress=None if args.quiet else sys.stderr, directions=args.directions, rolls=args.rolls,
-        standoffs=_standoffs(args.standoffs), pose_budget=args.pose_budget,
-        use_cache=not args.no_cache,
-    )
+    settings = settings_from_args(args)
+    res = plan(args.object, args.hand, settings, progress=None if args.quiet else sys.stderr,
+               use_cache=not args.no_cache)
     write_json(args.json, res.to_dict())
     t = res.timing_s
     stages = ", ".join(f"{k} {t.get(k, 0.0):.2f}" for k in
@@ -95,13 +142,10 @@ def run(args) -> int:
           f"{c['collision_checks']} object collision checks, {c['finger_pair_checks']} finger checks; "
           f"time [s]: {stages}, total {t.get('total', 0.0):.2f}")
     if args.png or args.html:
-        from ..geometry.objects import get_object
-        from ..hand.model import load_hand
-
         obj = get_object(args.object)
-        if args.object_scale != 1.0:
-            obj = obj.moved(scale=args.object_scale)
-        hand = load_hand(args.hand, fingers=args.fingers)
+        if settings.object_scale != 1.0:
+            obj = obj.moved(scale=settings.object_scale)
+        hand = load_hand(args.hand, fingers=settings.fingers)
         if args.png:
             from ..viz.html import plot_plan_png
 

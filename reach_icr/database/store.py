@@ -57,7 +57,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import inspect
 import json
 import os
 import socket
@@ -79,6 +78,7 @@ from ..errors import (
     NotInDatabaseError,
     ReachICRError,
 )
+from ..settings import PlanSettings, setting_info
 
 __all__ = [
     "MESH_SUFFIXES",
@@ -106,9 +106,6 @@ SCHEMA_VERSION = 1
 
 #: File suffixes taken as meshes when a folder is searched (case-insensitive).
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf")
-
-#: Keywords of :func:`reach_icr.planning.planner.plan` that do not change its results (not hashed).
-_NON_RESULT_KEYWORDS = ("progress", "cache_dir", "use_cache", "verbose")
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (
@@ -494,66 +491,23 @@ def collect_mesh_paths(specs: Iterable) -> list[Path]:
 
 
 def plan_parameters(**options) -> dict:
-    """Every keyword of :func:`reach_icr.planning.planner.plan` that shapes its results, defaults filled in.
+    """Every setting of :func:`reach_icr.planning.planner.plan` (:class:`~reach_icr.settings.PlanSettings`,
+    by flat key), the given ``options`` over the defaults, validated.
 
-    Keywords that do not change results (``progress``...) are left out. The returned dict,
-    as canonical JSON, is what a run's ``param_hash`` hashes.
+    The returned dict, as canonical JSON, is what a run's ``param_hash`` hashes.
 
     Raises:
-        InvalidParameterError: an option that ``plan`` does not take.
+        InvalidParameterError: an option that is not a planner setting, or a bad value.
     """
-    from ..planning.planner import plan
-
-    sig = inspect.signature(plan)
-    known = {
-        name: p.default
-        for name, p in list(sig.parameters.items())[2:]
-        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and name not in _NON_RESULT_KEYWORDS
-    }
+    known = setting_info()
     unknown = sorted(set(options) - set(known))
     if unknown:
         raise InvalidParameterError(
             f"unknown planner option(s): {', '.join(unknown)}; plan() takes: {', '.join(sorted(known))}"
         )
-    params = {k: (None if v is inspect.Parameter.empty else v) for k, v in known.items()}
-    params.update(options)
-    if isinstance(params.get("fingers"), str):
-        params["fingers"] = [f.strip() for f in params["fingers"].split(",") if f.strip()]
-    out = _jsonable(params)
-    try:
-        _dumps(out)
-    except (TypeError, ValueError) as exc:
-        raise InvalidParameterError(f"planner options must be plain numbers, strings or lists: {exc}") from None
-    _check_parameters(out)
+    out = _jsonable(PlanSettings.from_dict(options).to_dict())
+    _dumps(out)
     return out
-
-
-def _check_parameters(params: dict) -> None:
-    """Reject, before any run starts, the settings every run would fail on."""
-    from .. import defaults
-    from ..icr.regions import check_alpha
-
-    def one_of(key, allowed):
-        if key in params and params[key] not in allowed:
-            raise InvalidParameterError(
-                f"unknown {key} '{params[key]}': use one of {', '.join(str(a) for a in allowed)}"
-            )
-
-    one_of("score", defaults.PLAN_SCORES)
-    one_of("test", defaults.TESTS)
-    one_of("extend", (None, *defaults.EXTENSION_METHODS))
-    if "alpha" in params:
-        check_alpha(params["alpha"])
-    for key, lo in (("top", 1), ("pose_budget", 1), ("restarts", 1), ("grasp_tries", 1),
-                    ("ik_seeds", 1), ("finger_pair_budget", 0), ("edges", 1), ("layers", 1)):
-        v = params.get(key)
-        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
-            raise InvalidParameterError(f"{key} must be an integer >= {lo}, got {v!r}")
-    for key in ("mu", "object_scale"):
-        v = params.get(key)
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0
-                              or (key == "object_scale" and v == 0)):
-            raise InvalidParameterError(f"{key} must be a non-negative number (object_scale > 0), got {v!r}")
 
 
 # ---------------------------------------------------------------------------------------------

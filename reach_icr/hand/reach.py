@@ -39,9 +39,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from .. import defaults
 from ..errors import InvalidParameterError, NonFiniteInputError
+from ..frames import inverse
+from ..settings import IKSettings
 from .model import Finger, Hand
 from .workspace import FingerWorkspace, HandWorkspace
 
@@ -100,11 +103,7 @@ def as_transform(pose) -> np.ndarray:
 
 def palm_pose_inverse(transform) -> np.ndarray:
     """Inverse rigid transform: ``palm_in_object`` <-> ``transform_object_to_palm``."""
-    T = as_transform(transform)
-    out = np.eye(4)
-    out[:3, :3] = T[:3, :3].T
-    out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
-    return out
+    return inverse(as_transform(transform))
 
 
 def _surface_arrays(surface) -> tuple[np.ndarray, np.ndarray]:
@@ -301,22 +300,22 @@ _PAD_DAMPING = 1e-2
 _STALL_WINDOW = 8
 
 
-def _ik_run(
-    hand,
-    finger,
-    data,
-    target_w,
-    anti_normal_w,
-    q0,
-    tol,
-    max_iters,
-    damping,
-    max_step,
-    align_pad,
-    cos_half,
-):
-    import pinocchio as pin
+@dataclass(frozen=True, eq=False)
+class _IKProblem:
+    """One tip target of one finger, in Pinocchio's world frame."""
 
+    hand: Hand
+    finger: Finger
+    data: object
+    target_w: np.ndarray
+    anti_normal_w: np.ndarray | None
+    cos_half: float
+
+
+def _ik_run(problem: _IKProblem, q0, ik: IKSettings, align_pad: bool):
+    hand, finger, data = problem.hand, problem.finger, problem.data
+    target_w, anti_normal_w, cos_half = problem.target_w, problem.anti_normal_w, problem.cos_half
+    tol, max_iters, damping, max_step = ik.tolerance, ik.max_iterations, ik.damping, ik.max_step
     model = hand.model
     fid = finger.frame_id
     idx = finger.q_indices
@@ -379,10 +378,7 @@ def solve_tip_ik(
     target_in_palm,
     seeds,
     normal_in_palm=None,
-    ik_tolerance: float = defaults.IK_TOLERANCE,
-    max_iterations: int = defaults.IK_MAX_ITERATIONS,
-    damping: float = defaults.IK_DAMPING,
-    max_step: float = defaults.IK_MAX_STEP,
+    ik: IKSettings | None = None,
     align_pad: bool = True,
     data=None,
 ) -> IKSolution:
@@ -395,10 +391,9 @@ def solve_tip_ik(
         seeds: ``(S, k)`` starting configurations, tried in order until one succeeds.
         normal_in_palm: ``(3,)`` outward surface normal at the contact, palm frame; enables the
             pad-cone test (and the pad alignment task). ``None``: position only.
-        ik_tolerance: accepted tip position error [m].
-        max_iterations: DLS iterations per seed.
-        damping: DLS damping ``lambda`` [m].
-        max_step: largest joint change per iteration [rad or m].
+        ik: :class:`~reach_icr.settings.IKSettings`: accepted tip position error ``tolerance``
+            [m], ``max_iterations`` per seed, damping ``lambda`` [m], ``max_step`` per iteration
+            [rad or m] (``seeds`` is not used here). Defaults if ``None``.
         align_pad: run the null-space pad alignment task.
         data: a ``pinocchio.Data`` of ``hand.model`` to reuse (optional).
 
@@ -417,6 +412,8 @@ def solve_tip_ik(
         nw = Tpw[:3, :3] @ np.asarray(normal_in_palm, dtype=float).reshape(3)
         anti_n = -nw / np.linalg.norm(nw)
     cos_half = f.cos_pad_half_angle - 1e-12 if anti_n is not None else -np.inf
+    ik = IKSettings() if ik is None else ik
+    problem = _IKProblem(hand, f, data, target_w, anti_n, cos_half)
     best = None
     total_it = 0
     calls = 0
@@ -424,40 +421,14 @@ def solve_tip_ik(
         calls += 1
         # phase 1: position only; phase 2 (when the pad misses its cone): turn the pad in the
         # null space of the position task, from the phase-1 result
-        qf, err, cos_pad, it = _ik_run(
-            hand,
-            f,
-            data,
-            target_w,
-            anti_n,
-            s,
-            ik_tolerance,
-            max_iterations,
-            damping,
-            max_step,
-            False,
-            cos_half,
-        )
+        qf, err, cos_pad, it = _ik_run(problem, s, ik, False)
         total_it += it
-        if align_pad and anti_n is not None and err < ik_tolerance and cos_pad < cos_half:
-            q2, err2, cos2, it2 = _ik_run(
-                hand,
-                f,
-                data,
-                target_w,
-                anti_n,
-                qf,
-                ik_tolerance,
-                max_iterations,
-                damping,
-                max_step,
-                True,
-                cos_half,
-            )
+        if align_pad and anti_n is not None and err < ik.tolerance and cos_pad < cos_half:
+            q2, err2, cos2, it2 = _ik_run(problem, qf, ik, True)
             total_it += it2
-            if err2 < ik_tolerance and cos2 >= cos_half:
+            if err2 < ik.tolerance and cos2 >= cos_half:
                 qf, err, cos_pad = q2, err2, cos2
-        ok = err < ik_tolerance and cos_pad >= cos_half
+        ok = err < ik.tolerance and cos_pad >= cos_half
         score = (not ok, err)
         if best is None or score < best[0]:
             best = (score, qf, err, cos_pad, ok)
@@ -503,6 +474,36 @@ class IKBatch:
     """IK solutions rejected by the collision ``checker`` (0 without one)."""
 
 
+def _seeds_per_point(ws: FingerWorkspace, pad_seeds: np.ndarray, near: np.ndarray, n_seeds: int, extra):
+    """Per point: the extra seeds (finite rows), then the pad-test seeds, then the nearest samples."""
+    out = []
+    for i in range(len(pad_seeds)):
+        order = [s for s in pad_seeds[i] if s >= 0]
+        order += [s for s in near[i] if s not in order]
+        seeds_i = ws.q[order[:n_seeds]]
+        if extra is not None:
+            ex = extra[i][np.all(np.isfinite(extra[i]), axis=1)]
+            seeds_i = np.vstack([ex, seeds_i])
+        out.append(seeds_i)
+    return out
+
+
+def _first_clear_solution(hand, f, target, normal, seeds_i, ik, data, checker, T):
+    """One seed at a time: the first IK solution clear of the object (a colliding solution moves
+    on to the next seed). Returns ``(solution, ok, calls, rejected)``; the solution is the first
+    seed's when none is clear."""
+    first, calls, rejected = None, 0, 0
+    for s in seeds_i:
+        sol = solve_tip_ik(hand, f, target, s[None, :], normal, ik, True, data)
+        calls += sol.n_calls
+        first = sol if first is None else first
+        if sol.success:
+            if checker.finger_free(f, sol.q, T):
+                return sol, True, calls, rejected
+            rejected += 1
+    return first, False, calls, rejected
+
+
 def confirm_points(
     hand: Hand,
     workspace: HandWorkspace,
@@ -511,11 +512,7 @@ def confirm_points(
     finger: Finger | str,
     indices,
     candidates: CandidateMask | None = None,
-    n_seeds: int = defaults.IK_SEEDS,
-    ik_tolerance: float = defaults.IK_TOLERANCE,
-    max_iterations: int = defaults.IK_MAX_ITERATIONS,
-    damping: float = defaults.IK_DAMPING,
-    align_pad: bool = True,
+    ik: IKSettings | None = None,
     checker=None,
     extra_seeds=None,
 ) -> IKBatch:
@@ -525,10 +522,11 @@ def confirm_points(
         hand, workspace, surface, transform_object_to_palm: as for :func:`candidate_mask`.
         finger: the finger (or its name); must be a selected finger.
         indices: ``(n,)`` surface point indices.
-        candidates: the filter result for the same pose, to reuse its seeds (optional).
-        n_seeds: seeds tried per point (nearest samples passing the pad test first, then the
-            nearest samples by tip position).
-        ik_tolerance, max_iterations, damping, align_pad: see :func:`solve_tip_ik`.
+        candidates: the filter result for the same pose, to reuse its seeds (optional; without
+            it the seeds come from the filter's test with the hand's ``reach_tolerance``).
+        ik: :class:`~reach_icr.settings.IKSettings` (:func:`solve_tip_ik`); its ``seeds`` are tried
+            per point (nearest samples passing the pad test first, then the nearest samples by
+            tip position). ``None``: the defaults with ``IK_SEEDS`` seeds.
         checker: a :class:`~reach_icr.hand.collision.CollisionChecker` of the hand and this object
             (optional). With it, a point is confirmed only by an IK solution whose finger is
             clear of the object (:meth:`~reach_icr.hand.collision.CollisionChecker.finger_free`); an
@@ -540,9 +538,10 @@ def confirm_points(
         A frozen :class:`IKBatch`.
     """
     t0 = time.perf_counter()
+    ik = IKSettings(seeds=defaults.IK_SEEDS) if ik is None else ik
+    n_seeds = ik.seeds
     f = hand.finger(finger) if isinstance(finger, str) else finger
     ws = workspace.of(f)
-    _check_positive("n_seeds", n_seeds, integer=True)
     idx = np.array(indices, dtype=np.int64).reshape(-1)
     pts, nrm = surface_in_palm(surface, transform_object_to_palm)
     if idx.size and (idx.min() < 0 or idx.max() >= len(pts)):
@@ -565,51 +564,18 @@ def confirm_points(
     ok = np.zeros(n, dtype=bool)
     err = np.zeros(n)
     ang = np.zeros(n)
-    calls = 0
-    rejected = 0
-    extra = None
-    if extra_seeds is not None:
-        extra = np.asarray(extra_seeds, dtype=float).reshape(n, -1, f.n_joints)
+    calls = rejected = 0
+    extra = None if extra_seeds is None else np.asarray(extra_seeds, dtype=float).reshape(n, -1, f.n_joints)
     T = as_transform(transform_object_to_palm) if checker is not None else None
-    for i in range(n):
-        order = [s for s in pad_seeds[i] if s >= 0]
-        order += [s for s in near[i] if s not in order]
-        seeds_i = ws.q[order[:n_seeds]]
-        if extra is not None:
-            ex = extra[i][np.all(np.isfinite(extra[i]), axis=1)]
-            seeds_i = np.vstack([ex, seeds_i])
+    for i, seeds_i in enumerate(_seeds_per_point(ws, pad_seeds, near, n_seeds, extra)):
         if checker is None:
-            sol = solve_tip_ik(
-                hand,
-                f,
-                targets[i],
-                seeds_i,
-                normals[i],
-                ik_tolerance,
-                max_iterations,
-                damping,
-                defaults.IK_MAX_STEP,
-                align_pad,
-                data,
-            )
-            q_out[i], ok[i], err[i], ang[i] = sol.q, sol.success, sol.position_error, sol.pad_angle
-            calls += sol.n_calls
-            continue
-        first = None
-        for s in seeds_i:  # one seed at a time: a colliding solution moves on to the next seed
-            sol = solve_tip_ik(
-                hand, f, targets[i], s[None, :], normals[i], ik_tolerance, max_iterations,
-                damping, defaults.IK_MAX_STEP, align_pad, data,
-            )
-            calls += sol.n_calls
-            first = sol if first is None else first
-            if sol.success:
-                if checker.finger_free(f, sol.q, T):
-                    first = sol
-                    ok[i] = True
-                    break
-                rejected += 1
-        q_out[i], err[i], ang[i] = first.q, first.position_error, first.pad_angle
+            sol = solve_tip_ik(hand, f, targets[i], seeds_i, normals[i], ik, True, data)
+            ok[i], c, r = sol.success, sol.n_calls, 0
+        else:
+            sol, ok[i], c, r = _first_clear_solution(hand, f, targets[i], normals[i], seeds_i, ik, data, checker, T)
+        q_out[i], err[i], ang[i] = sol.q, sol.position_error, sol.pad_angle
+        calls += c
+        rejected += r
     for a in (idx, q_out, ok, err, ang, targets):
         a.setflags(write=False)
     return IKBatch(

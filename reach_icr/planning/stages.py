@@ -1,0 +1,399 @@
+"""The planner's stages, each a function from typed records to typed records.
+
+1. :func:`filter_poses`: palm and resting fingers against the object (FCL), a coarse
+   reachability filter on every few surface points to rank the poses, then the full filter
+   (:func:`~reach_icr.hand.reach.candidate_mask`) on the best ``probe_poses``:
+   :class:`PalmPose` -> :class:`PoseCandidate` -> :class:`FilteredPose`.
+2. :func:`probe_attainability`: IK + collision on a few candidates per finger:
+   :class:`FilteredPose` -> :class:`ProbedPose` carrying an :class:`Attainability` memo.
+3. :func:`find_initial_grasp` and :func:`grow_regions`: the best search result whose contacts
+   are attainable, then :func:`~reach_icr.icr.regions.compute_icr` with the mask:
+   :class:`ProbedPose` -> :class:`InitialGrasp`.
+4. :func:`confirm_regions`: optional extension, then IK + collision for every region point:
+   :class:`InitialGrasp` -> :class:`ConfirmedRegions`.
+5. :func:`sample_finger_pairs`: finger-finger and finger-palm contact of sampled placements.
+
+Three feedback loops carry what kinematics learnt back into the grasp search, each by name:
+
+- **the probe's seeds** (:class:`Attainability`): points the probe confirmed seed half of the
+  search's random starts, and points it found unattainable leave the mask;
+- **mask shrinking after IK failures** (:func:`shrink_mask`, inside :func:`find_initial_grasp`):
+  a contact that fails IK or collides is removed from the finger's mask and the search runs
+  again on the smaller mask; the regions then grow within that mask;
+- **pruning to the confirmed component** (:func:`prune_to_confirmed_component`): each final
+  region is the connected component of IK-confirmed points around the initial contact, which
+  keeps it sound (every placement of the smaller region is one of the larger).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..hand.reach import CandidateMask, IKBatch, candidate_mask, confirm_points
+from ..icr.extension import extend_icr
+from ..icr.regions import ICRResult, compute_icr
+from .grasps import search_grasps
+from .poses import PalmPose
+from .scene import PlanningScene, StageTimer, Tally
+from .scoring import get_score
+
+__all__ = [
+    "Attainability",
+    "ConfirmedRegions",
+    "FilteredPose",
+    "InitialGrasp",
+    "PlanRun",
+    "PoseCandidate",
+    "ProbedPose",
+    "confirm_regions",
+    "filter_poses",
+    "find_initial_grasp",
+    "grow_regions",
+    "probe_attainability",
+    "prune_to_confirmed_component",
+    "sample_finger_pairs",
+    "shrink_mask",
+]
+
+
+# ---------------------------------------------------------------------------------------------
+# records
+@dataclass(frozen=True, eq=False)
+class PoseCandidate:
+    """A palm pose clear of the object, with its coarse candidate estimate."""
+
+    pose: PalmPose
+    """The pose."""
+    object_to_palm: np.ndarray
+    """``(4, 4)`` [m]: inverse of ``pose.palm_in_object``."""
+    estimate: float
+    """Score estimate from the coarse filter's candidate counts (orders the poses)."""
+
+
+@dataclass(frozen=True, eq=False)
+class FilteredPose:
+    """A pose where every finger has candidates."""
+
+    pose: PalmPose
+    """The pose."""
+    object_to_palm: np.ndarray
+    """``(4, 4)`` [m]."""
+    candidates: CandidateMask
+    """The full reachability filter's result."""
+    bound: float
+    """Upper bound of the pose's score from the candidate counts."""
+
+
+class Attainability:
+    """What IK + collision said about ``(finger row, point)`` pairs at one pose: a joint vector
+    ``(k,)`` [rad or m] when attained, ``None`` when not. Feeds the grasp search (the probe's
+    seeds) and shrinks its mask."""
+
+    def __init__(self, known: dict | None = None):
+        self.known: dict[tuple[int, int], np.ndarray | None] = dict(known or {})
+
+    def copy(self) -> Attainability:
+        return Attainability(self.known)
+
+    def attained(self, n_fingers: int) -> list[np.ndarray]:
+        """Per finger, the sorted points known to be attainable."""
+        return [np.array(sorted(p for (fi, p), q in self.known.items() if fi == f and q is not None), np.int64)
+                for f in range(n_fingers)]
+
+    def failed(self) -> list[tuple[int, int]]:
+        """``(finger row, point)`` pairs known to be unattainable."""
+        return [key for key, q in self.known.items() if q is None]
+
+
+@dataclass(frozen=True, eq=False)
+class ProbedPose:
+    """A filtered pose after the attainability probe."""
+
+    filtered: FilteredPose
+    """The pose and its candidates."""
+    estimate: float
+    """Score estimate: candidate counts times the probe's success rate per finger."""
+    attainability: Attainability
+    """The probe's IK results (its seeds)."""
+
+
+@dataclass(frozen=True, eq=False)
+class InitialGrasp:
+    """An attainable force-closure grasp at a pose, and its initial regions."""
+
+    filtered: FilteredPose
+    """The pose and its candidates."""
+    configurations: tuple
+    """Per finger, ``(k,)`` joint values at the initial contact [rad or m]."""
+    mask: np.ndarray
+    """``(n, N)`` bool: the candidate mask less the contacts found unattainable (shrunk)."""
+    icr: ICRResult
+    """The initial regions, grown within :attr:`mask`."""
+    bound: float
+    """Upper bound of the pose's score once the regions are known."""
+
+
+@dataclass(frozen=True, eq=False)
+class ConfirmedRegions:
+    """The regions of an initial grasp after extension and IK/collision confirmation."""
+
+    initial: InitialGrasp
+    """Where they come from."""
+    regions: tuple
+    """``n`` sorted int arrays: the confirmed regions."""
+    configurations: tuple
+    """``n`` arrays ``(m_i, k_i)`` [rad or m]: one joint vector per region point."""
+    grown_sizes: tuple
+    """Points per region before confirmation (after extension, if any)."""
+
+    @property
+    def icr_volume(self) -> int:
+        """Volume of the regions before confirmation (after extension, if any)."""
+        return math.prod(self.grown_sizes)
+
+    @property
+    def sizes(self) -> list[int]:
+        """Points per confirmed region."""
+        return [len(r) for r in self.regions]
+
+
+# ---------------------------------------------------------------------------------------------
+class PlanRun:
+    """One plan's run: the scene, the stage timer and the counts."""
+
+    def __init__(self, scene: PlanningScene, timer: StageTimer, tally: Tally, say):
+        self.scene, self.timer, self.tally, self.say = scene, timer, tally, say
+        self.score = get_score(scene.settings.score)
+
+    def confirm(self, T, finger, indices, cm, extra_seeds=None) -> IKBatch:
+        """IK + object collision for points of one finger; time split into ``ik`` and ``collision``."""
+        sc = self.scene
+        c0 = self.timer.collision_clock()
+        b = confirm_points(sc.hand, sc.workspace, sc.obj, T, finger, indices, candidates=cm,
+                           ik=sc.settings.ik, checker=sc.collision,
+                           extra_seeds=extra_seeds)
+        dc = self.timer.collision_clock() - c0
+        self.timer.add("collision", dc)
+        self.timer.add("ik", b.time_s - dc)
+        self.tally.ik_calls += b.n_ik_calls
+        return b
+
+    def fingers_free(self, configurations) -> bool:
+        """Finger-finger / finger-palm check of one placement (``n`` joint vectors)."""
+        fingers = self.scene.hand.fingers
+        with self.timer.stage("collision"):
+            return self.scene.collision.fingers_free(
+                {f.name: q for f, q in zip(fingers, configurations, strict=True)})
+
+
+# ---------------------------------------------------------------------------------------------
+# stage 1: clearance and reachability
+def _coarse_candidates(run: PlanRun, poses: list[PalmPose]) -> list[PoseCandidate]:
+    sc, s = run.scene, run.scene.settings
+    stride = max(1, sc.obj.n_points // s.poses.coarse_points)
+    coarse_surface = (sc.obj.points[::stride], sc.obj.normals[::stride])
+    out = []
+    for pose in poses:
+        T = pose.transform_object_to_palm
+        if not sc.collision.static_free(T):
+            continue
+        run.tally.poses_clear += 1
+        cmc = candidate_mask(sc.hand, sc.workspace, coarse_surface, T, tolerance=s.reach.tolerance,
+                             n_neighbours=s.poses.coarse_neighbours, n_seeds=1)
+        if stride == 1 and np.any(cmc.n_candidates == 0):
+            continue
+        out.append(PoseCandidate(pose, T, run.score.estimate(cmc.n_candidates)))
+    out.sort(key=lambda c: (-c.estimate, c.pose.index))
+    return out
+
+
+def filter_poses(run: PlanRun, poses: list[PalmPose]) -> list[FilteredPose]:
+    """Stage ``filter``: poses clear of the object, best coarse estimate first, with the full
+    filter on them until ``probe_poses`` have candidates for every finger."""
+    sc, s = run.scene, run.scene.settings
+    out = []
+    with run.timer.stage("filter", split_collision=True):
+        for cand in _coarse_candidates(run, poses):
+            if len(out) >= s.poses.probe_poses:
+                break
+            cm = candidate_mask(sc.hand, sc.workspace, sc.obj, cand.object_to_palm, tolerance=s.reach.tolerance,
+                                n_neighbours=s.reach.neighbours, n_seeds=s.ik.seeds)
+            if np.any(cm.n_candidates == 0):
+                continue
+            run.tally.poses_reachable += 1
+            run.tally.candidates += int(cm.n_candidates.sum())
+            out.append(FilteredPose(cand.pose, cand.object_to_palm, cm, run.score.bound(cm.n_candidates)))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# stage 2: the attainability probe
+def probe_attainability(run: PlanRun, filtered: list[FilteredPose]) -> list[ProbedPose]:
+    """IK + collision on ``probe_points`` evenly spread candidates per finger; best estimate first."""
+    probe_points = run.scene.settings.poses.probe_points
+    out = []
+    for fp in filtered:
+        memo, est = Attainability(), []
+        for fi, f in enumerate(run.scene.hand.fingers):
+            idx = np.flatnonzero(fp.candidates.mask[fi])
+            idx = idx[np.linspace(0, len(idx) - 1, min(len(idx), probe_points)).round().astype(int)]
+            idx = np.unique(idx)
+            b = run.confirm(fp.object_to_palm, f, idx, fp.candidates)
+            for p, ok, q in zip(idx.tolist(), b.success, b.configurations, strict=True):
+                memo.known[(fi, p)] = np.asarray(q) if ok else None
+            est.append(len(np.flatnonzero(fp.candidates.mask[fi])) * float(b.success.mean()))
+        out.append(ProbedPose(fp, run.score.estimate(est), memo))
+    out.sort(key=lambda p: (-p.estimate, p.filtered.pose.index))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# stage 3: initial grasp and regions
+def shrink_mask(mask: np.ndarray, memo: Attainability) -> np.ndarray:
+    """The feedback of IK failures into the search: ``mask`` less every point known unattainable."""
+    for fi, p in memo.failed():
+        mask[fi, p] = False
+    return mask
+
+
+def _attain(run: PlanRun, fp: FilteredPose, memo: Attainability, g: np.ndarray):
+    """Configurations of grasp ``g`` from the memo (IK on the unknown contacts, in finger order),
+    or ``(None, (row, point))`` at the first unattainable contact."""
+    qs = []
+    for fi, (f, p) in enumerate(zip(run.scene.hand.fingers, g, strict=True)):
+        key = (fi, int(p))
+        if key not in memo.known:
+            b = run.confirm(fp.object_to_palm, f, [int(p)], fp.candidates)
+            memo.known[key] = b.configurations[0] if b.success[0] else None
+        if memo.known[key] is None:
+            return None, key
+        qs.append(memo.known[key])
+    return qs, None
+
+
+def find_initial_grasp(run: PlanRun, probed: ProbedPose, seed: int):
+    """The best grasp whose contacts are IK-confirmed, clear of the object, and free of
+    finger-finger contact; at most ``grasp_tries`` grasps are tried in all.
+
+    Returns:
+        ``(grasp (n,), configurations, shrunk mask (n, N))``, or ``None``.
+    """
+    s, fp = run.scene.settings, probed.filtered
+    memo = probed.attainability.copy()
+    mask = shrink_mask(np.array(fp.candidates.mask, dtype=bool), memo)
+    good = memo.attained(run.scene.hand.n_fingers)
+    tried, tried_keys = 0, set()
+    for round_ in range(s.grasp.grasp_tries):
+        with run.timer.stage("initial_grasp"):
+            grasps = search_grasps(run.scene.wrenches, mask, seed=seed + round_, search=s.grasp,
+                                   directions=run.scene.directions, starts_from=good)
+        grasps = [g for _q, g in grasps if tuple(g.tolist()) not in tried_keys]
+        if not grasps:
+            return None
+        for g in grasps:
+            if tried >= s.grasp.grasp_tries:
+                return None
+            if any(not mask[f, p] for f, p in enumerate(g)):
+                continue
+            tried += 1
+            tried_keys.add(tuple(g.tolist()))
+            qs, failed = _attain(run, fp, memo, g)
+            if failed is not None:
+                mask[failed] = False  # the mask changed: search again
+                break
+            if run.fingers_free(qs):
+                return g, qs, mask
+        if not mask.any(axis=1).all():
+            return None
+    return None
+
+
+def grow_regions(run: PlanRun, probed: ProbedPose, found) -> InitialGrasp:
+    """Stage ``icr``: the initial regions of a found grasp within its shrunk mask."""
+    s = run.scene.settings
+    g, qs, mask = found
+    with run.timer.stage("icr"):
+        icr = compute_icr(run.scene.wrenches, g, alpha=s.icr.alpha, test=s.icr.test, candidate_mask=mask)
+    bound = run.score.icr_bound(icr, s.icr.extend is not None, probed.filtered.bound)
+    return InitialGrasp(probed.filtered, tuple(qs), mask, icr, bound)
+
+
+# ---------------------------------------------------------------------------------------------
+# stage 4: extension and confirmation
+def _extend(run: PlanRun, ig: InitialGrasp) -> tuple:
+    s = run.scene.settings
+    if s.icr.extend is None:
+        return ig.icr.regions
+    e = s.extension
+    with run.timer.stage("extension"):
+        ext = extend_icr(ig.icr, method=s.icr.extend, candidate_mask=ig.mask, criterion=s.icr.criterion,
+                         tol=e.cone_tol, rounds=e.rounds, max_depth=e.max_depth, max_cones=e.max_cones,
+                         exact_limit=e.exact_limit, exact_max_tests=e.exact_max_tests, n_dirs=e.directions)
+    return ext.regions
+
+
+def prune_to_confirmed_component(run: PlanRun, fp: FilteredPose, finger, region, start: int, q_start):
+    """Breadth-first IK/collision confirmation of ``region`` from ``start``: waves of neighbours,
+    each seeded with its confirmed parent's configuration.
+
+    Returns ``(indices (m,) sorted, configurations (m, k))`` of the connected component of
+    confirmed points containing ``start``.
+    """
+    obj = run.scene.obj
+    inreg = np.zeros(obj.n_points, bool)
+    inreg[region] = True
+    visited = np.zeros(obj.n_points, bool)
+    visited[start] = True
+    conf = {int(start): np.asarray(q_start, dtype=float)}
+    frontier = [int(start)]
+    ip, ix = obj.neighbor_indptr, obj.neighbor_indices
+    while frontier:
+        parent = {}
+        for p in frontier:
+            for nb in ix[ip[p] : ip[p + 1]]:
+                nb = int(nb)
+                if inreg[nb] and not visited[nb] and nb not in parent:
+                    parent[nb] = p
+        if not parent:
+            break
+        wave = np.array(sorted(parent), dtype=np.int64)
+        visited[wave] = True
+        extra = np.stack([conf[parent[int(p)]] for p in wave])[:, None, :]
+        b = run.confirm(fp.object_to_palm, finger, wave, fp.candidates, extra_seeds=extra)
+        frontier = []
+        for p, ok, q in zip(wave.tolist(), b.success, b.configurations, strict=True):
+            if ok:
+                conf[p] = np.asarray(q, dtype=float)
+                frontier.append(p)
+    idx = np.array(sorted(conf), dtype=np.int64)
+    qs = np.stack([conf[int(i)] for i in idx]) if len(idx) else np.zeros((0, finger.n_joints))
+    return idx, qs
+
+
+def confirm_regions(run: PlanRun, ig: InitialGrasp) -> ConfirmedRegions:
+    """Stages ``extension`` (optional), ``ik`` and ``collision``: every region point confirmed."""
+    regions = _extend(run, ig)
+    confirmed, confs = [], []
+    for f, region, start, qs in zip(run.scene.hand.fingers, regions, ig.icr.grasp, ig.configurations, strict=True):
+        idx, qq = prune_to_confirmed_component(run, ig.filtered, f, region, int(start), qs)
+        confirmed.append(idx)
+        confs.append(qq)
+    return ConfirmedRegions(ig, tuple(confirmed), tuple(confs), tuple(len(r) for r in regions))
+
+
+# ---------------------------------------------------------------------------------------------
+# stage 5: finger pairs
+def sample_finger_pairs(run: PlanRun, rng: np.random.Generator, cr: ConfirmedRegions) -> tuple[int, int]:
+    """``(checked, colliding)``: ``finger_pair_budget`` placements, one random region point per finger."""
+    budget = run.scene.settings.finger_pair_budget
+    n = run.scene.hand.n_fingers
+    checked = colliding = 0
+    if budget > 0 and n >= 2:
+        for _ in range(budget):
+            qs = [cr.configurations[f][int(rng.integers(0, len(cr.regions[f])))] for f in range(n)]
+            checked += 1
+            colliding += int(not run.fingers_free(qs))
+    return checked, colliding

@@ -1,0 +1,458 @@
+"""Settings: one frozen object for everything the planner takes, with defaults, units and validation.
+
+:class:`PlanSettings` groups the planner's settings by concern (:class:`ContactModel`,
+:class:`ICRSettings`, :class:`ExtensionTuning`, :class:`WorkspaceSettings`, :class:`ReachSettings`,
+:class:`IKSettings`, :class:`CollisionSettings`, :class:`PoseSearch`, :class:`GraspSearch`). Every
+setting is declared once, by :func:`setting`: its default (from :mod:`reach_icr.defaults`, the
+constants' home), its unit, a one-line description and its check. Validation happens here, when a
+settings object is built, and nowhere else.
+
+Every setting also has a **flat key**, unique over the whole object (``mu``, ``alpha``,
+``ik_tolerance``...). The flat dict (:meth:`PlanSettings.to_dict`) is what the plan JSON records
+under ``parameters``, what the database hashes, and what the CLI's flags and ``--setting KEY=VALUE``
+fill in; :meth:`PlanSettings.from_dict` reads it back, so a plan re-runs exactly from its JSON.
+
+Adding a setting: add a :func:`setting` field to the group it belongs to (a new group is a frozen
+dataclass with such fields, added as a field of :class:`PlanSettings`). Nothing else needs listing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import MISSING, dataclass, field, fields, is_dataclass, replace
+
+import numpy as np
+
+from . import defaults
+from .errors import InvalidParameterError
+
+__all__ = [
+    "CollisionSettings",
+    "ContactModel",
+    "ExtensionTuning",
+    "GraspSearch",
+    "ICRSettings",
+    "IKSettings",
+    "PlanSettings",
+    "PoseSearch",
+    "ReachSettings",
+    "WorkspaceSettings",
+    "setting",
+    "setting_info",
+]
+
+
+# ---------------------------------------------------------------------------------------------
+# checks: each takes (key, value) and returns the normalized value or raises InvalidParameterError
+def _is_int(v) -> bool:
+    return not isinstance(v, bool) and isinstance(v, int | np.integer)
+
+
+def integer(lo: int | None = None):
+    """An integer ``>= lo``."""
+
+    def check(key, v):
+        if not _is_int(v) or (lo is not None and v < lo):
+            bound = f" >= {lo}" if lo is not None else ""
+            raise InvalidParameterError(f"{key} must be an integer{bound}, got {v!r}")
+        return int(v)
+
+    return check
+
+
+def real(lo: float | None = None, hi: float | None = None, lo_open: bool = False):
+    """A finite number in ``[lo, hi]`` (``(lo, hi]`` when ``lo_open``)."""
+
+    def check(key, v):
+        ok = not isinstance(v, bool) and isinstance(v, int | float | np.integer | np.floating)
+        x = float(v) if ok else math.nan
+        if ok and math.isfinite(x):
+            ok = (lo is None or (x > lo if lo_open else x >= lo)) and (hi is None or x <= hi)
+        else:
+            ok = False
+        if not ok:
+            left = "(" if lo_open else "["
+            span = f" in {left}{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
+            raise InvalidParameterError(f"{key} must be a finite number{span}, got {v!r}")
+        return x
+
+    return check
+
+
+def positive(key, v):
+    """A finite number ``> 0``."""
+    return real(0.0, lo_open=True)(key, v)
+
+
+def flag(key, v):
+    """``True`` or ``False``."""
+    if not isinstance(v, bool | np.bool_):
+        raise InvalidParameterError(f"{key} must be true or false, got {v!r}")
+    return bool(v)
+
+
+def one_of(choices: tuple, what: str):
+    """One of ``choices`` (``what`` names the kind of thing in the message)."""
+
+    def check(key, v):
+        if v not in choices:
+            raise InvalidParameterError(f"unknown {what} '{v}': use one of {', '.join(map(str, choices))}")
+        return v
+
+    return check
+
+
+def optional(inner):
+    """``None`` or what ``inner`` accepts."""
+
+    def check(key, v):
+        return None if v is None else inner(key, v)
+
+    return check
+
+
+def count_or_values(width: int | None, what: str):
+    """A count ``>= 1``, or a non-empty list of finite values (rows of ``width`` when given)."""
+
+    def check(key, v):
+        if _is_int(v):
+            return integer(1)(key, v)
+        try:
+            a = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            a = np.zeros(0)
+        a = a.reshape(-1, width) if width and a.size % width == 0 else a.reshape(-1)
+        if a.size == 0 or not np.all(np.isfinite(a)) or (width and a.ndim != 2):
+            raise InvalidParameterError(f"{key} must be a count >= 1 or a non-empty list of {what}, got {v!r}")
+        return tuple(tuple(float(x) for x in r) for r in a) if width else tuple(float(x) for x in a)
+
+    return check
+
+
+def finger_names(key, v):
+    """``None`` (all fingers), ``"a,b,c"`` or a list of names; kept as a tuple."""
+    if v is None:
+        return None
+    names = [s.strip() for s in v.split(",") if s.strip()] if isinstance(v, str) else list(v)
+    if not names or not all(isinstance(n, str) and n for n in names):
+        raise InvalidParameterError(f"{key} must be finger names (a list or 'a,b,c'), got {v!r}")
+    return tuple(names)
+
+
+def values(lo: float | None = None, what: str = "numbers"):
+    """A non-empty list of finite numbers (``>= lo`` when given); kept as a tuple."""
+
+    def check(key, v):
+        try:
+            a = np.atleast_1d(np.asarray(v, dtype=float)).reshape(-1)
+        except (TypeError, ValueError):
+            a = np.zeros(0)
+        if a.size == 0 or not np.all(np.isfinite(a)) or (lo is not None and np.any(a < lo)):
+            raise InvalidParameterError(f"{key} must be a non-empty list of finite {what}, got {v!r}")
+        return tuple(float(x) for x in a)
+
+    return check
+
+
+# ---------------------------------------------------------------------------------------------
+def setting(default, unit: str, doc: str, check, key: str | None = None):
+    """Declare one setting: a dataclass field with its default, unit, description, check and flat key.
+
+    Args:
+        default: the default value (JSON-representable: numbers, strings, ``None``, tuples).
+        unit: ``"m"``, ``"rad"``, ``"deg"``, ``"s"``, ``"-"`` (dimensionless) or ``"count"``.
+        doc: one line.
+        check: ``check(key, value) -> normalized value``; raises
+            :class:`~reach_icr.errors.InvalidParameterError`.
+        key: flat key (defaults to the field name).
+    """
+    return field(default=default, metadata={"unit": unit, "doc": doc, "check": check, "key": key})
+
+
+def _validate(obj) -> None:
+    for f in fields(obj):
+        check = f.metadata.get("check")
+        if check is not None:
+            object.__setattr__(obj, f.name, check(f.metadata.get("key") or f.name, getattr(obj, f.name)))
+
+
+class _Group:
+    """Base of a settings group: validates its fields on construction."""
+
+    def __post_init__(self):
+        _validate(self)
+
+
+@dataclass(frozen=True)
+class ContactModel(_Group):
+    """The contact model: point contacts with Coulomb friction, linearized
+    (:func:`~reach_icr.geometry.wrenches.primitive_wrenches`)."""
+
+    mu: float = setting(defaults.MU, "-", "Coulomb friction coefficient", real(0.0))
+    edges: int = setting(defaults.N_EDGES, "count", "edges of the linearized friction cone", integer(1))
+    layers: int = setting(defaults.N_LAYERS, "count", "layers of the linearized friction cone (3D)", integer(1))
+    normal_ray: bool = setting(False, "-", "add the normal force as a primitive wrench", flag)
+
+
+@dataclass(frozen=True)
+class ICRSettings(_Group):
+    """The regions' guarantee: growth test, quality fraction, optional extension and its promise."""
+
+    alpha: float = setting(defaults.ALPHA, "-", "regions keep Q >= alpha * Q0", real(0.0, 1.0, lo_open=True))
+    test: str = setting(defaults.TEST, "-", "inclusion test", one_of(defaults.TESTS, "inclusion test"))
+    extend: str | None = setting(None, "-", "extension method (none: the initial regions)",
+                                 optional(one_of(defaults.EXTENSION_METHODS, "extension method")))
+    criterion: str = setting(defaults.EXTENSION_CRITERION, "-", "promise of the extension: quality or fc",
+                             one_of(defaults.EXTENSION_CRITERIA, "extension criterion"))
+
+
+@dataclass(frozen=True)
+class ExtensionTuning(_Group):
+    """Tuning of :func:`~reach_icr.icr.extension.extend_icr` (used when ``extend`` is set)."""
+
+    rounds: int = setting(defaults.EXT_ROUNDS, "count", "certified: passes over the fingers", integer(1),
+                          "ext_rounds")
+    max_depth: int = setting(defaults.EXT_MAX_DEPTH, "count", "certified: refinement depth of a cone",
+                             integer(0), "ext_max_depth")
+    max_cones: int = setting(defaults.EXT_MAX_CONES, "count", "certified: cap on the cones of the cover",
+                             integer(1), "ext_max_cones")
+    exact_limit: int = setting(defaults.EXT_EXACT_LIMIT, "count",
+                               "certified exact phase: largest product of the other regions per candidate",
+                               integer(0), "ext_exact_limit")
+    exact_max_tests: int = setting(defaults.EXT_EXACT_MAX_TESTS, "count",
+                                   "certified exact phase: candidates checked exhaustively at most",
+                                   integer(0), "ext_exact_max_tests")
+    directions: int = setting(defaults.EXT_DIRECTIONS, "count", "certified exact phase: sampled directions",
+                              integer(1), "ext_directions")
+    cone_tol: float = setting(defaults.EXT_CONE_TOL, "-", "paper: cone/plane tolerance (relative)",
+                              real(0.0), "ext_cone_tol")
+
+
+@dataclass(frozen=True)
+class WorkspaceSettings(_Group):
+    """Fingertip workspaces (:func:`~reach_icr.hand.workspace.build_workspace`)."""
+
+    samples: int = setting(defaults.WORKSPACE_SAMPLES, "count", "joint-space samples per finger", integer(1),
+                           "workspace_samples")
+    sampler: str = setting(defaults.WORKSPACE_SAMPLER, "-", "low-discrepancy sequence",
+                           one_of(("sobol", "halton"), "workspace sampler"), "workspace_sampler")
+    seed: int = setting(defaults.SEED, "-", "seed of the scrambled sequence", integer(0), "workspace_seed")
+
+
+@dataclass(frozen=True)
+class ReachSettings(_Group):
+    """The reachability filter (:func:`~reach_icr.hand.reach.candidate_mask`)."""
+
+    tolerance: float | None = setting(None, "m", "tip target to workspace sample distance (none: the hand's)",
+                                      optional(positive), "reach_tolerance")
+    neighbours: int = setting(defaults.REACH_NEIGHBOURS, "count", "workspace samples examined per target",
+                              integer(1), "reach_neighbours")
+
+
+@dataclass(frozen=True)
+class IKSettings(_Group):
+    """Damped-least-squares IK of the fingertips (:func:`~reach_icr.hand.reach.solve_tip_ik`)."""
+
+    seeds: int = setting(defaults.PLAN_IK_SEEDS, "count", "workspace seeds per region point", integer(1),
+                         "ik_seeds")
+    tolerance: float = setting(defaults.IK_TOLERANCE, "m", "accepted tip position error", positive,
+                               "ik_tolerance")
+    damping: float = setting(defaults.IK_DAMPING, "m", "damping lambda of the least squares", real(0.0),
+                             "ik_damping")
+    max_iterations: int = setting(defaults.IK_MAX_ITERATIONS, "count", "iterations per seed", integer(1),
+                                  "ik_max_iterations")
+    max_step: float = setting(defaults.IK_MAX_STEP, "rad or m", "largest joint step per iteration", positive,
+                              "ik_max_step")
+
+
+@dataclass(frozen=True)
+class CollisionSettings(_Group):
+    """FCL collision checks (:class:`~reach_icr.hand.collision.HandCollisionModel`)."""
+
+    link_penetration: float | None = setting(None, "m", "allowed depth of links other than the touching tip "
+                                             "(none: the hand's)", optional(real(0.0)), "link_penetration")
+    tip_penetration: float | None = setting(None, "m", "allowed depth of the touching tip (none: the hand's)",
+                                            optional(real(0.0)), "tip_penetration")
+    always_colliding_fraction: float = setting(defaults.ALWAYS_COLLIDING_FRACTION, "-",
+                                               "pairs colliding this often are skipped",
+                                               real(0.0, 1.0, lo_open=True), "always_colliding_fraction")
+    always_colliding_samples: int = setting(defaults.ALWAYS_COLLIDING_SAMPLES, "count",
+                                            "random configurations finding those pairs", integer(1),
+                                            "always_colliding_samples")
+
+
+@dataclass(frozen=True)
+class PoseSearch(_Group):
+    """Candidate palm poses and their ranking (:mod:`reach_icr.planning.poses`)."""
+
+    directions: int | tuple = setting(defaults.PLAN_DIRECTIONS, "count or -", "approach directions: a count "
+                              "(Fibonacci sphere) or unit 3-vectors", count_or_values(3, "3-vectors"), "directions")
+    rolls: int | tuple = setting(defaults.PLAN_ROLLS, "count or rad", "roll angles: a count or angles",
+                         count_or_values(None, "angles [rad]"), "rolls")
+    standoffs: tuple | None = setting(None, "m", "stand-offs (none: fractions of the workspace depth)",
+                                      optional(values(what="stand-offs [m]")), "standoffs")
+    standoff_fractions: tuple = setting(defaults.PLAN_STANDOFF_FRACTIONS, "-",
+                                        "default stand-offs as fractions of the workspace depth",
+                                        values(0.0, "fractions"), "standoff_fractions")
+    pose_budget: int = setting(defaults.PLAN_POSE_BUDGET, "count", "poses given the initial-grasp search",
+                               integer(1), "pose_budget")
+    probe_poses: int = setting(defaults.PLAN_PROBE_POSES, "count", "poses given the full filter and the probe",
+                               integer(1), "probe_poses")
+    probe_points: int = setting(defaults.PLAN_PROBE_POINTS, "count", "candidates per finger the probe confirms",
+                                integer(1), "probe_points")
+    coarse_points: int = setting(defaults.PLAN_COARSE_POINTS, "count", "surface points of the coarse ranking",
+                                 integer(1), "coarse_points")
+    coarse_neighbours: int = setting(defaults.PLAN_COARSE_NEIGHBOURS, "count",
+                                     "workspace samples per target in the coarse ranking", integer(1),
+                                     "coarse_neighbours")
+
+
+@dataclass(frozen=True)
+class GraspSearch(_Group):
+    """The initial-grasp search (:func:`~reach_icr.planning.grasps.search_grasps`)."""
+
+    restarts: int = setting(defaults.PLAN_RESTARTS, "count", "local-search starts per pose", integer(1),
+                            "restarts")
+    random_samples: int = setting(defaults.PLAN_RANDOM_SAMPLES, "count", "random grasps drawn to pick the starts",
+                                  integer(1), "random_samples")
+    search_directions: int = setting(defaults.PLAN_SEARCH_DIRECTIONS, "count",
+                                     "directions of the support-function bound of Q", integer(1),
+                                     "search_directions")
+    local_rings: int = setting(defaults.PLAN_LOCAL_RINGS, "count", "neighbour-graph rings of a local move",
+                               integer(1), "local_rings")
+    local_steps: int = setting(defaults.PLAN_LOCAL_STEPS, "count", "local-search moves per start", integer(0),
+                               "local_steps")
+    grasp_tries: int = setting(defaults.PLAN_GRASP_TRIES, "count",
+                               "force-closure grasps per pose tried for confirmation", integer(1), "grasp_tries")
+
+
+@dataclass(frozen=True)
+class PlanSettings(_Group):
+    """Everything :func:`~reach_icr.planning.planner.plan` takes that shapes its result.
+
+    Execution options that do not change the result (``progress``, ``use_cache``, ``cache_dir``)
+    are not settings; they stay arguments of :func:`~reach_icr.planning.planner.plan`.
+    """
+
+    contact: ContactModel = field(default_factory=ContactModel)
+    """Contact model."""
+    icr: ICRSettings = field(default_factory=ICRSettings)
+    """Region growth and extension."""
+    extension: ExtensionTuning = field(default_factory=ExtensionTuning)
+    """Extension tuning."""
+    workspace: WorkspaceSettings = field(default_factory=WorkspaceSettings)
+    """Fingertip workspaces."""
+    reach: ReachSettings = field(default_factory=ReachSettings)
+    """Reachability filter."""
+    ik: IKSettings = field(default_factory=IKSettings)
+    """Inverse kinematics."""
+    collision: CollisionSettings = field(default_factory=CollisionSettings)
+    """Collision checks."""
+    poses: PoseSearch = field(default_factory=PoseSearch)
+    """Palm-pose search."""
+    grasp: GraspSearch = field(default_factory=GraspSearch)
+    """Initial-grasp search."""
+    fingers: tuple | None = setting(None, "-", "finger subset (none: all)", finger_names)
+    object_scale: float = setting(1.0, "-", "uniform scale applied to the object first", positive)
+    score: str = setting(defaults.PLAN_SCORE, "-", "pose score", one_of(defaults.PLAN_SCORES, "score"))
+    top: int = setting(defaults.PLAN_TOP, "count", "poses returned", integer(1))
+    seed: int = setting(defaults.SEED, "-", "seed of every random choice", integer(0))
+    finger_pair_budget: int = setting(defaults.PLAN_FINGER_PAIR_BUDGET, "count",
+                                      "sampled finger-finger checks per returned pose", integer(0))
+    check_size: bool = setting(True, "-", "refuse objects far wider than the hand opens", flag)
+    size_factor: float = setting(defaults.PLAN_SIZE_FACTOR, "-", "size check: allowed thickness / span", positive)
+    thickness_sources: int = setting(defaults.PLAN_THICKNESS_SOURCES, "count",
+                                     "size check: surface points estimating the thinnest part", integer(1))
+
+    def __post_init__(self):
+        for f in fields(self):
+            if f.metadata.get("check") is None and not isinstance(getattr(self, f.name), f.default_factory):
+                raise InvalidParameterError(f"PlanSettings.{f.name} must be a {f.default_factory.__name__}")
+        _validate(self)
+
+    # -- the flat view ---------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """Flat, JSON-ready dict of every setting by its flat key (tuples become lists)."""
+        return {key: _jsonable(getattr(owner, name)) for key, (owner, name) in _flat_items(self).items()}
+
+    @classmethod
+    def from_dict(cls, d: dict | None = None, **keywords) -> PlanSettings:
+        """Settings from a flat dict (:meth:`to_dict`, a plan JSON's ``parameters``) and/or flat keywords;
+        settings left out take their defaults.
+
+        Keys a plan records that are not settings (:data:`RECORDED_KEYS`) are ignored.
+
+        Raises:
+            InvalidParameterError: an unknown key, or a value its check refuses.
+        """
+        return cls().replace(**{**dict(d or {}), **keywords})
+
+    def replace(self, **keywords) -> PlanSettings:
+        """A copy with the given flat keys changed (validated)."""
+        flat = setting_info()
+        values_ = {k: v for k, v in keywords.items() if k not in RECORDED_KEYS}
+        unknown = sorted(set(values_) - set(flat))
+        if unknown:
+            raise InvalidParameterError(
+                f"unknown planner setting(s): {', '.join(unknown)}; known: {', '.join(sorted(flat))}"
+            )
+        groups: dict[str | None, dict] = {}
+        for key, v in values_.items():
+            group, name = flat[key]["path"]
+            groups.setdefault(group, {})[name] = v
+        top = groups.pop(None, {})
+        for group, changes in groups.items():
+            top[group] = replace(getattr(self, group), **changes)
+        return replace(self, **top)
+
+    def __getitem__(self, key: str):
+        """The value of a flat key (``settings["ik_tolerance"]``)."""
+        group, name = setting_info()[key]["path"] if key in setting_info() else (None, None)
+        if name is None:
+            raise KeyError(key)
+        return getattr(getattr(self, group) if group else self, name)
+
+
+#: Keys a plan's ``parameters`` record besides the settings (derived counts), ignored on reading.
+RECORDED_KEYS: tuple[str, ...] = ("poses",)
+
+
+def _jsonable(v):
+    if isinstance(v, tuple | list):
+        return [_jsonable(x) for x in v]
+    return v
+
+
+def _flat_items(s: PlanSettings) -> dict:
+    out = {}
+    for f in fields(s):
+        v = getattr(s, f.name)
+        if is_dataclass(v):
+            for g in fields(v):
+                out[g.metadata.get("key") or g.name] = (v, g.name)
+        else:
+            out[f.metadata.get("key") or f.name] = (s, f.name)
+    return out
+
+
+_INFO: dict | None = None
+
+
+def setting_info() -> dict:
+    """``{flat key: {"path": (group or None, field), "default", "unit", "doc"}}`` for every setting."""
+    global _INFO
+    if _INFO is None:
+        info = {}
+        for f in fields(PlanSettings):
+            if f.metadata.get("check") is None:
+                for g in fields(f.default_factory):
+                    info[g.metadata.get("key") or g.name] = _entry((f.name, g.name), g)
+            else:
+                info[f.metadata.get("key") or f.name] = _entry((None, f.name), f)
+        _INFO = info
+    return _INFO
+
+
+def _entry(path, f) -> dict:
+    default = f.default if f.default is not MISSING else None
+    return {"path": path, "default": _jsonable(default), "unit": f.metadata["unit"], "doc": f.metadata["doc"]}
