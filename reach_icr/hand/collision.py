@@ -3,8 +3,8 @@
 Geometry
 --------
 Every collision element of every hand link (the palm link and the links below it in the URDF
-tree) is read with yourdfpy: boxes, spheres and cylinders become FCL primitives, meshes (loaded
-with trimesh, URDF ``scale`` applied) become FCL BVH models. Link poses come from **Pinocchio**
+tree; :mod:`reach_icr.hand.geometry`, read once per hand) is eroded (below): boxes, spheres and
+cylinders become FCL primitives, meshes become FCL BVH models. Link poses come from **Pinocchio**
 forward kinematics of the hand model (the same model as the workspaces and the IK); a geometry's
 pose is ``palm -> link`` (Pinocchio) ``-> collision origin`` (URDF). The object is an FCL BVH
 model of ``SurfaceModel.to_trimesh()``; a 2D contour becomes the side wall of a prism, the contour
@@ -23,6 +23,13 @@ taken from the nearest surface point's outward normal). For a sphere this is exa
 ``signed distance of the centre < r - tol``. The touching fingertip (the geometries of the link
 holding the tip frame) uses ``tip_penetration_tol``; every other link ``link_penetration_tol``.
 
+What is built once
+------------------
+:class:`HandCollisionModel` holds what depends on the hand only: the eroded FCL geometry and the
+always-colliding pairs (64 random configurations). It is built once per hand files, tolerances
+and seed, and cached for the process (:meth:`HandCollisionModel.of`); a
+:class:`CollisionChecker` adds one object's BVH, its counters, and the selected fingers.
+
 Checks
 ------
 - :meth:`CollisionChecker.finger_free`: one finger's moving links against the object.
@@ -39,45 +46,18 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
+import fcl
 import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import defaults
-from ..errors import InvalidParameterError, URDFLoadError
+from ..errors import InvalidParameterError
+from .geometry import hand_geometry, resolve_mesh_uri
 from .model import Finger, Hand
 from .reach import as_transform
 
-__all__ = ["CollisionChecker", "CollisionCounts", "LinkGeometry", "resolve_mesh_uri"]
-
-
-def resolve_mesh_uri(uri: str, urdf_path: Path, package_dirs) -> Path:
-    """Resolve a URDF mesh ``filename`` (``package://pkg/rel``, ``file://``, or relative).
-
-    Raises:
-        URDFLoadError: the file cannot be found (the message lists the folders searched).
-    """
-    tried = []
-    if uri.startswith("package://"):
-        rest = uri[len("package://") :]
-        pkg, _, rel = rest.partition("/")
-        for d in package_dirs:
-            d = Path(d)
-            for cand in (d / pkg / rel, d / rel) if d.name != pkg else (d / rel,):
-                tried.append(cand)
-                if cand.is_file():
-                    return cand
-    else:
-        p = Path(uri[len("file://") :] if uri.startswith("file://") else uri)
-        cand = p if p.is_absolute() else urdf_path.parent / p
-        tried.append(cand)
-        if cand.is_file():
-            return cand
-    raise URDFLoadError(
-        f"mesh '{uri}' of {urdf_path.name} not found; looked in: "
-        f"{', '.join(str(t) for t in tried[:8])}. Add its root to the hand's package_dirs"
-    )
+__all__ = ["CollisionChecker", "CollisionCounts", "HandCollisionModel", "LinkGeometry", "resolve_mesh_uri"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,8 +104,6 @@ class CollisionCounts:
 
 def _eroded(kind: str, params, tol: float):
     """FCL geometry eroded by ``tol`` and a bounding radius about its origin."""
-    import fcl
-
     eps = 1e-6
     if kind == "box":
         size = np.maximum(np.asarray(params, dtype=float) - 2 * tol, eps)
@@ -146,18 +124,111 @@ def _eroded(kind: str, params, tol: float):
     return bvh, float(np.max(np.linalg.norm(v, axis=1)))
 
 
-def _hand_links(robot, palm: str) -> list[str]:
-    children: dict[str, list[str]] = {}
-    for j in robot.robot.joints:
-        children.setdefault(j.parent, []).append(j.child)
-    if palm not in robot.link_map:
-        return list(robot.link_map)
-    out, stack = [], [palm]
-    while stack:
-        name = stack.pop()
-        out.append(name)
-        stack.extend(children.get(name, []))
-    return out
+class HandCollisionModel:
+    """The hand's eroded collision geometry and its always-colliding pairs (hand only, no object).
+
+    Build it with :meth:`of` (cached); the arguments are those of :meth:`of`, resolved.
+    """
+
+    def __init__(self, hand: Hand, link_tol: float, tip_tol: float, seed: int, samples: int, fraction: float):
+        if not (link_tol >= 0 and tip_tol >= 0):
+            raise InvalidParameterError("penetration tolerances must be >= 0 [m]")
+        self.hand = hand
+        self.link_tol, self.tip_tol = link_tol, tip_tol
+        geoms = []
+        for e in hand_geometry(hand):
+            if not e.in_hand:
+                continue
+            tol = tip_tol if e.is_tip else link_tol
+            geom, bound = _eroded(e.kind, e.params, tol)
+            geoms.append(LinkGeometry(link=e.link, finger=e.finger, is_tip=e.is_tip, kind=e.kind,
+                                      origin_in_link=e.origin_in_link, tolerance=tol, bound_radius=bound,
+                                      frame_id=e.frame_id, fcl_object=fcl.CollisionObject(geom, fcl.Transform())))
+        self.geometries: tuple[LinkGeometry, ...] = tuple(geoms)
+        """Every collision element of the hand, eroded."""
+        self.by_finger = {f.name: [g for g in geoms if g.finger == f.name] for f in hand.all_fingers}
+        self._data = hand.model.createData()
+        self._request = fcl.CollisionRequest()
+        self.skip_pairs: frozenset[tuple[int, int]] = frozenset()
+        self.skip_pairs = self._always_colliding(seed, samples, fraction)
+        """Index pairs of :attr:`geometries` in contact by design (skipped by the pair checks)."""
+
+    @classmethod
+    def of(cls, hand: Hand, link_penetration_tol: float | None = None, tip_penetration_tol: float | None = None,
+           seed: int = defaults.SEED, samples: int = defaults.ALWAYS_COLLIDING_SAMPLES,
+           fraction: float = defaults.ALWAYS_COLLIDING_FRACTION) -> HandCollisionModel:
+        """The collision model of ``hand``'s files, built once per process and arguments.
+
+        Args:
+            hand: the hand (any finger subset: the model covers every finger).
+            link_penetration_tol, tip_penetration_tol: allowed depths [m]; the hand's if ``None``.
+            seed: seed of the random configurations that find always-colliding pairs.
+            samples: how many; pairs colliding in at least ``fraction`` of them are skipped.
+        """
+        link = hand.link_penetration_tol if link_penetration_tol is None else float(link_penetration_tol)
+        tip = hand.tip_penetration_tol if tip_penetration_tol is None else float(tip_penetration_tol)
+        key = (hand.key, link, tip, int(seed), int(samples), float(fraction))
+        if key not in _MODELS:
+            _MODELS[key] = cls(hand, link, tip, int(seed), int(samples), float(fraction))
+        return _MODELS[key]
+
+    def poses_in_palm(self, q_full: np.ndarray, geoms) -> list[np.ndarray]:
+        """``(4, 4)`` palm-frame poses of ``geoms`` at hand configuration ``q_full``."""
+        links = self.hand.frames_in_palm(q_full, [g.frame_id for g in geoms], self._data)
+        return [L @ g.origin_in_link for L, g in zip(links, geoms, strict=True)]
+
+    def pair_hits(self, q_full: np.ndarray, fingers) -> tuple[set[tuple[int, int]], int]:
+        """``(colliding index pairs, FCL calls)``: links of different fingers (at least one of
+        ``fingers``) and finger links against the palm, less the always-colliding pairs."""
+        geoms = self.geometries
+        poses = self.poses_in_palm(q_full, geoms)
+        hits, calls = set(), 0
+        for a, ga in enumerate(geoms):
+            for b in range(a + 1, len(geoms)):
+                gb = geoms[b]
+                if ga.finger == gb.finger or (a, b) in self.skip_pairs:
+                    continue
+                if ga.finger not in fingers and gb.finger not in fingers:
+                    continue  # static against static: not a finger check
+                Pa, Pb = poses[a], poses[b]
+                if np.linalg.norm(Pa[:3, 3] - Pb[:3, 3]) > ga.bound_radius + gb.bound_radius:
+                    continue
+                ga.fcl_object.setTransform(fcl.Transform(Pa[:3, :3], Pa[:3, 3]))
+                gb.fcl_object.setTransform(fcl.Transform(Pb[:3, :3], Pb[:3, 3]))
+                calls += 1
+                if fcl.collide(ga.fcl_object, gb.fcl_object, self._request, fcl.CollisionResult()):
+                    hits.add((a, b))
+        return hits, calls
+
+    def _always_colliding(self, seed: int, n: int, fraction: float) -> frozenset[tuple[int, int]]:
+        rng = np.random.default_rng(seed)
+        counts: dict[tuple[int, int], int] = {}
+        names = {f.name for f in self.hand.all_fingers}
+        for _ in range(n):
+            q = self.hand.configuration({f.name: rng.uniform(f.lower, f.upper) for f in self.hand.all_fingers})
+            for p in self.pair_hits(q, names)[0]:
+                counts[p] = counts.get(p, 0) + 1
+        return frozenset(p for p, c in counts.items() if c >= fraction * n)
+
+
+_MODELS: dict[tuple, HandCollisionModel] = {}
+
+
+def _object_mesh(surface):
+    """``(vertices, faces, points (N, 3), normals (N, 3), planar)`` of the object; a 2D contour
+    becomes the side wall of a prism over ``|z| <= 10 rho``."""
+    pts = np.asarray(surface.points, dtype=float)
+    nrm = np.asarray(surface.normals, dtype=float)
+    if pts.shape[1] != 2:
+        tm = surface.to_trimesh()
+        return np.asarray(tm.vertices, dtype=float), np.asarray(tm.faces), pts, nrm, False
+    h = 10.0 * float(surface.rho)
+    n = len(pts)
+    verts = np.vstack([np.column_stack([pts, np.full(n, -h)]), np.column_stack([pts, np.full(n, h)])])
+    i = np.arange(n)
+    j = (i + 1) % n
+    faces = np.vstack([np.column_stack([i, j, j + n]), np.column_stack([i, j + n, i + n])])
+    return verts, faces, np.column_stack([pts, np.zeros(n)]), np.column_stack([nrm, np.zeros(n)]), True
 
 
 class CollisionChecker:
@@ -171,6 +242,8 @@ class CollisionChecker:
         tip_penetration_tol: allowed depth for the touching fingertip [m] (the hand's value if
             ``None``).
         seed: seed of the random configurations that find always-colliding pairs.
+        model: a :class:`HandCollisionModel` to use (default: :meth:`HandCollisionModel.of` with
+            the arguments above).
     """
 
     def __init__(
@@ -180,127 +253,18 @@ class CollisionChecker:
         link_penetration_tol: float | None = None,
         tip_penetration_tol: float | None = None,
         seed: int = defaults.SEED,
+        model: HandCollisionModel | None = None,
     ):
-        import fcl
-        import pinocchio as pin
-        import trimesh
-        import yourdfpy
-
         self.hand = hand
-        self.link_tol = (
-            hand.link_penetration_tol
-            if link_penetration_tol is None
-            else float(link_penetration_tol)
-        )
-        self.tip_tol = (
-            hand.tip_penetration_tol if tip_penetration_tol is None else float(tip_penetration_tol)
-        )
-        if not (self.link_tol >= 0 and self.tip_tol >= 0):
-            raise InvalidParameterError("penetration tolerances must be >= 0 [m]")
-        try:
-            robot = yourdfpy.URDF.load(
-                str(hand.urdf_path),
-                build_scene_graph=False,
-                load_meshes=False,
-                load_collision_meshes=False,
-            )
-        except Exception as exc:
-            raise URDFLoadError(f"yourdfpy cannot read {hand.urdf_path}: {exc}") from None
-        model = hand.model
-        finger_of_joint = {}
-        for f in hand.all_fingers:
-            for j in f.joint_ids:
-                finger_of_joint[j] = f.name
-        tip_link = {
-            f.name: model.frames[model.getFrameId(f.tip_frame)].name for f in hand.all_fingers
-        }
-        # the tip frame may be a fixed-joint frame: the touching link is its parent body
-        for f in hand.all_fingers:
-            fr = model.frames[model.getFrameId(f.tip_frame)]
-            if fr.type != pin.BODY:
-                tip_link[f.name] = model.frames[fr.parentFrame].name
-        selected = set(hand.finger_names)
-        geoms = []
-        for link in _hand_links(robot, hand.palm_frame):
-            if not model.existFrame(link, pin.BODY):
-                continue
-            fid = int(model.getFrameId(link, pin.BODY))
-            fname = finger_of_joint.get(int(model.frames[fid].parentJoint))
-            # a link downstream of a finger joint but attached by fixed joints
-            j = int(model.frames[fid].parentJoint)
-            while fname is None and j > 0:
-                fname = finger_of_joint.get(j)
-                j = int(model.parents[j])
-            is_tip = fname is not None and tip_link.get(fname) == link
-            for col in robot.link_map[link].collisions:
-                g = col.geometry
-                origin = np.eye(4) if col.origin is None else np.asarray(col.origin, dtype=float)
-                if g.box is not None:
-                    kind, params = "box", g.box.size
-                elif g.sphere is not None:
-                    kind, params = "sphere", g.sphere.radius
-                elif g.cylinder is not None:
-                    kind, params = "cylinder", (g.cylinder.radius, g.cylinder.length)
-                elif g.mesh is not None:
-                    path = resolve_mesh_uri(g.mesh.filename, hand.urdf_path, hand.package_dirs)
-                    try:
-                        mesh = trimesh.load(str(path), force="mesh")
-                    except Exception as exc:
-                        raise URDFLoadError(f"cannot load mesh {path}: {exc}") from None
-                    if g.mesh.scale is not None:
-                        mesh.apply_scale(np.asarray(g.mesh.scale, dtype=float))
-                    kind = "mesh"
-                    params = (
-                        np.asarray(mesh.vertices),
-                        np.asarray(mesh.faces),
-                        np.asarray(mesh.vertex_normals),
-                    )
-                else:
-                    continue
-                tol = self.tip_tol if is_tip else self.link_tol
-                geom, bound = _eroded(kind, params, tol)
-                geoms.append(
-                    LinkGeometry(
-                        link=link,
-                        finger=fname,
-                        is_tip=is_tip,
-                        kind=kind,
-                        origin_in_link=origin,
-                        tolerance=tol,
-                        bound_radius=bound,
-                        frame_id=fid,
-                        fcl_object=fcl.CollisionObject(geom, fcl.Transform()),
-                    )
-                )
-        self.geometries: tuple[LinkGeometry, ...] = tuple(geoms)
+        self.model = model or HandCollisionModel.of(hand, link_penetration_tol, tip_penetration_tol, seed)
+        """The hand's collision model (shared)."""
+        self.link_tol, self.tip_tol = self.model.link_tol, self.model.tip_tol
+        self.geometries: tuple[LinkGeometry, ...] = self.model.geometries
         """Every collision element of the hand."""
-        self._by_finger = {
-            f.name: [g for g in geoms if g.finger == f.name] for f in hand.all_fingers
-        }
-        self._static = [g for g in geoms if g.finger is None or g.finger not in selected]
-        self._data = model.createData()
-        self._world_to_palm = np.linalg.inv(hand.palm_in_world)
+        selected = set(hand.finger_names)
+        self._static = [g for g in self.geometries if g.finger is None or g.finger not in selected]
         self._request = fcl.CollisionRequest()
-
-        # object
-        pts = np.asarray(surface.points, dtype=float)
-        nrm = np.asarray(surface.normals, dtype=float)
-        if pts.shape[1] == 2:
-            h = 10.0 * float(surface.rho)
-            n = len(pts)
-            verts = np.vstack(
-                [np.column_stack([pts, np.full(n, -h)]), np.column_stack([pts, np.full(n, h)])]
-            )
-            i = np.arange(n)
-            j = (i + 1) % n
-            faces = np.vstack([np.column_stack([i, j, j + n]), np.column_stack([i, j + n, i + n])])
-            pts = np.column_stack([pts, np.zeros(n)])
-            nrm = np.column_stack([nrm, np.zeros(n)])
-            self._planar = True
-        else:
-            tm = surface.to_trimesh()
-            verts, faces = np.asarray(tm.vertices, dtype=float), np.asarray(tm.faces)
-            self._planar = False
+        verts, faces, pts, nrm, self._planar = _object_mesh(surface)
         bvh = fcl.BVHModel()
         bvh.beginModel(len(verts), len(faces))
         bvh.addSubModel(verts, np.asarray(faces, dtype=np.int32))
@@ -310,32 +274,12 @@ class CollisionChecker:
         self._obj_tree = cKDTree(pts)
         self._obj_center = pts.mean(axis=0)
         self._obj_radius = float(np.max(np.linalg.norm(verts - self._obj_center, axis=1)))
-
         self._n_obj = self._n_obj_rej = self._n_pair = self._n_pair_rej = self._n_fcl = 0
         self._time = 0.0
-        self._skip_pairs: set[tuple[int, int]] = set()
-        self._skip_pairs = self._always_colliding(seed)
-
-    # -- geometry poses ------------------------------------------------------------------------
-    def _poses_in_palm(self, q_full: np.ndarray, geoms) -> list[np.ndarray]:
-        import pinocchio as pin
-
-        pin.framesForwardKinematics(self.hand.model, self._data, q_full)
-        out = []
-        for g in geoms:
-            out.append(
-                self._world_to_palm @ self._data.oMf[g.frame_id].homogeneous @ g.origin_in_link
-            )
-        return out
-
-    def _q_full(self, finger_q: dict | None) -> np.ndarray:
-        return self.hand.configuration(finger_q)
 
     # -- object tests --------------------------------------------------------------------------
     def _against_object(self, geoms, poses_in_palm, palm_in_object) -> bool:
         """True when any geometry penetrates the object beyond its tolerance."""
-        import fcl
-
         centers = []
         for g, P in zip(geoms, poses_in_palm, strict=True):
             M = palm_in_object @ P
@@ -360,6 +304,12 @@ class CollisionChecker:
                 return True
         return False
 
+    def _count_object_check(self, hit: bool, t0: float) -> bool:
+        self._n_obj += 1
+        self._n_obj_rej += int(hit)
+        self._time += time.perf_counter() - t0
+        return not hit
+
     def finger_free(self, finger: Finger | str, q_finger, transform_object_to_palm) -> bool:
         """Whether one finger, at ``q_finger``, stays clear of the object.
 
@@ -374,15 +324,10 @@ class CollisionChecker:
         """
         t0 = time.perf_counter()
         f = self.hand.finger(finger) if isinstance(finger, str) else finger
-        geoms = self._by_finger[f.name]
-        T = as_transform(transform_object_to_palm)
-        palm_in_object = np.linalg.inv(T)
-        poses = self._poses_in_palm(self._q_full({f.name: q_finger}), geoms)
-        hit = self._against_object(geoms, poses, palm_in_object)
-        self._n_obj += 1
-        self._n_obj_rej += int(hit)
-        self._time += time.perf_counter() - t0
-        return not hit
+        geoms = self.model.by_finger[f.name]
+        palm_in_object = np.linalg.inv(as_transform(transform_object_to_palm))
+        poses = self.model.poses_in_palm(self.hand.configuration({f.name: q_finger}), geoms)
+        return self._count_object_check(self._against_object(geoms, poses, palm_in_object), t0)
 
     def link_hits(self, finger_q: dict | None, transform_object_to_palm) -> dict[str, bool]:
         """Per collision element: does it penetrate the object beyond its tolerance?
@@ -396,7 +341,7 @@ class CollisionChecker:
             drawing; not counted as checks).
         """
         T = as_transform(transform_object_to_palm)
-        poses = self._poses_in_palm(self._q_full(finger_q), self.geometries)
+        poses = self.model.poses_in_palm(self.hand.configuration(finger_q), self.geometries)
         out, seen = {}, {}
         for g, P in zip(self.geometries, poses, strict=True):
             k = seen.get(g.link, 0)
@@ -408,66 +353,21 @@ class CollisionChecker:
         """:meth:`finger_free` for ``(n, k)`` configurations; returns ``(n,)`` bool."""
         q = np.asarray(configurations, dtype=float)
         q = q.reshape(len(q), -1) if q.size else q.reshape(0, 1)
-        return np.array(
-            [self.finger_free(finger, qi, transform_object_to_palm) for qi in q], dtype=bool
-        )
+        return np.array([self.finger_free(finger, qi, transform_object_to_palm) for qi in q], dtype=bool)
 
     def static_free(self, transform_object_to_palm) -> bool:
         """Whether the palm and the unselected fingers (at rest) stay clear of the object."""
         t0 = time.perf_counter()
         T = as_transform(transform_object_to_palm)
-        poses = self._poses_in_palm(self.hand.rest_configuration.copy(), self._static)
-        hit = self._against_object(self._static, poses, np.linalg.inv(T))
-        self._n_obj += 1
-        self._n_obj_rej += int(hit)
-        self._time += time.perf_counter() - t0
-        return not hit
+        poses = self.model.poses_in_palm(self.hand.rest_configuration.copy(), self._static)
+        return self._count_object_check(self._against_object(self._static, poses, np.linalg.inv(T)), t0)
 
     # -- finger-finger tests -------------------------------------------------------------------
-    def _pair_hits(self, q_full: np.ndarray, fingers) -> set[tuple[int, int]]:
-        import fcl
-
-        idx_geoms = list(enumerate(self.geometries))
-        poses = self._poses_in_palm(q_full, [g for _, g in idx_geoms])
-        hits = set()
-        for a in range(len(idx_geoms)):
-            ia, ga = idx_geoms[a]
-            for b in range(a + 1, len(idx_geoms)):
-                ib, gb = idx_geoms[b]
-                if ga.finger == gb.finger or (ia, ib) in self._skip_pairs:
-                    continue
-                if ga.finger not in fingers and gb.finger not in fingers:
-                    continue  # static against static: not a finger check
-                Pa, Pb = poses[a], poses[b]
-                if np.linalg.norm(Pa[:3, 3] - Pb[:3, 3]) > ga.bound_radius + gb.bound_radius:
-                    continue
-                ga.fcl_object.setTransform(fcl.Transform(Pa[:3, :3], Pa[:3, 3]))
-                gb.fcl_object.setTransform(fcl.Transform(Pb[:3, :3], Pb[:3, 3]))
-                self._n_fcl += 1
-                if fcl.collide(ga.fcl_object, gb.fcl_object, self._request, fcl.CollisionResult()):
-                    hits.add((ia, ib))
-        return hits
-
-    def _always_colliding(self, seed: int) -> set[tuple[int, int]]:
-        rng = np.random.default_rng(seed)
-        n = defaults.ALWAYS_COLLIDING_SAMPLES
-        counts: dict[tuple[int, int], int] = {}
-        names = {f.name for f in self.hand.all_fingers}
-        for _ in range(n):
-            q = self.hand.configuration(
-                {f.name: rng.uniform(f.lower, f.upper) for f in self.hand.all_fingers}
-            )
-            for p in self._pair_hits(q, names):
-                counts[p] = counts.get(p, 0) + 1
-        self._n_fcl = 0
-        return {p for p, c in counts.items() if c >= defaults.ALWAYS_COLLIDING_FRACTION * n}
-
     @property
     def skipped_pairs(self) -> tuple[tuple[str, str], ...]:
         """Link pairs skipped by the finger-finger check (always in contact by design)."""
-        return tuple(
-            sorted((self.geometries[a].link, self.geometries[b].link) for a, b in self._skip_pairs)
-        )
+        g = self.geometries
+        return tuple(sorted((g[a].link, g[b].link) for a, b in self.model.skip_pairs))
 
     def fingers_free(self, finger_q: dict) -> bool:
         """Whether the given fingers stay clear of each other and of the palm.
@@ -480,11 +380,12 @@ class CollisionChecker:
         t0 = time.perf_counter()
         for name in finger_q:
             self.hand.finger(name)
-        hit = bool(self._pair_hits(self.hand.configuration(finger_q), set(finger_q)))
+        hits, calls = self.model.pair_hits(self.hand.configuration(finger_q), set(finger_q))
+        self._n_fcl += calls
         self._n_pair += 1
-        self._n_pair_rej += int(hit)
+        self._n_pair_rej += int(bool(hits))
         self._time += time.perf_counter() - t0
-        return not hit
+        return not hits
 
     # -- bookkeeping ---------------------------------------------------------------------------
     @property

@@ -1,4 +1,9 @@
-"""Hands: a TOML description, a URDF, and a Pinocchio model with one kinematic chain per finger.
+"""Hands: a Pinocchio model with one kinematic chain per finger, built from a TOML description.
+
+The description (:mod:`reach_icr.hand.description`) is read and checked first; :func:`load_hand`
+parses the URDF once into the Pinocchio model, and everything else derived from the hand (its
+collision geometry, always-colliding pairs and viewer meshes: :mod:`reach_icr.hand.collision`)
+is built from that hand once (:meth:`Hand.derive`). A finger subset (:meth:`Hand.select`) shares it.
 
 Hand description (TOML)
 -----------------------
@@ -49,28 +54,33 @@ Shipped hands live in ``robots/`` (see :func:`available_hands`).
 
 from __future__ import annotations
 
-import hashlib
-import importlib.metadata
 import math
-import sys
-from dataclasses import dataclass
-from functools import lru_cache
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
-from .. import defaults
 from ..errors import (
     FingerWithoutJointsError,
     HandDescriptionError,
     MissingFrameError,
     UnknownFingerError,
-    UnknownHandError,
     UnsupportedJointError,
     URDFLoadError,
 )
+from .description import (
+    ERD_PREFIX,
+    FingerSpec,
+    HandDescription,
+    available_hands,
+    example_robot_data_dir,
+    read_description,
+    robots_dir,
+)
 
 __all__ = [
+    "ERD_PREFIX",
     "Finger",
     "Hand",
     "available_hands",
@@ -78,51 +88,6 @@ __all__ = [
     "load_hand",
     "robots_dir",
 ]
-
-ERD_PREFIX = "example-robot-data:"
-
-
-# ---------------------------------------------------------------------------------------------
-# locating data
-def robots_dir() -> Path:
-    """Folder holding the shipped hand descriptions.
-
-    ``reach_icr.robots_data`` (the installed package-data copy of ``robots/``) when present,
-    else the repository's ``robots/`` folder next to the package.
-    """
-    installed = Path(__file__).resolve().parent.parent / "robots_data"  # wheel: package data
-    if installed.is_dir():
-        return installed
-    return Path(__file__).resolve().parents[2] / "robots"  # source checkout / editable
-
-
-@lru_cache(maxsize=1)
-def example_robot_data_dir() -> Path:
-    """Data folder of the installed example-robot-data wheel (holds ``robots/``).
-
-    Raises:
-        HandDescriptionError: example-robot-data is not installed or has no data folder.
-    """
-    candidates = []
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-        candidates.append(Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data"))))
-    except importlib.metadata.PackageNotFoundError:
-        pass
-    for entry in sys.path:
-        candidates.append(Path(entry) / "cmeel.prefix" / "share" / "example-robot-data")
-    for c in candidates:
-        if (c / "robots").is_dir():
-            return c
-    raise HandDescriptionError(
-        "example-robot-data is not installed (or ships no robots/ folder): "
-        "`pip install example-robot-data`, or point the hand's `urdf` at a file path"
-    )
-
-
-def available_hands() -> tuple[str, ...]:
-    """Names of the shipped hand descriptions (``robots/*.toml``), sorted."""
-    return tuple(sorted(p.stem for p in robots_dir().glob("*.toml")))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -210,6 +175,44 @@ class Hand:
     grasps (description key ``approach_direction``, default ``+z``)."""
     planar: bool
     """Whether the hand works in the palm's ``z = 0`` plane (for 2D contours)."""
+    world_to_palm: np.ndarray
+    """``(4, 4)`` float: inverse of :attr:`palm_in_world` (Pinocchio's world to the palm frame)."""
+    description: HandDescription = field(repr=False)
+    """The checked TOML description the hand was built from."""
+    derived: dict = field(default_factory=dict, repr=False)
+    """What is built from the hand once and shared by its finger subsets (collision geometry...),
+    by name; see :meth:`derive`."""
+
+    @property
+    def key(self) -> str:
+        """Identity of the hand's files: ``"<description sha256>:<urdf sha256>"`` (keys what is
+        derived from the hand and shared between loads of the same files)."""
+        return f"{self.description.sha256}:{self.urdf_sha256}"
+
+    def select(self, fingers=None) -> Hand:
+        """The same hand with a finger subset selected (no re-reading: the model is shared).
+
+        Args:
+            fingers: finger names (a list, or ``"thumb,index,middle"``); all fingers if ``None``.
+                The order given is kept.
+
+        Raises:
+            UnknownFingerError: a name the hand does not have, none given, or a repeat.
+        """
+        return replace(self, fingers=_selected(self.name, self.all_fingers, fingers))
+
+    def derive(self, key, build):
+        """``build()`` once per hand and key, shared with the hand's finger subsets."""
+        if key not in self.derived:
+            self.derived[key] = build()
+        return self.derived[key]
+
+    def frames_in_palm(self, q_full: np.ndarray, frame_ids, data=None) -> list[np.ndarray]:
+        """``(4, 4)`` poses in the palm frame of Pinocchio frames ``frame_ids`` at configuration
+        ``q_full`` ``(nq,)`` (the forward-kinematics loop of the hand modules, written once)."""
+        data = self.model.createData() if data is None else data
+        pin.framesForwardKinematics(self.model, data, q_full)
+        return [self.world_to_palm @ data.oMf[fid].homogeneous for fid in frame_ids]
 
     @property
     def finger_names(self) -> tuple[str, ...]:
@@ -266,98 +269,19 @@ class Hand:
             ``(tip_in_palm (3,) [m], pad_in_palm (3,) [-])``: tip point and pad normal in the
             palm frame.
         """
-        import pinocchio as pin
-
         f = self.finger(finger) if isinstance(finger, str) else finger
         data = self.model.createData()
         q = self.configuration({f.name: q_finger})
         pin.forwardKinematics(self.model, data, q)
         pin.updateFramePlacement(self.model, data, f.frame_id)
         M = data.oMf[f.frame_id]
-        world_to_palm = np.linalg.inv(self.palm_in_world)
-        tip = world_to_palm[:3, :3] @ M.translation + world_to_palm[:3, 3]
-        pad = world_to_palm[:3, :3] @ (M.rotation @ f.pad_direction)
+        tip = self.world_to_palm[:3, :3] @ M.translation + self.world_to_palm[:3, 3]
+        pad = self.world_to_palm[:3, :3] @ (M.rotation @ f.pad_direction)
         return tip, pad
 
 
 # ---------------------------------------------------------------------------------------------
 # loading
-def _read_toml(path: Path) -> dict:
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        try:
-            import tomli as tomllib
-        except ModuleNotFoundError:
-            raise HandDescriptionError(
-                "reading hand descriptions on Python 3.10 needs the `tomli` package: "
-                "`pip install tomli` (or use Python >= 3.11)"
-            ) from None
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except OSError as exc:
-        raise HandDescriptionError(f"cannot read hand description {path}: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise HandDescriptionError(f"hand description {path} is not valid TOML: {exc}") from None
-
-
-def _resolve_description(name_or_path) -> Path:
-    key = str(name_or_path)
-    p = Path(key)
-    if p.suffix == ".toml" or p.exists():
-        if p.is_file():
-            return p.resolve()
-        raise UnknownHandError(f"hand description file '{key}' does not exist")
-    cand = robots_dir() / f"{key}.toml"
-    if cand.is_file():
-        return cand
-    raise UnknownHandError(
-        f"unknown hand '{key}': use a shipped hand ({', '.join(available_hands())}) "
-        "or the path of a hand description .toml file"
-    )
-
-
-def _resolve_urdf(spec: str, base: Path) -> Path:
-    if spec.startswith(ERD_PREFIX):
-        rel = spec[len(ERD_PREFIX) :].lstrip("/")
-        path = example_robot_data_dir() / rel
-    else:
-        path = Path(spec)
-        if not path.is_absolute():
-            path = base / path
-    if not path.is_file():
-        raise URDFLoadError(f"URDF '{spec}' not found (looked for {path})")
-    return path.resolve()
-
-
-def _get(d: dict, key: str, where: str, kind, required: bool = True, default=None):
-    if key not in d:
-        if required:
-            raise HandDescriptionError(f"{where}: missing key '{key}'")
-        return default
-    val = d[key]
-    if kind is float:
-        if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
-            raise HandDescriptionError(f"{where}: '{key}' must be a finite number, got {val!r}")
-        return float(val)
-    if kind is str:
-        if not isinstance(val, str) or not val:
-            raise HandDescriptionError(f"{where}: '{key}' must be a non-empty string, got {val!r}")
-        return val
-    if kind == "vec3":
-        arr = np.asarray(val, dtype=object)
-        if arr.shape != (3,) or not all(
-            isinstance(x, int | float) and not isinstance(x, bool) for x in arr
-        ):
-            raise HandDescriptionError(f"{where}: '{key}' must be a list of 3 numbers, got {val!r}")
-        out = np.asarray(val, dtype=float)
-        if not np.all(np.isfinite(out)):
-            raise HandDescriptionError(f"{where}: '{key}' must be finite, got {val!r}")
-        return out
-    return val
-
-
 def _frame_names(model) -> list[str]:
     return sorted({f.name for f in model.frames if f.name != "universe"})
 
@@ -372,8 +296,6 @@ def _frame_id(model, name: str, what: str, urdf: Path) -> int:
 
 
 def _build_model(urdf: Path):
-    import pinocchio as pin
-
     try:
         return pin.buildModelFromUrdf(str(urdf))
     except (RuntimeError, ValueError, OSError) as exc:
@@ -392,13 +314,89 @@ def _chain(model, tip_joint: int, palm_joint: int) -> list[int] | None:
     return chain[::-1]
 
 
+def _selected(hand_name: str, built: tuple, fingers) -> tuple:
+    if fingers is None:
+        return tuple(built)
+    names = [s.strip() for s in fingers.split(",") if s.strip()] if isinstance(fingers, str) else list(fingers)
+    by_name = {f.name: f for f in built}
+    bad = [n for n in names if n not in by_name]
+    if bad or not names:
+        raise UnknownFingerError(
+            f"hand '{hand_name}' has no finger(s) {', '.join(map(repr, bad)) or '(none given)'}; "
+            f"its fingers are: {', '.join(by_name)}"
+        )
+    if len(set(names)) != len(names):
+        raise UnknownFingerError(f"finger subset {names} repeats a finger")
+    return tuple(by_name[n] for n in names)
+
+
+def _finger_joints(full, spec: FingerSpec, palm_joint: int, where: str, urdf: Path) -> list[str]:
+    """Joint names of a finger's chain, checked (1-DoF joints below the palm)."""
+    fw = f"{where}: finger '{spec.name}'"
+    tip_fid = _frame_id(full, spec.tip_frame, f"finger '{spec.name}' tip_frame", urdf)
+    chain = _chain(full, int(full.frames[tip_fid].parentJoint), palm_joint)
+    if not chain:
+        why = ("is not below the palm frame in the kinematic tree" if chain is None
+               else "is attached to the palm by fixed joints only")
+        raise FingerWithoutJointsError(
+            f"{fw}: tip frame '{spec.tip_frame}' {why}, so the finger has no joints; pick a tip "
+            f"frame moved by the finger's joints. Available frames: {', '.join(_frame_names(full))}"
+        )
+    for j in chain:
+        jm = full.joints[j]
+        if jm.nq != 1 or jm.nv != 1:
+            raise UnsupportedJointError(
+                f"{fw}: joint '{full.names[j]}' ({jm.shortname()}) is not a 1-DoF revolute or prismatic joint"
+            )
+    return [full.names[j] for j in chain]
+
+
+def _rest(spec: FingerSpec, jnames, lower, upper, fw: str) -> np.ndarray:
+    if spec.rest is None:
+        return np.clip(0.0, lower, upper)
+    try:
+        rest_v = np.asarray(spec.rest, dtype=float).reshape(len(jnames))
+    except (TypeError, ValueError):
+        raise HandDescriptionError(
+            f"{fw}: 'rest' must be a list of {len(jnames)} numbers (one per joint: {', '.join(jnames)})"
+        ) from None
+    if np.any(rest_v < lower) or np.any(rest_v > upper):
+        raise HandDescriptionError(f"{fw}: 'rest' values must lie within joint limits")
+    return rest_v
+
+
+def _finger(model, spec: FingerSpec, jnames: list[str], where: str) -> Finger:
+    """Build one finger on the reduced model (adds its tip-point frame to ``model``)."""
+    fw = f"{where}: finger '{spec.name}'"
+    jids = tuple(int(model.getJointId(n)) for n in jnames)
+    qidx = np.array([model.joints[j].idx_q for j in jids], dtype=np.int64)
+    lower = np.asarray(model.lowerPositionLimit)[qidx].astype(float)
+    upper = np.asarray(model.upperPositionLimit)[qidx].astype(float)
+    if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))) or np.any(upper < lower):
+        raise HandDescriptionError(f"{fw}: joints {', '.join(jnames)} need finite URDF limits (lower <= upper)")
+    rest_v = _rest(spec, jnames, lower, upper, fw)
+    tip_fid = int(model.getFrameId(spec.tip_frame))
+    tf = model.frames[tip_fid]
+    placement = tf.placement * pin.SE3(np.eye(3), spec.tip_offset)
+    point_fid = int(model.addFrame(pin.Frame(f"{spec.name}_tip_point", tf.parentJoint, tip_fid, placement,
+                                             pin.OP_FRAME)))
+    pad = spec.pad_direction
+    return Finger(
+        name=spec.name, tip_frame=spec.tip_frame, tip_radius=spec.tip_radius, tip_offset=_ro(spec.tip_offset),
+        pad_direction=_ro(pad / np.linalg.norm(pad)), pad_half_angle=math.radians(spec.pad_half_angle_deg),
+        joint_names=tuple(jnames), q_indices=_ro(qidx), lower=_ro(lower), upper=_ro(upper), rest=_ro(rest_v),
+        frame_id=point_fid, joint_ids=jids,
+    )
+
+
 def load_hand(name_or_path, fingers=None) -> Hand:
     """Load a hand description and build its Pinocchio model.
 
     Args:
         name_or_path: a shipped hand name (see :func:`available_hands`) or a ``.toml`` path.
         fingers: finger names to use (a list, or a comma-separated string such as
-            ``"thumb,index,middle"``); all fingers if ``None``. The order given is kept.
+            ``"thumb,index,middle"``); all fingers if ``None``. The order given is kept
+            (:meth:`Hand.select`).
 
     Returns:
         A frozen :class:`Hand`.
@@ -413,210 +411,41 @@ def load_hand(name_or_path, fingers=None) -> Hand:
         UnsupportedJointError: a finger joint is not 1-DoF revolute or prismatic.
         UnknownFingerError: ``fingers`` names a finger the hand does not have.
     """
-    import pinocchio as pin
-
-    desc_path = _resolve_description(name_or_path)
-    where = str(desc_path)
-    doc = _read_toml(desc_path)
-    if not isinstance(doc, dict):
-        raise HandDescriptionError(f"{where}: top level must be a table")
-    name = _get(doc, "name", where, str, required=False, default=desc_path.stem)
-    urdf_spec = _get(doc, "urdf", where, str)
-    palm_frame = _get(doc, "palm_frame", where, str)
-    urdf = _resolve_urdf(urdf_spec, desc_path.parent)
-    urdf_bytes = urdf.read_bytes()
-    sha = hashlib.sha256(urdf_bytes).hexdigest()
-
-    extra_dirs = doc.get("package_dirs", [])
-    if not isinstance(extra_dirs, list) or not all(isinstance(x, str) for x in extra_dirs):
-        raise HandDescriptionError(f"{where}: 'package_dirs' must be a list of strings")
-    pkg_dirs = [
-        (desc_path.parent / d).resolve() if not Path(d).is_absolute() else Path(d)
-        for d in extra_dirs
-    ]
-    pkg_dirs += [urdf.parent, *urdf.parents]
-    try:
-        pkg_dirs.append(example_robot_data_dir().parent)
-    except HandDescriptionError:
-        pass
-
-    tol = doc.get("tolerances", {})
-    if not isinstance(tol, dict):
-        raise HandDescriptionError(f"{where}: [tolerances] must be a table")
-    unknown_tol = set(tol) - {"reach", "link_penetration", "tip_penetration"}
-    if unknown_tol:
-        raise HandDescriptionError(
-            f"{where}: unknown key(s) in [tolerances]: {', '.join(sorted(unknown_tol))} "
-            "(known: reach, link_penetration, tip_penetration)"
-        )
-    reach_tol = _get(tol, "reach", where, float, False, defaults.REACH_TOLERANCE)
-    link_tol = _get(tol, "link_penetration", where, float, False, defaults.LINK_PENETRATION_TOL)
-    tip_tol = _get(tol, "tip_penetration", where, float, False, defaults.TIP_PENETRATION_TOL)
-    if reach_tol <= 0 or link_tol < 0 or tip_tol < 0:
-        raise HandDescriptionError(f"{where}: tolerances must be >= 0 (reach > 0)")
-
-    approach = _get(doc, "approach_direction", where, "vec3", False, np.array([0.0, 0.0, 1.0]))
-    if np.linalg.norm(approach) < 1e-12:
-        raise HandDescriptionError(f"{where}: 'approach_direction' must be a non-zero vector")
-    planar = doc.get("planar", False)
-    if not isinstance(planar, bool):
-        raise HandDescriptionError(f"{where}: 'planar' must be true or false, got {planar!r}")
-
-    raw_fingers = doc.get("fingers")
-    if not isinstance(raw_fingers, list) or not raw_fingers:
-        raise HandDescriptionError(f"{where}: needs at least one [[fingers]] table")
-
+    desc = read_description(name_or_path)
+    where, urdf = str(desc.path), desc.urdf
     full = _build_model(urdf)
-    palm_fid = _frame_id(full, palm_frame, "palm_frame", urdf)
+    palm_fid = _frame_id(full, desc.palm_frame, "palm_frame", urdf)
     palm_joint = int(full.frames[palm_fid].parentJoint)
-
-    specs, finger_joint_names, seen = [], [], set()
-    for i, fd in enumerate(raw_fingers):
-        fw = f"{where}: finger #{i + 1}"
-        if not isinstance(fd, dict):
-            raise HandDescriptionError(f"{fw} must be a table")
-        fname = _get(fd, "name", fw, str)
-        fw = f"{where}: finger '{fname}'"
-        if fname in seen:
-            raise HandDescriptionError(f"{fw}: duplicate finger name")
-        seen.add(fname)
-        tip_frame = _get(fd, "tip_frame", fw, str)
-        radius = _get(fd, "tip_radius", fw, float)
-        if radius < 0:
-            raise HandDescriptionError(f"{fw}: 'tip_radius' must be >= 0 [m], got {radius}")
-        offset = _get(fd, "tip_offset", fw, "vec3", False, np.zeros(3))
-        pad = _get(fd, "pad_direction", fw, "vec3")
-        if np.linalg.norm(pad) < 1e-12:
-            raise HandDescriptionError(f"{fw}: 'pad_direction' must be a non-zero vector")
-        half_deg = _get(fd, "pad_half_angle_deg", fw, float, False, defaults.PAD_HALF_ANGLE_DEG)
-        if not 0 < half_deg <= 180:
-            raise HandDescriptionError(
-                f"{fw}: 'pad_half_angle_deg' must be in (0, 180] degrees, got {half_deg}"
-            )
-        tip_fid = _frame_id(full, tip_frame, f"finger '{fname}' tip_frame", urdf)
-        chain = _chain(full, int(full.frames[tip_fid].parentJoint), palm_joint)
-        if not chain:
-            why = (
-                "is not below the palm frame in the kinematic tree"
-                if chain is None
-                else "is attached to the palm by fixed joints only"
-            )
-            raise FingerWithoutJointsError(
-                f"{fw}: tip frame '{tip_frame}' {why}, so the finger has no joints; pick a tip "
-                f"frame moved by the finger's joints. Available frames: "
-                f"{', '.join(_frame_names(full))}"
-            )
-        for j in chain:
-            jm = full.joints[j]
-            if jm.nq != 1 or jm.nv != 1:
-                raise UnsupportedJointError(
-                    f"{fw}: joint '{full.names[j]}' ({jm.shortname()}) is not a 1-DoF revolute "
-                    "or prismatic joint"
-                )
-        jnames = [full.names[j] for j in chain]
-        overlap = set(jnames) & set(finger_joint_names)
+    joint_names, owned = [], set()
+    for spec in desc.fingers:
+        jnames = _finger_joints(full, spec, palm_joint, where, urdf)
+        overlap = set(jnames) & owned
         if overlap:
             raise HandDescriptionError(
-                f"{fw}: shares joint(s) {', '.join(sorted(overlap))} with another finger"
+                f"{where}: finger '{spec.name}': shares joint(s) {', '.join(sorted(overlap))} with another finger"
             )
-        finger_joint_names += jnames
-        rest = fd.get("rest")
-        specs.append((fname, tip_frame, radius, offset, pad, half_deg, jnames, rest))
-
+        owned |= set(jnames)
+        joint_names.append(jnames)
     # reduced model: lock every joint that belongs to no finger
-    lock = [j for j in range(1, full.njoints) if full.names[j] not in set(finger_joint_names)]
+    lock = [j for j in range(1, full.njoints) if full.names[j] not in owned]
     model = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
     data = model.createData()
     q0 = pin.neutral(model)
     pin.framesForwardKinematics(model, data, q0)
-    palm_fid = int(model.getFrameId(palm_frame))
+    palm_fid = int(model.getFrameId(desc.palm_frame))
     palm_in_world = np.asarray(data.oMf[palm_fid].homogeneous).copy()
-
-    built, rest_q = [], q0.copy()
-    for fname, tip_frame, radius, offset, pad, half_deg, jnames, rest in specs:
-        fw = f"{where}: finger '{fname}'"
-        jids = tuple(int(model.getJointId(n)) for n in jnames)
-        qidx = np.array([model.joints[j].idx_q for j in jids], dtype=np.int64)
-        lower = np.asarray(model.lowerPositionLimit)[qidx].astype(float)
-        upper = np.asarray(model.upperPositionLimit)[qidx].astype(float)
-        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))) or np.any(upper < lower):
-            raise HandDescriptionError(
-                f"{fw}: joints {', '.join(jnames)} need finite URDF limits (lower <= upper)"
-            )
-        if rest is None:
-            rest_v = np.clip(0.0, lower, upper)
-        else:
-            try:
-                rest_v = np.asarray(rest, dtype=float).reshape(len(jnames))
-            except (TypeError, ValueError):
-                raise HandDescriptionError(
-                    f"{fw}: 'rest' must be a list of {len(jnames)} numbers (one per joint: "
-                    f"{', '.join(jnames)})"
-                ) from None
-            if np.any(rest_v < lower) or np.any(rest_v > upper):
-                raise HandDescriptionError(f"{fw}: 'rest' values must lie within joint limits")
-        rest_q[qidx] = rest_v
-        tip_fid = int(model.getFrameId(tip_frame))
-        tf = model.frames[tip_fid]
-        point_name = f"{fname}_tip_point"
-        placement = tf.placement * pin.SE3(np.eye(3), offset)
-        point_fid = int(
-            model.addFrame(pin.Frame(point_name, tf.parentJoint, tip_fid, placement, pin.OP_FRAME))
-        )
-        built.append(
-            Finger(
-                name=fname,
-                tip_frame=tip_frame,
-                tip_radius=radius,
-                tip_offset=_ro(offset),
-                pad_direction=_ro(pad / np.linalg.norm(pad)),
-                pad_half_angle=math.radians(half_deg),
-                joint_names=tuple(jnames),
-                q_indices=_ro(qidx),
-                lower=_ro(lower),
-                upper=_ro(upper),
-                rest=_ro(rest_v),
-                frame_id=point_fid,
-                joint_ids=jids,
-            )
-        )
-
-    if fingers is None:
-        selected = tuple(built)
-    else:
-        if isinstance(fingers, str):
-            names = [s.strip() for s in fingers.split(",") if s.strip()]
-        else:
-            names = list(fingers)
-        by_name = {f.name: f for f in built}
-        bad = [n for n in names if n not in by_name]
-        if bad or not names:
-            raise UnknownFingerError(
-                f"hand '{name}' has no finger(s) {', '.join(map(repr, bad)) or '(none given)'}; "
-                f"its fingers are: {', '.join(by_name)}"
-            )
-        if len(set(names)) != len(names):
-            raise UnknownFingerError(f"finger subset {names} repeats a finger")
-        selected = tuple(by_name[n] for n in names)
-
+    built = tuple(_finger(model, spec, jn, where) for spec, jn in zip(desc.fingers, joint_names, strict=True))
+    rest_q = q0.copy()
+    for f in built:
+        rest_q[f.q_indices] = f.rest
     return Hand(
-        name=name,
-        description_path=desc_path,
-        urdf_path=urdf,
-        urdf_sha256=sha,
-        package_dirs=tuple(dict.fromkeys(pkg_dirs)),
-        palm_frame=palm_frame,
-        palm_frame_id=palm_fid,
-        fingers=selected,
-        all_fingers=tuple(built),
-        model=model,
-        rest_configuration=_ro(rest_q),
-        palm_in_world=_ro(palm_in_world),
-        reach_tolerance=reach_tol,
-        link_penetration_tol=link_tol,
-        tip_penetration_tol=tip_tol,
-        approach_direction=_ro(approach / np.linalg.norm(approach)),
-        planar=planar,
+        name=desc.name, description_path=desc.path, urdf_path=urdf, urdf_sha256=desc.urdf_sha256,
+        package_dirs=desc.package_dirs, palm_frame=desc.palm_frame, palm_frame_id=palm_fid,
+        fingers=_selected(desc.name, built, fingers), all_fingers=built, model=model,
+        rest_configuration=_ro(rest_q), palm_in_world=_ro(palm_in_world),
+        reach_tolerance=desc.reach_tolerance, link_penetration_tol=desc.link_penetration_tol,
+        tip_penetration_tol=desc.tip_penetration_tol, approach_direction=_ro(desc.approach_direction),
+        planar=desc.planar, world_to_palm=_ro(np.linalg.inv(palm_in_world)), description=desc,
     )
 
 

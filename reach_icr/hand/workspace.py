@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 from scipy.spatial import cKDTree
 from scipy.stats import qmc
 
@@ -147,8 +148,6 @@ def sample_joint_space(finger: Finger, n_samples: int, seed: int, sampler: str) 
 
 def _fk_batch(hand: Hand, finger: Finger, q_finger: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tip points and pad normals in the palm frame for ``(M, k)`` joint samples."""
-    import pinocchio as pin
-
     model = hand.model
     data = model.createData()
     q = hand.rest_configuration.copy()
@@ -165,8 +164,7 @@ def _fk_batch(hand: Hand, finger: Finger, q_finger: np.ndarray) -> tuple[np.ndar
         M = oMf[fid]
         tips[i] = M.translation
         rots[i] = M.rotation
-    world_to_palm = np.linalg.inv(hand.palm_in_world)
-    Rw, tw = world_to_palm[:3, :3], world_to_palm[:3, 3]
+    Rw, tw = hand.world_to_palm[:3, :3], hand.world_to_palm[:3, 3]
     tip_in_palm = tips @ Rw.T + tw
     pad_in_palm = (rots @ finger.pad_direction) @ Rw.T
     pad_in_palm /= np.linalg.norm(pad_in_palm, axis=1, keepdims=True)

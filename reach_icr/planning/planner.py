@@ -39,11 +39,10 @@ import numpy as np
 
 from ..settings import PlanSettings
 from .poses import candidate_palm_poses, hand_span, object_thickness, palm_poses
+from .records import ConfirmedRegions, FingerPairs, InitialGrasp
 from .results import FingerResult, PlannedGrasp, PlanResult, _ro
 from .scene import PlanningScene, Progress, StageTimer, Tally
 from .stages import (
-    ConfirmedRegions,
-    InitialGrasp,
     PlanRun,
     confirm_regions,
     filter_poses,
@@ -101,7 +100,7 @@ def _initial_grasps(run: PlanRun, probed) -> list[InitialGrasp]:
     return out
 
 
-def _planned(run: PlanRun, cr: ConfirmedRegions, pairs: tuple[int, int]) -> PlannedGrasp:
+def _planned(run: PlanRun, cr: ConfirmedRegions, pairs: FingerPairs) -> PlannedGrasp:
     """The result record of a confirmed pose (rank 0 until ranked)."""
     ig, pose = cr.initial, cr.initial.filtered.pose
     fingers = tuple(
@@ -115,8 +114,8 @@ def _planned(run: PlanRun, cr: ConfirmedRegions, pairs: tuple[int, int]) -> Plan
         rank=0, palm_in_object=pose.palm_in_object, approach_direction=pose.direction, roll=pose.roll,
         standoff=pose.standoff, grasp=_ro(ig.icr.grasp), quality=float(ig.icr.quality), regions=cr.regions,
         score=run.score.final(cr.sizes, ig.icr.quality), icr_volume=cr.icr_volume,
-        extension=run.scene.settings.icr.extend, fingers=fingers, finger_pair_checks=pairs[0],
-        finger_pair_collisions=pairs[1],
+        extension=run.scene.settings.icr.extend, fingers=fingers, finger_pair_checks=pairs.checked,
+        finger_pair_collisions=pairs.colliding,
     )
 
 
@@ -130,12 +129,12 @@ def _confirm_and_rank(run: PlanRun, searched: list[InitialGrasp]) -> list[Planne
             run.tally.poses_skipped += 1
             continue
         cr = confirm_regions(run, ig)
-        checked, colliding = sample_finger_pairs(run, rng, cr)
+        pairs = sample_finger_pairs(run, rng, cr)
         run.tally.poses_confirmed += 1
-        res = _planned(run, cr, (checked, colliding))
+        res = _planned(run, cr, pairs)
         run.say(f"pose {ig.filtered.pose.index}: confirmed sizes {cr.sizes} (from "
                 f"{list(cr.grown_sizes)}), score {res.score:.4g}; "
-                f"finger contacts in {colliding} of {checked} sampled placements")
+                f"finger contacts in {pairs.colliding} of {pairs.checked} sampled placements")
         item = (res.score, -ig.filtered.pose.index, res)
         if len(best) < top:
             heapq.heappush(best, item)

@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import InvalidParameterError
 from ..geometry.objects import get_object
 from ..geometry.wrenches import primitive_wrenches
-from ..hand.collision import CollisionChecker
+from ..hand.collision import CollisionChecker, HandCollisionModel
 from ..hand.model import Hand, load_hand
 from ..hand.workspace import build_workspace
 from ..settings import PlanSettings
@@ -101,7 +101,7 @@ class Progress:
 
 def _select_hand(hand, fingers) -> Hand:
     if isinstance(hand, Hand):
-        return hand if fingers is None else load_hand(hand.description_path, fingers=fingers)
+        return hand if fingers is None else hand.select(fingers)
     return load_hand(hand, fingers=fingers)
 
 
@@ -153,8 +153,10 @@ class PlanningScene:
             c = s.contact
             wset = primitive_wrenches(obj, mu=c.mu, n_edges=c.edges, n_layers=c.layers, normal_ray=c.normal_ray)
         with timer.stage("collision"):
-            cc = CollisionChecker(hand, obj, link_penetration_tol=s.collision.link_penetration,
-                                  tip_penetration_tol=s.collision.tip_penetration, seed=s.seed)
+            c = s.collision
+            model = HandCollisionModel.of(hand, c.link_penetration, c.tip_penetration, s.seed,
+                                          c.always_colliding_samples, c.always_colliding_fraction)
+            cc = CollisionChecker(hand, obj, model=model)
         timer.collision_clock = lambda: cc.counts.time_s
         dirs = search_directions(wset.wrench_dim, s.grasp.search_directions, s.seed)
         return cls(hand, ws, obj, wset, cc, s, dirs)

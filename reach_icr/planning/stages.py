@@ -27,27 +27,28 @@ Three feedback loops carry what kinematics learnt back into the grasp search, ea
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
 import numpy as np
 
-from ..hand.reach import CandidateMask, IKBatch, candidate_mask, confirm_points
+from ..hand.reach import IKBatch, candidate_mask, confirm_points
 from ..icr.extension import extend_icr
-from ..icr.regions import ICRResult, compute_icr
+from ..icr.regions import compute_icr
 from .grasps import search_grasps
 from .poses import PalmPose
+from .records import (
+    Attainability,
+    AttainedGrasp,
+    ConfirmedRegions,
+    FilteredPose,
+    FingerPairs,
+    InitialGrasp,
+    PoseCandidate,
+    ProbedPose,
+)
 from .scene import PlanningScene, StageTimer, Tally
 from .scoring import get_score
 
 __all__ = [
-    "Attainability",
-    "ConfirmedRegions",
-    "FilteredPose",
-    "InitialGrasp",
     "PlanRun",
-    "PoseCandidate",
-    "ProbedPose",
     "confirm_regions",
     "filter_poses",
     "find_initial_grasp",
@@ -57,107 +58,6 @@ __all__ = [
     "sample_finger_pairs",
     "shrink_mask",
 ]
-
-
-# ---------------------------------------------------------------------------------------------
-# records
-@dataclass(frozen=True, eq=False)
-class PoseCandidate:
-    """A palm pose clear of the object, with its coarse candidate estimate."""
-
-    pose: PalmPose
-    """The pose."""
-    object_to_palm: np.ndarray
-    """``(4, 4)`` [m]: inverse of ``pose.palm_in_object``."""
-    estimate: float
-    """Score estimate from the coarse filter's candidate counts (orders the poses)."""
-
-
-@dataclass(frozen=True, eq=False)
-class FilteredPose:
-    """A pose where every finger has candidates."""
-
-    pose: PalmPose
-    """The pose."""
-    object_to_palm: np.ndarray
-    """``(4, 4)`` [m]."""
-    candidates: CandidateMask
-    """The full reachability filter's result."""
-    bound: float
-    """Upper bound of the pose's score from the candidate counts."""
-
-
-class Attainability:
-    """What IK + collision said about ``(finger row, point)`` pairs at one pose: a joint vector
-    ``(k,)`` [rad or m] when attained, ``None`` when not. Feeds the grasp search (the probe's
-    seeds) and shrinks its mask."""
-
-    def __init__(self, known: dict | None = None):
-        self.known: dict[tuple[int, int], np.ndarray | None] = dict(known or {})
-
-    def copy(self) -> Attainability:
-        return Attainability(self.known)
-
-    def attained(self, n_fingers: int) -> list[np.ndarray]:
-        """Per finger, the sorted points known to be attainable."""
-        return [np.array(sorted(p for (fi, p), q in self.known.items() if fi == f and q is not None), np.int64)
-                for f in range(n_fingers)]
-
-    def failed(self) -> list[tuple[int, int]]:
-        """``(finger row, point)`` pairs known to be unattainable."""
-        return [key for key, q in self.known.items() if q is None]
-
-
-@dataclass(frozen=True, eq=False)
-class ProbedPose:
-    """A filtered pose after the attainability probe."""
-
-    filtered: FilteredPose
-    """The pose and its candidates."""
-    estimate: float
-    """Score estimate: candidate counts times the probe's success rate per finger."""
-    attainability: Attainability
-    """The probe's IK results (its seeds)."""
-
-
-@dataclass(frozen=True, eq=False)
-class InitialGrasp:
-    """An attainable force-closure grasp at a pose, and its initial regions."""
-
-    filtered: FilteredPose
-    """The pose and its candidates."""
-    configurations: tuple
-    """Per finger, ``(k,)`` joint values at the initial contact [rad or m]."""
-    mask: np.ndarray
-    """``(n, N)`` bool: the candidate mask less the contacts found unattainable (shrunk)."""
-    icr: ICRResult
-    """The initial regions, grown within :attr:`mask`."""
-    bound: float
-    """Upper bound of the pose's score once the regions are known."""
-
-
-@dataclass(frozen=True, eq=False)
-class ConfirmedRegions:
-    """The regions of an initial grasp after extension and IK/collision confirmation."""
-
-    initial: InitialGrasp
-    """Where they come from."""
-    regions: tuple
-    """``n`` sorted int arrays: the confirmed regions."""
-    configurations: tuple
-    """``n`` arrays ``(m_i, k_i)`` [rad or m]: one joint vector per region point."""
-    grown_sizes: tuple
-    """Points per region before confirmation (after extension, if any)."""
-
-    @property
-    def icr_volume(self) -> int:
-        """Volume of the regions before confirmation (after extension, if any)."""
-        return math.prod(self.grown_sizes)
-
-    @property
-    def sizes(self) -> list[int]:
-        """Points per confirmed region."""
-        return [len(r) for r in self.regions]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -279,7 +179,7 @@ def find_initial_grasp(run: PlanRun, probed: ProbedPose, seed: int):
     finger-finger contact; at most ``grasp_tries`` grasps are tried in all.
 
     Returns:
-        ``(grasp (n,), configurations, shrunk mask (n, N))``, or ``None``.
+        An :class:`AttainedGrasp`, or ``None``.
     """
     s, fp = run.scene.settings, probed.filtered
     memo = probed.attainability.copy()
@@ -305,20 +205,20 @@ def find_initial_grasp(run: PlanRun, probed: ProbedPose, seed: int):
                 mask[failed] = False  # the mask changed: search again
                 break
             if run.fingers_free(qs):
-                return g, qs, mask
+                return AttainedGrasp(g, tuple(qs), mask)
         if not mask.any(axis=1).all():
             return None
     return None
 
 
-def grow_regions(run: PlanRun, probed: ProbedPose, found) -> InitialGrasp:
+def grow_regions(run: PlanRun, probed: ProbedPose, found: AttainedGrasp) -> InitialGrasp:
     """Stage ``icr``: the initial regions of a found grasp within its shrunk mask."""
     s = run.scene.settings
-    g, qs, mask = found
     with run.timer.stage("icr"):
-        icr = compute_icr(run.scene.wrenches, g, alpha=s.icr.alpha, test=s.icr.test, candidate_mask=mask)
+        icr = compute_icr(run.scene.wrenches, found.grasp, alpha=s.icr.alpha, test=s.icr.test,
+                          candidate_mask=found.mask)
     bound = run.score.icr_bound(icr, s.icr.extend is not None, probed.filtered.bound)
-    return InitialGrasp(probed.filtered, tuple(qs), mask, icr, bound)
+    return InitialGrasp(probed.filtered, found.configurations, found.mask, icr, bound)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -386,8 +286,8 @@ def confirm_regions(run: PlanRun, ig: InitialGrasp) -> ConfirmedRegions:
 
 # ---------------------------------------------------------------------------------------------
 # stage 5: finger pairs
-def sample_finger_pairs(run: PlanRun, rng: np.random.Generator, cr: ConfirmedRegions) -> tuple[int, int]:
-    """``(checked, colliding)``: ``finger_pair_budget`` placements, one random region point per finger."""
+def sample_finger_pairs(run: PlanRun, rng: np.random.Generator, cr: ConfirmedRegions) -> FingerPairs:
+    """``finger_pair_budget`` placements, one random region point per finger, checked."""
     budget = run.scene.settings.finger_pair_budget
     n = run.scene.hand.n_fingers
     checked = colliding = 0
@@ -396,4 +296,4 @@ def sample_finger_pairs(run: PlanRun, rng: np.random.Generator, cr: ConfirmedReg
             qs = [cr.configurations[f][int(rng.integers(0, len(cr.regions[f])))] for f in range(n)]
             checked += 1
             colliding += int(not run.fingers_free(qs))
-    return checked, colliding
+    return FingerPairs(checked, colliding)

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidParameterError, MissingDependencyError
+from ..hand.geometry import posed_meshes
 
 __all__ = ["FINGER_COLOURS", "hand_meshes", "plan_scene", "plot_plan_png", "write_plan_html"]
 
@@ -27,7 +28,8 @@ _HAND_COLOUR = (0.55, 0.58, 0.62)
 
 
 def hand_meshes(hand, finger_q: dict | None, palm_in_object) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Triangle meshes of the hand's collision geometry, posed in the object frame.
+    """Triangle meshes of the hand's collision geometry, posed in the object frame
+    (:func:`reach_icr.hand.geometry.posed_meshes`: the URDF geometry read once per hand).
 
     Args:
         hand: the hand.
@@ -37,43 +39,7 @@ def hand_meshes(hand, finger_q: dict | None, palm_in_object) -> list[tuple[np.nd
     Returns:
         A list of ``(vertices (V, 3) [m], faces (F, 3) int)``, one per collision element.
     """
-    import pinocchio as pin
-    import trimesh
-    import yourdfpy
-
-    from ..hand.collision import resolve_mesh_uri
-
-    robot = yourdfpy.URDF.load(str(hand.urdf_path), build_scene_graph=False, load_meshes=False,
-                               load_collision_meshes=False)
-    model = hand.model
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, hand.configuration(finger_q))
-    world_to_object = np.asarray(palm_in_object, dtype=float) @ np.linalg.inv(hand.palm_in_world)
-    out = []
-    for name, link in robot.link_map.items():
-        if not model.existFrame(name, pin.BODY):
-            continue
-        M = world_to_object @ data.oMf[model.getFrameId(name, pin.BODY)].homogeneous
-        for col in link.collisions:
-            g = col.geometry
-            origin = np.eye(4) if col.origin is None else np.asarray(col.origin, dtype=float)
-            if g.box is not None:
-                m = trimesh.creation.box(extents=g.box.size)
-            elif g.sphere is not None:
-                m = trimesh.creation.icosphere(subdivisions=2, radius=g.sphere.radius)
-            elif g.cylinder is not None:
-                m = trimesh.creation.cylinder(radius=g.cylinder.radius, height=g.cylinder.length, sections=16)
-            elif g.mesh is not None:
-                m = trimesh.load(str(resolve_mesh_uri(g.mesh.filename, hand.urdf_path, hand.package_dirs)),
-                                 force="mesh")
-                if g.mesh.scale is not None:
-                    m.apply_scale(np.asarray(g.mesh.scale, dtype=float))
-            else:
-                continue
-            P = M @ origin
-            v = np.asarray(m.vertices) @ P[:3, :3].T + P[:3, 3]
-            out.append((v, np.asarray(m.faces, dtype=np.int64)))
-    return out
+    return posed_meshes(hand, finger_q, palm_in_object)
 
 
 def _lifted(obj):
