@@ -122,7 +122,10 @@ def count_or_values(width: int | None, what: str):
         except (TypeError, ValueError):
             a = np.zeros(0)
         a = a.reshape(-1, width) if width and a.size % width == 0 else a.reshape(-1)
-        if a.size == 0 or not np.all(np.isfinite(a)) or (width and a.ndim != 2):
+        bad = a.size == 0 or not np.all(np.isfinite(a)) or (width and a.ndim != 2)
+        if width and not bad:
+            bad = bool(np.any(np.linalg.norm(a, axis=1) < 1e-12))  # rows are directions: non-zero
+        if bad:
             raise InvalidParameterError(f"{key} must be a count >= 1 or a non-empty list of {what}, got {v!r}")
         return tuple(tuple(float(x) for x in r) for r in a) if width else tuple(float(x) for x in a)
 
@@ -251,7 +254,7 @@ class ReachSettings(_Group):
 
 @dataclass(frozen=True)
 class IKSettings(_Group):
-    """Damped-least-squares IK of the fingertips (:func:`~reach_icr.hand.reach.solve_tip_ik`)."""
+    """Damped-least-squares IK of the fingertips (:func:`~reach_icr.hand.ik.solve_tip_ik`)."""
 
     seeds: int = setting(defaults.PLAN_IK_SEEDS, "count", "workspace seeds per region point", integer(1),
                          "ik_seeds")
@@ -286,7 +289,8 @@ class PoseSearch(_Group):
     """Candidate palm poses and their ranking (:mod:`reach_icr.planning.poses`)."""
 
     directions: int | tuple = setting(defaults.PLAN_DIRECTIONS, "count or -", "approach directions: a count "
-                              "(Fibonacci sphere) or unit 3-vectors", count_or_values(3, "3-vectors"), "directions")
+                              "(Fibonacci sphere) or 3-vectors", count_or_values(3, "non-zero 3-vectors"),
+                              "directions")
     rolls: int | tuple = setting(defaults.PLAN_ROLLS, "count or rad", "roll angles: a count or angles",
                          count_or_values(None, "angles [rad]"), "rolls")
     standoffs: tuple | None = setting(None, "m", "stand-offs (none: fractions of the workspace depth)",

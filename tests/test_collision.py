@@ -8,8 +8,9 @@ import trimesh
 
 from reach_icr.geometry.objects import get_object
 from reach_icr.hand.collision import CollisionChecker
+from reach_icr.hand.ik import confirm_points
 from reach_icr.hand.model import load_hand
-from reach_icr.hand.reach import candidate_mask, confirm_points
+from reach_icr.hand.reach import candidate_mask
 from reach_icr.hand.workspace import build_workspace
 
 # palm_link collision box of the Allegro URDF: centre (-0.0093, 0, -0.0475), size

@@ -7,13 +7,12 @@ import pytest
 
 from reach_icr.errors import InvalidParameterError
 from reach_icr.geometry.objects import get_object
+from reach_icr.hand.ik import confirm_points, solve_tip_ik
 from reach_icr.hand.model import load_hand
 from reach_icr.hand.reach import (
     as_transform,
     candidate_mask,
-    confirm_points,
     palm_pose_inverse,
-    solve_tip_ik,
     surface_in_palm,
 )
 from reach_icr.hand.workspace import build_workspace

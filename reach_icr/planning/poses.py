@@ -85,29 +85,21 @@ def default_standoffs(hand, workspace, fractions=defaults.PLAN_STANDOFF_FRACTION
 
 
 def _directions(directions, planar: bool) -> np.ndarray:
+    """``(n, 3)`` unit approach directions from a count or checked vectors (:class:`PoseSearch`)."""
     if isinstance(directions, int | np.integer):
-        if directions < 1:
-            raise InvalidParameterError(f"directions must be >= 1, got {directions}")
         if planar:
             ang = 2 * math.pi * (np.arange(directions) + 0.5) / directions
             return np.column_stack([np.cos(ang), np.sin(ang), np.zeros(directions)])
         return fibonacci_sphere(int(directions))
     dirs = np.asarray(directions, dtype=float).reshape(-1, 3)
-    norms = np.linalg.norm(dirs, axis=1)
-    if len(dirs) == 0 or not np.all(np.isfinite(dirs)) or np.any(norms < 1e-12):
-        raise InvalidParameterError("approach directions must be finite non-zero 3-vectors")
-    return dirs / norms[:, None]
+    return dirs / np.linalg.norm(dirs, axis=1)[:, None]
 
 
 def _rolls(rolls, planar: bool) -> np.ndarray:
+    """Roll angles [rad] from a count or checked angles (:class:`PoseSearch`)."""
     if isinstance(rolls, int | np.integer):
-        if rolls < 1:
-            raise InvalidParameterError(f"rolls must be >= 1, got {rolls}")
         return np.zeros(1) if planar else 2 * math.pi * np.arange(rolls) / rolls
-    roll_arr = np.asarray(rolls, dtype=float).reshape(-1)
-    if len(roll_arr) == 0 or not np.all(np.isfinite(roll_arr)):
-        raise InvalidParameterError("roll angles must be finite numbers [rad]")
-    return roll_arr
+    return np.asarray(rolls, dtype=float).reshape(-1)
 
 
 def palm_poses(hand, workspace, obj, search) -> list[PalmPose]:
@@ -115,10 +107,8 @@ def palm_poses(hand, workspace, obj, search) -> list[PalmPose]:
     planar = bool(hand.planar) or obj.dim == 2
     dirs = _directions(search.directions, planar)
     roll_arr = _rolls(search.rolls, planar)
-    if search.standoffs is None:
-        stand = default_standoffs(hand, workspace, search.standoff_fractions)
-    else:
-        stand = tuple(float(s) for s in np.atleast_1d(np.asarray(search.standoffs, dtype=float)))
+    stand = default_standoffs(hand, workspace, search.standoff_fractions) if search.standoffs is None \
+        else search.standoffs
     a = np.asarray(hand.approach_direction, dtype=float)
     c_ws = np.asarray(workspace.center_in_palm, dtype=float)
     c_lat = c_ws - (c_ws @ a) * a

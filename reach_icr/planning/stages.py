@@ -29,7 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..hand.reach import IKBatch, candidate_mask, confirm_points
+from ..hand.ik import IKBatch, confirm_points
+from ..hand.reach import candidate_mask
 from ..icr.extension import extend_icr
 from ..icr.regions import compute_icr
 from .grasps import search_grasps

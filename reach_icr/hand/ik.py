@@ -1,0 +1,364 @@
+"""Fingertip inverse kinematics, and the confirmation of surface points by IK (and collision).
+
+Damped least squares on the finger's own joints (the rest of the hand is held at its rest
+values), clamped to the joint limits after every step. The primary task is the tip-point
+position ``p + r n``; when ``align_pad`` is on, a secondary task in the null space of the
+position task turns the pad normal towards ``-n`` (it never disturbs the position task to first
+order). A solution is accepted when the tip point is within ``ik_tolerance`` of the target and
+the pad normal is within the pad cone. Seeds are the nearest workspace samples that pass the pad
+test; each seed tried counts as one IK call.
+
+Frames are those of :mod:`reach_icr.hand.reach`: targets and normals in the palm frame, palm
+poses as ``transform_object_to_palm``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .. import defaults
+from ..errors import InvalidParameterError
+from ..settings import IKSettings
+from .model import Finger, Hand
+from .reach import CandidateMask, _finger_query, as_transform, surface_in_palm
+from .workspace import FingerWorkspace, HandWorkspace
+
+__all__ = ["IKBatch", "IKSolution", "confirm_points", "solve_tip_ik"]
+
+
+@dataclass(frozen=True, eq=False)
+class IKSolution:
+    """Result of :func:`solve_tip_ik` for one target."""
+
+    q: np.ndarray
+    """``(k,)`` float [rad or m]: best finger configuration found (within limits)."""
+    success: bool
+    """Tip within ``ik_tolerance`` of the target and pad normal within the pad cone."""
+    position_error: float
+    """Distance from the tip point to the target [m]."""
+    pad_angle: float
+    """Angle between the pad normal and ``-n`` [rad] (0 when no normal was given)."""
+    n_calls: int
+    """Seeds tried (IK runs)."""
+    iterations: int
+    """DLS iterations over all seeds."""
+
+
+def _dls_step(J, J6, e, pad_w, anti_normal_w, lam2, align):
+    """One DLS step on the free joints: position first, pad alignment in its null space."""
+    k = J.shape[1]
+    eye3 = np.eye(3)
+    JJt = J @ J.T + lam2 * eye3
+    dq = J.T @ np.linalg.solve(JJt, e)
+    if align:
+        e2 = np.cross(pad_w, anti_normal_w)
+        J2 = (eye3 - np.outer(pad_w, pad_w)) @ J6[3:]
+        N = np.eye(k) - J.T @ np.linalg.solve(JJt, J)
+        A = J2 @ N
+        r2 = _PAD_GAIN * e2 - J2 @ dq
+        dq = dq + N @ (A.T @ np.linalg.solve(A @ A.T + _PAD_DAMPING * eye3, r2))
+    return dq
+
+
+#: Gain of the pad alignment task, and its damping [-].
+_PAD_GAIN = 0.5
+_PAD_DAMPING = 1e-2
+#: Position-only IK stops when the error fell by less than 0.1 % of the tolerance over this
+#: many iterations.
+_STALL_WINDOW = 8
+
+
+@dataclass(frozen=True, eq=False)
+class _IKProblem:
+    """One tip target of one finger, in Pinocchio's world frame."""
+
+    hand: Hand
+    finger: Finger
+    data: object
+    target_w: np.ndarray
+    anti_normal_w: np.ndarray | None
+    cos_half: float
+
+
+def _ik_run(problem: _IKProblem, q0, ik: IKSettings, align_pad: bool):
+    hand, finger, data = problem.hand, problem.finger, problem.data
+    target_w, anti_normal_w, cos_half = problem.target_w, problem.anti_normal_w, problem.cos_half
+    tol, max_iters, damping, max_step = ik.tolerance, ik.max_iterations, ik.damping, ik.max_step
+    model = hand.model
+    fid = finger.frame_id
+    idx = finger.q_indices
+    lo, hi = finger.lower, finger.upper
+    q_full = hand.rest_configuration.copy()
+    qf = np.clip(np.asarray(q0, dtype=float), lo, hi)
+    lam2 = damping * damping
+    # aim the pad a little inside its cone so the result is not on the cone's edge
+    cos_aim = np.cos(0.8 * np.arccos(np.clip(cos_half, -1.0, 1.0)))
+    history: list[float] = []
+    it = 0
+    for it in range(1, max_iters + 1):  # noqa: B007
+        q_full[idx] = qf
+        pin.computeJointJacobians(model, data, q_full)
+        pin.updateFramePlacement(model, data, fid)
+        M = data.oMf[fid]
+        e = target_w - M.translation
+        err = float(np.linalg.norm(e))
+        pad_w = M.rotation @ finger.pad_direction
+        cos_pad = 1.0 if anti_normal_w is None else float(pad_w @ anti_normal_w)
+        if err < tol and cos_pad >= cos_half:
+            break
+        if not align_pad or anti_normal_w is None:
+            # position only: stop when stalled (target out of reach, limits hit)
+            history.append(err)
+            if len(history) > _STALL_WINDOW and history[-_STALL_WINDOW - 1] - err < 1e-3 * tol:
+                break
+            if err < tol:
+                break
+        J6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:, idx]
+        align = align_pad and anti_normal_w is not None and cos_pad < cos_aim
+        free = np.ones(len(idx), dtype=bool)
+        for _ in range(2):  # active set: drop joints pushed against their limits
+            Jf = J6[:, free]
+            dq = np.zeros(len(idx))
+            dq[free] = _dls_step(Jf[:3], Jf, e, pad_w, anti_normal_w, lam2, align)
+            blocked = free & (((qf <= lo) & (dq < 0)) | ((qf >= hi) & (dq > 0)))
+            if not blocked.any():
+                break
+            free &= ~blocked
+            if not free.any():
+                break
+        step = np.max(np.abs(dq))
+        if step > max_step:
+            dq *= max_step / step
+        qf = np.clip(qf + dq, lo, hi)
+    q_full[idx] = qf
+    pin.framesForwardKinematics(model, data, q_full)
+    M = data.oMf[fid]
+    err = float(np.linalg.norm(target_w - M.translation))
+    cos_pad = (
+        1.0 if anti_normal_w is None else float((M.rotation @ finger.pad_direction) @ anti_normal_w)
+    )
+    return qf, err, cos_pad, it
+
+
+def solve_tip_ik(
+    hand: Hand,
+    finger: Finger | str,
+    target_in_palm,
+    seeds,
+    normal_in_palm=None,
+    ik: IKSettings | None = None,
+    align_pad: bool = True,
+    data=None,
+) -> IKSolution:
+    """Damped-least-squares position IK of one finger's tip point.
+
+    Args:
+        hand: the hand.
+        finger: the finger (or its name).
+        target_in_palm: ``(3,)`` [m] target of the tip point, palm frame (``p + r n``).
+        seeds: ``(S, k)`` starting configurations, tried in order until one succeeds.
+        normal_in_palm: ``(3,)`` outward surface normal at the contact, palm frame; enables the
+            pad-cone test (and the pad alignment task). ``None``: position only.
+        ik: :class:`~reach_icr.settings.IKSettings`: accepted tip position error ``tolerance``
+            [m], ``max_iterations`` per seed, damping ``lambda`` [m], ``max_step`` per iteration
+            [rad or m] (``seeds`` is not used here). Defaults if ``None``.
+        align_pad: run the null-space pad alignment task.
+        data: a ``pinocchio.Data`` of ``hand.model`` to reuse (optional).
+
+    Returns:
+        A frozen :class:`IKSolution` (the best seed's result when none succeeds).
+    """
+    f = hand.finger(finger) if isinstance(finger, str) else finger
+    data = hand.model.createData() if data is None else data
+    seeds = np.asarray(seeds, dtype=float).reshape(-1, f.n_joints)
+    if len(seeds) == 0:
+        raise InvalidParameterError("solve_tip_ik needs at least one seed")
+    Tpw = hand.palm_in_world
+    target_w = Tpw[:3, :3] @ np.asarray(target_in_palm, dtype=float).reshape(3) + Tpw[:3, 3]
+    anti_n = None
+    if normal_in_palm is not None:
+        nw = Tpw[:3, :3] @ np.asarray(normal_in_palm, dtype=float).reshape(3)
+        anti_n = -nw / np.linalg.norm(nw)
+    cos_half = f.cos_pad_half_angle - 1e-12 if anti_n is not None else -np.inf
+    ik = IKSettings() if ik is None else ik
+    problem = _IKProblem(hand, f, data, target_w, anti_n, cos_half)
+    best = None
+    total_it = 0
+    calls = 0
+    for s in seeds:
+        calls += 1
+        # phase 1: position only; phase 2 (when the pad misses its cone): turn the pad in the
+        # null space of the position task, from the phase-1 result
+        qf, err, cos_pad, it = _ik_run(problem, s, ik, False)
+        total_it += it
+        if align_pad and anti_n is not None and err < ik.tolerance and cos_pad < cos_half:
+            q2, err2, cos2, it2 = _ik_run(problem, qf, ik, True)
+            total_it += it2
+            if err2 < ik.tolerance and cos2 >= cos_half:
+                qf, err, cos_pad = q2, err2, cos2
+        ok = err < ik.tolerance and cos_pad >= cos_half
+        score = (not ok, err)
+        if best is None or score < best[0]:
+            best = (score, qf, err, cos_pad, ok)
+        if ok:
+            break
+    _, qf, err, cos_pad, ok = best
+    qf = qf.copy()
+    qf.setflags(write=False)
+    return IKSolution(
+        q=qf,
+        success=bool(ok),
+        position_error=err,
+        pad_angle=float(np.arccos(np.clip(cos_pad, -1.0, 1.0))) if anti_n is not None else 0.0,
+        n_calls=calls,
+        iterations=total_it,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class IKBatch:
+    """Result of :func:`confirm_points`: IK for a set of surface points and one finger."""
+
+    finger: str
+    """Finger name."""
+    indices: np.ndarray
+    """``(n,)`` int: surface point indices, as given."""
+    configurations: np.ndarray
+    """``(n, k)`` float [rad or m]: finger joint values per point (best effort where failed)."""
+    success: np.ndarray
+    """``(n,)`` bool: IK confirmed (tip at ``p + r n`` within tolerance, pad in its cone; and
+    clear of the object when a collision checker was given)."""
+    position_error: np.ndarray
+    """``(n,)`` float [m]: tip distance to its target."""
+    pad_angle: np.ndarray
+    """``(n,)`` float [rad]: angle between the pad normal and ``-n``."""
+    tip_targets_in_palm: np.ndarray
+    """``(n, 3)`` float [m]: tip targets ``p + r n`` in the palm frame."""
+    n_ik_calls: int
+    """IK runs (seeds tried) in total."""
+    time_s: float
+    """Wall time [s]."""
+    n_collision_rejections: int = 0
+    """IK solutions rejected by the collision ``checker`` (0 without one)."""
+
+
+def _seeds_per_point(ws: FingerWorkspace, pad_seeds: np.ndarray, near: np.ndarray, n_seeds: int, extra):
+    """Per point: the extra seeds (finite rows), then the pad-test seeds, then the nearest samples."""
+    out = []
+    for i in range(len(pad_seeds)):
+        order = [s for s in pad_seeds[i] if s >= 0]
+        order += [s for s in near[i] if s not in order]
+        seeds_i = ws.q[order[:n_seeds]]
+        if extra is not None:
+            ex = extra[i][np.all(np.isfinite(extra[i]), axis=1)]
+            seeds_i = np.vstack([ex, seeds_i])
+        out.append(seeds_i)
+    return out
+
+
+def _first_clear_solution(hand, f, target, normal, seeds_i, ik, data, checker, T):
+    """One seed at a time: the first IK solution clear of the object (a colliding solution moves
+    on to the next seed). Returns ``(solution, ok, calls, rejected)``; the solution is the first
+    seed's when none is clear."""
+    first, calls, rejected = None, 0, 0
+    for s in seeds_i:
+        sol = solve_tip_ik(hand, f, target, s[None, :], normal, ik, True, data)
+        calls += sol.n_calls
+        first = sol if first is None else first
+        if sol.success:
+            if checker.finger_free(f, sol.q, T):
+                return sol, True, calls, rejected
+            rejected += 1
+    return first, False, calls, rejected
+
+
+def confirm_points(
+    hand: Hand,
+    workspace: HandWorkspace,
+    surface,
+    transform_object_to_palm,
+    finger: Finger | str,
+    indices,
+    candidates: CandidateMask | None = None,
+    ik: IKSettings | None = None,
+    checker=None,
+    extra_seeds=None,
+) -> IKBatch:
+    """Confirm surface points for one finger with IK, seeded from its workspace samples.
+
+    Args:
+        hand, workspace, surface, transform_object_to_palm: as for :func:`candidate_mask`.
+        finger: the finger (or its name); must be a selected finger.
+        indices: ``(n,)`` surface point indices.
+        candidates: the filter result for the same pose, to reuse its seeds (optional; without
+            it the seeds come from the filter's test with the hand's ``reach_tolerance``).
+        ik: :class:`~reach_icr.settings.IKSettings` (:func:`solve_tip_ik`); its ``seeds`` are tried
+            per point (nearest samples passing the pad test first, then the nearest samples by
+            tip position). ``None``: the defaults with ``IK_SEEDS`` seeds.
+        checker: a :class:`~reach_icr.hand.collision.CollisionChecker` of the hand and this object
+            (optional). With it, a point is confirmed only by an IK solution whose finger is
+            clear of the object (:meth:`~reach_icr.hand.collision.CollisionChecker.finger_free`); an
+            IK solution that collides moves on to the next seed.
+        extra_seeds: optional ``(n, S2, k)`` configurations tried first for each point (e.g. a
+            confirmed neighbour's solution); NaN rows are ignored.
+
+    Returns:
+        A frozen :class:`IKBatch`.
+    """
+    t0 = time.perf_counter()
+    ik = IKSettings(seeds=defaults.IK_SEEDS) if ik is None else ik
+    n_seeds = ik.seeds
+    f = hand.finger(finger) if isinstance(finger, str) else finger
+    ws = workspace.of(f)
+    idx = np.array(indices, dtype=np.int64).reshape(-1)
+    pts, nrm = surface_in_palm(surface, transform_object_to_palm)
+    if idx.size and (idx.min() < 0 or idx.max() >= len(pts)):
+        raise InvalidParameterError(f"point indices must lie in 0..{len(pts) - 1}")
+    targets = pts[idx] + f.tip_radius * nrm[idx]
+    normals = nrm[idx]
+    if candidates is not None and f.name in candidates.fingers:
+        row = candidates.fingers.index(f.name)
+        pad_seeds = candidates.seed_samples[row, idx, :n_seeds]
+    else:
+        _, pad_seeds = _finger_query(
+            ws, f, targets, normals, hand.reach_tolerance, defaults.REACH_NEIGHBOURS, n_seeds
+        )
+    k_near = min(n_seeds, ws.n_samples)
+    _, near = ws.tree.query(targets, k=k_near)
+    near = np.asarray(near).reshape(len(idx), k_near)
+    data = hand.model.createData()
+    n = len(idx)
+    q_out = np.zeros((n, f.n_joints))
+    ok = np.zeros(n, dtype=bool)
+    err = np.zeros(n)
+    ang = np.zeros(n)
+    calls = rejected = 0
+    extra = None if extra_seeds is None else np.asarray(extra_seeds, dtype=float).reshape(n, -1, f.n_joints)
+    T = as_transform(transform_object_to_palm) if checker is not None else None
+    for i, seeds_i in enumerate(_seeds_per_point(ws, pad_seeds, near, n_seeds, extra)):
+        if checker is None:
+            sol = solve_tip_ik(hand, f, targets[i], seeds_i, normals[i], ik, True, data)
+            ok[i], c, r = sol.success, sol.n_calls, 0
+        else:
+            sol, ok[i], c, r = _first_clear_solution(hand, f, targets[i], normals[i], seeds_i, ik, data, checker, T)
+        q_out[i], err[i], ang[i] = sol.q, sol.position_error, sol.pad_angle
+        calls += c
+        rejected += r
+    for a in (idx, q_out, ok, err, ang, targets):
+        a.setflags(write=False)
+    return IKBatch(
+        finger=f.name,
+        indices=idx,
+        configurations=q_out,
+        success=ok,
+        position_error=err,
+        pad_angle=ang,
+        tip_targets_in_palm=targets,
+        n_ik_calls=calls,
+        time_s=time.perf_counter() - t0,
+        n_collision_rejections=rejected,
+    )
