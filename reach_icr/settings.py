@@ -25,6 +25,7 @@ import numpy as np
 
 from . import defaults
 from .errors import InvalidParameterError
+from .geometry.contact import check_contact_model
 
 __all__ = [
     "CollisionSettings",
@@ -188,13 +189,26 @@ class _Group:
 
 @dataclass(frozen=True)
 class ContactModel(_Group):
-    """The contact model: point contacts with Coulomb friction, linearized
-    (:func:`~reach_icr.geometry.wrenches.primitive_wrenches`)."""
+    """The contact model: point or soft-finger contacts with Coulomb friction, linearized
+    (:func:`~reach_icr.geometry.wrenches.primitive_wrenches`, ``docs/contact-models.md``)."""
 
+    kind: str = setting(defaults.CONTACT, "-", "contact model: point (hard finger) or soft",
+                        one_of(defaults.CONTACT_KINDS, "contact model"), "contact")
     mu: float = setting(defaults.MU, "-", "Coulomb friction coefficient", real(0.0))
     edges: int = setting(defaults.N_EDGES, "count", "edges of the linearized friction cone", integer(1))
     layers: int = setting(defaults.N_LAYERS, "count", "layers of the linearized friction cone (3D)", integer(1))
     normal_ray: bool = setting(False, "-", "add the normal force as a primitive wrench", flag)
+    mu_torsion: float | None = setting(None, "m", f"soft contacts: torsional friction (none: {defaults.MU_TORSION})",
+                                       optional(real(0.0)), "mu_torsion")
+
+    def __post_init__(self):
+        _validate(self)
+        check_contact_model(self.kind, self.mu_torsion)  # the pair: a torsion only for soft contacts
+
+    @property
+    def resolved_mu_torsion(self) -> float:
+        """Torsional friction used [m]: ``0`` for point contacts, the default when ``None``."""
+        return check_contact_model(self.kind, self.mu_torsion)[1]
 
 
 @dataclass(frozen=True)

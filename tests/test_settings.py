@@ -66,6 +66,8 @@ def test_flat_dict_round_trip_and_replace():
     ("standoffs", [], "standoffs must be a non-empty list"),
     ("fingers", [], "fingers must be finger names"),
     ("object_scale", 0, "object_scale must be a finite number"),
+    ("contact", "hard", "unknown contact model 'hard'"),
+    ("mu_torsion", 0.01, "soft contacts only"),
     ("no_such_setting", 1, "unknown planner setting"),
 ])
 def test_bad_values_are_refused_with_the_key_in_the_message(key, value, match):
@@ -124,9 +126,18 @@ def test_plan_cli_setting_errors_are_one_line():
 
 
 def test_database_hashes_the_settings():
+    from reach_icr.database.store import HASHED_ALWAYS
+
     full = plan_parameters()
-    assert full == PlanSettings().to_dict()
-    assert plan_parameters(ik_max_step=0.1)["ik_max_step"] == 0.1
+    defaults_ = PlanSettings().to_dict()
+    # the canonical form: the keywords hashed before the settings object, with their defaults
+    assert full == {k: defaults_[k] for k in HASHED_ALWAYS}
+    assert set(HASHED_ALWAYS) <= set(setting_info())
+    # every other setting enters the hash when it is not its default (so it changes the run's key)
+    for key, value in (("ik_max_step", 0.1), ("ik_damping", 2e-3), ("ext_rounds", 2), ("reach_tolerance", 0.004)):
+        got = plan_parameters(**{key: value})
+        assert got[key] == value and got != full
+        assert PlanSettings.from_dict(got)[key] == value
     assert plan_parameters(fingers="thumb,index,middle")["fingers"] == ["thumb", "index", "middle"]
     with pytest.raises(InvalidParameterError, match="unknown planner option"):
         plan_parameters(progress=None)

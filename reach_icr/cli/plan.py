@@ -32,6 +32,8 @@ SETTING_FLAGS: tuple[tuple[str, str, object], ...] = (
     ("--edges", "edges", int),
     ("--layers", "layers", int),
     ("--normal-ray", "normal_ray", bool),
+    ("--contact", "contact", str),
+    ("--mu-torsion", "mu_torsion", float),
     ("--alpha", "alpha", float),
     ("--test", "test", str),
     ("--extend", "extend", str),
@@ -44,7 +46,8 @@ SETTING_FLAGS: tuple[tuple[str, str, object], ...] = (
     ("--pose-budget", "pose_budget", int),
 )
 #: Choices of the flags that take one of a few names.
-_CHOICES = {"test": defaults.TESTS, "extend": defaults.EXTENSION_METHODS, "score": defaults.PLAN_SCORES}
+_CHOICES = {"contact": defaults.CONTACT_KINDS, "test": defaults.TESTS, "extend": defaults.EXTENSION_METHODS,
+            "score": defaults.PLAN_SCORES}
 
 
 def _add_setting_flag(p, flag: str, key: str, kind) -> None:

@@ -490,11 +490,23 @@ def collect_mesh_paths(specs: Iterable) -> list[Path]:
     return out
 
 
-def plan_parameters(**options) -> dict:
-    """Every setting of :func:`reach_icr.planning.planner.plan` (:class:`~reach_icr.settings.PlanSettings`,
-    by flat key), the given ``options`` over the defaults, validated.
+#: Settings hashed whatever their value: the ``plan()`` keywords hashed before the settings object
+#: existed. Any other setting enters the hash only when it differs from its default, so runs stored
+#: before a setting existed keep their hash.
+HASHED_ALWAYS = (
+    "fingers", "object_scale", "mu", "edges", "layers", "normal_ray", "alpha", "test", "extend", "top", "seed",
+    "score", "directions", "standoffs", "rolls", "pose_budget", "probe_poses", "probe_points", "restarts",
+    "grasp_tries", "ik_seeds", "finger_pair_budget", "workspace_samples", "check_size",
+)
 
-    The returned dict, as canonical JSON, is what a run's ``param_hash`` hashes.
+
+def plan_parameters(**options) -> dict:
+    """The planner settings of a run (:class:`~reach_icr.settings.PlanSettings`, by flat key), the given
+    ``options`` over the defaults, validated, in the canonical form a run's ``param_hash`` hashes.
+
+    The canonical form holds the settings of :data:`HASHED_ALWAYS` and every other setting that
+    differs from its default; the contact model is left out for point contacts and has
+    ``mu_torsion`` filled in for soft ones (so stored point runs keep their hash).
 
     Raises:
         InvalidParameterError: an option that is not a planner setting, or a bad value.
@@ -505,7 +517,13 @@ def plan_parameters(**options) -> dict:
         raise InvalidParameterError(
             f"unknown planner option(s): {', '.join(unknown)}; plan() takes: {', '.join(sorted(known))}"
         )
-    out = _jsonable(PlanSettings.from_dict(options).to_dict())
+    settings = PlanSettings.from_dict(options)
+    flat = _jsonable(settings.to_dict())
+    out = {k: v for k, v in flat.items() if k in HASHED_ALWAYS or v != known[k]["default"]}
+    out.pop("contact", None)
+    out.pop("mu_torsion", None)
+    if settings.contact.kind != "point":
+        out["contact"], out["mu_torsion"] = settings.contact.kind, settings.contact.resolved_mu_torsion
     _dumps(out)
     return out
 

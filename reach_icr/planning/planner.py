@@ -147,10 +147,10 @@ def _confirm_and_rank(run: PlanRun, searched: list[InitialGrasp]) -> list[Planne
 def _search(run: PlanRun, poses) -> tuple[list[PlannedGrasp], str]:
     """The stages over the candidate poses: ``(ranked results, reason when empty)``."""
     hand, obj = run.scene.hand, run.scene.obj
-    if obj.dim == 3 and hand.n_fingers < 3:
+    if obj.dim == 3 and hand.n_fingers < 3 and run.scene.wrenches.contact == "point":
         return [], (f"{hand.n_fingers} point contacts cannot hold a 3D object in force closure (point contacts "
-                    "with friction resist no torque about the line through them); choose a hand or finger subset "
-                    "with at least 3 fingers")
+                    "with friction resist no torque about the line through them); use soft contacts (--contact "
+                    "soft) or a hand or finger subset with at least 3 fingers")
     filtered = filter_poses(run, poses)
     run.say(f"{len(poses)} palm poses: {run.tally.poses_clear} clear of the object; full filter on "
             f"{len(filtered)} with candidates for every finger")
@@ -219,5 +219,5 @@ def plan(
     return PlanResult(
         object_name=scene.obj.name, hand_name=scene.hand.name, finger_names=scene.hand.finger_names,
         results=tuple(results), timing_s=dict(timer.seconds), counts=run.tally.as_dict(scene.collision.counts),
-        parameters={**s.to_dict(), "poses": len(poses)}, reason=reason,
+        parameters={**s.to_dict(), "mu_torsion": scene.wrenches.mu_torsion, "poses": len(poses)}, reason=reason,
     )

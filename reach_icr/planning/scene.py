@@ -151,7 +151,8 @@ class PlanningScene:
             if s.check_size:
                 check_object_size(obj, hand, ws, s.size_factor, s.thickness_sources)
             c = s.contact
-            wset = primitive_wrenches(obj, mu=c.mu, n_edges=c.edges, n_layers=c.layers, normal_ray=c.normal_ray)
+            wset = primitive_wrenches(obj, mu=c.mu, n_edges=c.edges, n_layers=c.layers, normal_ray=c.normal_ray,
+                                      contact=c.kind, mu_torsion=c.mu_torsion)
         with timer.stage("collision"):
             c = s.collision
             model = HandCollisionModel.of(hand, c.link_penetration, c.tip_penetration, s.seed,
