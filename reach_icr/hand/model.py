@@ -39,9 +39,15 @@ Hand description (TOML)
   ``p + tip_radius * n`` (for a spherical fingertip: its centre). The **pad normal** is
   ``pad_direction`` expressed in the palm frame; it must oppose ``n`` within
   ``pad_half_angle_deg``.
-- A finger's joints are the joints on the kinematic chain from the palm frame to its tip frame,
-  with the URDF limits. Only 1-DoF revolute and prismatic joints are supported (a URDF
-  ``mimic`` is ignored: each mimicking joint is an independent joint of its finger).
+- A finger's **chain** is the joints on the kinematic chain from the palm frame to its tip
+  frame. Only 1-DoF revolute and prismatic joints are supported.
+- URDF ``<mimic>`` tags are honoured (Pinocchio >= 3.8 builds the joint as a
+  ``JointModelMimic``, ``q_mimic = multiplier * q_leader + offset``; it has no entry of its own
+  in the configuration vector). A finger's **joints** (``joint_names``, its configuration) are
+  its chain's *actuated* joints: the chain's ordinary joints, and the leader of each mimic joint
+  in the chain, with the leader's URDF limits. A mimic joint whose leader lies in another
+  finger's chain couples the two fingers (the Franka hand's second finger follows the first):
+  see :attr:`Hand.coupled_fingers`.
 - Joints that belong to no finger (an arm the hand is mounted on, say) are locked at zero in a
   reduced Pinocchio model; the model's configuration vector holds the finger joints only.
 
@@ -122,7 +128,12 @@ class Finger:
     """Pinocchio frame id of the tip point (an operational frame ``<name>_tip_point`` added on
     top of ``tip_frame``)."""
     joint_ids: tuple[int, ...]
-    """Pinocchio joint ids of the finger's joints."""
+    """Pinocchio joint ids of the finger's chain (mimic joints included), palm to tip."""
+    chain_joint_names: tuple[str, ...] = ()
+    """Names of every joint on the chain, palm to tip (mimic joints included)."""
+    mimic: tuple = ()
+    """``(mimic joint, leader joint, multiplier, offset)`` per mimic joint of the chain:
+    ``q_mimic = multiplier * q_leader + offset``."""
 
     @property
     def n_joints(self) -> int:
@@ -182,6 +193,44 @@ class Hand:
     derived: dict = field(default_factory=dict, repr=False)
     """What is built from the hand once and shared by its finger subsets (collision geometry...),
     by name; see :meth:`derive`."""
+
+    @property
+    def mimic_joints(self) -> tuple:
+        """``(mimic joint, leader joint, multiplier, offset)`` for every mimic joint of the hand."""
+        return tuple(m for f in self.all_fingers for m in f.mimic)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Every joint of the hand (every finger's chain, mimic joints included), by finger."""
+        return tuple(n for f in self.all_fingers for n in f.chain_joint_names)
+
+    @property
+    def coupled_fingers(self) -> tuple[tuple[str, str], ...]:
+        """Pairs of fingers that share an actuated joint (through a mimic joint): such fingers
+        cannot be placed independently of each other."""
+        out = []
+        for a, fa in enumerate(self.all_fingers):
+            for fb in self.all_fingers[a + 1 :]:
+                if set(fa.joint_names) & set(fb.joint_names):
+                    out.append((fa.name, fb.name))
+        return tuple(out)
+
+    def joint_state(self, finger_q: dict | None = None) -> dict[str, float]:
+        """Whole-hand joint state: every joint of the hand by name, mimic joints included.
+
+        Args:
+            finger_q: ``{finger name: (k,) joint values}``; fingers not given are at rest.
+
+        Returns:
+            ``{joint name: value [rad or m]}`` over :attr:`joint_names` (see
+            :class:`~reach_icr.hand.joint_state.HandJoints`).
+
+        Raises:
+            CoupledJointsError: two coupled fingers were given different shared-joint values.
+        """
+        from .joint_state import HandJoints  # joint_state builds on this module
+
+        return HandJoints.from_hand(self).state(finger_q)
 
     @property
     def key(self) -> str:
@@ -297,7 +346,7 @@ def _frame_id(model, name: str, what: str, urdf: Path) -> int:
 
 def _build_model(urdf: Path):
     try:
-        return pin.buildModelFromUrdf(str(urdf))
+        return pin.buildModelFromUrdf(str(urdf), mimic=True)
     except (RuntimeError, ValueError, OSError) as exc:
         raise URDFLoadError(f"URDF {urdf} fails to parse: {exc}") from None
 
@@ -330,8 +379,41 @@ def _selected(hand_name: str, built: tuple, fingers) -> tuple:
     return tuple(by_name[n] for n in names)
 
 
-def _finger_joints(full, spec: FingerSpec, palm_joint: int, where: str, urdf: Path) -> list[str]:
-    """Joint names of a finger's chain, checked (1-DoF joints below the palm)."""
+def _actuated(model, chain: list[int], where: str) -> tuple[list[str], list[str], tuple]:
+    """Chain joint names, actuated joint names (mimic joints replaced by their leaders) and
+    the mimic table ``(mimic, leader, multiplier, offset)`` of one finger's chain."""
+    leader_of = dict(zip(model.mimicking_joints, model.mimicked_joints, strict=True))
+    chain_names, actuated, mimic = [], [], []
+    for j in chain:
+        jm = model.joints[j]
+        name = model.names[j]
+        chain_names.append(name)
+        if jm.shortname() == "JointModelMimic":
+            lead = int(leader_of[j])
+            m = jm.extract()
+            mimic.append((name, model.names[lead], float(m.scaling), float(m.offset)))
+            jm = model.joints[lead]
+            name = model.names[lead]
+        if jm.nq != 1 or jm.nv != 1:
+            raise UnsupportedJointError(
+                f"{where}: joint '{name}' ({jm.shortname()}) is not a 1-DoF revolute or prismatic joint"
+            )
+        if name not in actuated:
+            actuated.append(name)
+    return chain_names, actuated, tuple(mimic)
+
+
+@dataclass(frozen=True)
+class _Chain:
+    """A finger's chain in the full model: every joint, the actuated ones, the mimic table."""
+
+    names: list
+    actuated: list
+    mimic: tuple
+
+
+def _finger_chain(full, spec: FingerSpec, palm_joint: int, where: str, urdf: Path) -> _Chain:
+    """A finger's chain, checked (1-DoF joints below the palm)."""
     fw = f"{where}: finger '{spec.name}'"
     tip_fid = _frame_id(full, spec.tip_frame, f"finger '{spec.name}' tip_frame", urdf)
     chain = _chain(full, int(full.frames[tip_fid].parentJoint), palm_joint)
@@ -342,13 +424,7 @@ def _finger_joints(full, spec: FingerSpec, palm_joint: int, where: str, urdf: Pa
             f"{fw}: tip frame '{spec.tip_frame}' {why}, so the finger has no joints; pick a tip "
             f"frame moved by the finger's joints. Available frames: {', '.join(_frame_names(full))}"
         )
-    for j in chain:
-        jm = full.joints[j]
-        if jm.nq != 1 or jm.nv != 1:
-            raise UnsupportedJointError(
-                f"{fw}: joint '{full.names[j]}' ({jm.shortname()}) is not a 1-DoF revolute or prismatic joint"
-            )
-    return [full.names[j] for j in chain]
+    return _Chain(*_actuated(full, chain, fw))
 
 
 def _rest(spec: FingerSpec, jnames, lower, upper, fw: str) -> np.ndarray:
@@ -365,11 +441,12 @@ def _rest(spec: FingerSpec, jnames, lower, upper, fw: str) -> np.ndarray:
     return rest_v
 
 
-def _finger(model, spec: FingerSpec, jnames: list[str], where: str) -> Finger:
+def _finger(model, spec: FingerSpec, chain: _Chain, where: str) -> Finger:
     """Build one finger on the reduced model (adds its tip-point frame to ``model``)."""
     fw = f"{where}: finger '{spec.name}'"
-    jids = tuple(int(model.getJointId(n)) for n in jnames)
-    qidx = np.array([model.joints[j].idx_q for j in jids], dtype=np.int64)
+    jnames = chain.actuated
+    jids = tuple(int(model.getJointId(n)) for n in chain.names)
+    qidx = np.array([model.joints[model.getJointId(n)].idx_q for n in jnames], dtype=np.int64)
     lower = np.asarray(model.lowerPositionLimit)[qidx].astype(float)
     upper = np.asarray(model.upperPositionLimit)[qidx].astype(float)
     if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))) or np.any(upper < lower):
@@ -385,7 +462,7 @@ def _finger(model, spec: FingerSpec, jnames: list[str], where: str) -> Finger:
         name=spec.name, tip_frame=spec.tip_frame, tip_radius=spec.tip_radius, tip_offset=_ro(spec.tip_offset),
         pad_direction=_ro(pad / np.linalg.norm(pad)), pad_half_angle=math.radians(spec.pad_half_angle_deg),
         joint_names=tuple(jnames), q_indices=_ro(qidx), lower=_ro(lower), upper=_ro(upper), rest=_ro(rest_v),
-        frame_id=point_fid, joint_ids=jids,
+        frame_id=point_fid, joint_ids=jids, chain_joint_names=tuple(chain.names), mimic=chain.mimic,
     )
 
 
@@ -416,25 +493,26 @@ def load_hand(name_or_path, fingers=None) -> Hand:
     full = _build_model(urdf)
     palm_fid = _frame_id(full, desc.palm_frame, "palm_frame", urdf)
     palm_joint = int(full.frames[palm_fid].parentJoint)
-    joint_names, owned = [], set()
+    chains, owned = [], set()
     for spec in desc.fingers:
-        jnames = _finger_joints(full, spec, palm_joint, where, urdf)
-        overlap = set(jnames) & owned
+        chain = _finger_chain(full, spec, palm_joint, where, urdf)
+        overlap = set(chain.names) & owned
         if overlap:
             raise HandDescriptionError(
                 f"{where}: finger '{spec.name}': shares joint(s) {', '.join(sorted(overlap))} with another finger"
             )
-        owned |= set(jnames)
-        joint_names.append(jnames)
-    # reduced model: lock every joint that belongs to no finger
-    lock = [j for j in range(1, full.njoints) if full.names[j] not in owned]
+        owned |= set(chain.names)
+        chains.append(chain)
+    # reduced model: lock every joint that belongs to no finger (a mimic joint's leader belongs to it)
+    keep = owned | {n for c in chains for n in c.actuated}
+    lock = [j for j in range(1, full.njoints) if full.names[j] not in keep]
     model = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
     data = model.createData()
     q0 = pin.neutral(model)
     pin.framesForwardKinematics(model, data, q0)
     palm_fid = int(model.getFrameId(desc.palm_frame))
     palm_in_world = np.asarray(data.oMf[palm_fid].homogeneous).copy()
-    built = tuple(_finger(model, spec, jn, where) for spec, jn in zip(desc.fingers, joint_names, strict=True))
+    built = tuple(_finger(model, spec, c, where) for spec, c in zip(desc.fingers, chains, strict=True))
     rest_q = q0.copy()
     for f in built:
         rest_q[f.q_indices] = f.rest
