@@ -12,8 +12,10 @@ Hand description (TOML)
     name = "allegro"                       # optional, defaults to the file stem
     description = "Allegro right hand"     # optional, free text
     urdf = "example-robot-data:robots/allegro_hand_description/urdf/allegro_right_hand.urdf"
+                                           # or mjcf = "hand.xml" (MuJoCo; reach_icr.hand.mjcf)
     palm_frame = "palm_link"
     package_dirs = []                      # optional, extra roots for package:// mesh URIs
+    srdf = "hand.srdf"                     # optional, its disable_collisions pairs are skipped
     approach_direction = [1.0, 0.0, 0.0]   # optional, palm frame: the side objects are grasped on
     planar = false                         # optional, true: hand works in the z = 0 plane
 
@@ -75,13 +77,18 @@ from ..errors import (
     UnsupportedJointError,
     URDFLoadError,
 )
-from .description import (
+from .description import (  # noqa: F401 (re-exported: the hand's file helpers live in description)
     ERD_PREFIX,
     FingerSpec,
     HandDescription,
+    _read_toml,
+    _resolve_description,
+    _resolve_urdf,
     available_hands,
+    description_from_doc,
     example_robot_data_dir,
     read_description,
+    read_srdf_disabled_pairs,
     robots_dir,
 )
 
@@ -188,11 +195,25 @@ class Hand:
     """Whether the hand works in the palm's ``z = 0`` plane (for 2D contours)."""
     world_to_palm: np.ndarray
     """``(4, 4)`` float: inverse of :attr:`palm_in_world` (Pinocchio's world to the palm frame)."""
+    disabled_collision_pairs: tuple
+    """``((link_a, link_b), ...)``: link pairs the finger-finger check skips (an SRDF's
+    ``disable_collisions``), each pair sorted."""
     description: HandDescription = field(repr=False)
     """The checked TOML description the hand was built from."""
     derived: dict = field(default_factory=dict, repr=False)
     """What is built from the hand once and shared by its finger subsets (collision geometry...),
     by name; see :meth:`derive`."""
+
+    @classmethod
+    def from_urdf(cls, path_or_model, palm: str, fingers: dict, tip_radius: float | None = None, **options):
+        """A hand straight from a URDF or MJCF file, without a TOML description.
+
+        See :func:`reach_icr.hand.builder.hand_from_urdf` (pad direction, tip point and cone
+        derived from the tip links' geometry where not given).
+        """
+        from .builder import hand_from_urdf  # builder builds on this module
+
+        return hand_from_urdf(path_or_model, palm=palm, fingers=fingers, tip_radius=tip_radius, **options)
 
     @property
     def mimic_joints(self) -> tuple:
@@ -488,7 +509,29 @@ def load_hand(name_or_path, fingers=None) -> Hand:
         UnsupportedJointError: a finger joint is not 1-DoF revolute or prismatic.
         UnknownFingerError: ``fingers`` names a finger the hand does not have.
     """
-    desc = read_description(name_or_path)
+    return _build_hand(read_description(name_or_path), fingers)
+
+
+def hand_from_description(doc: dict, desc_path: Path, fingers=None, srdf=None) -> Hand:
+    """Build a hand from a parsed description (the TOML's tables; :func:`load_hand`'s core).
+
+    Args:
+        doc: the description, as read from TOML (module docstring).
+        desc_path: where it comes from (relative ``urdf`` and ``package_dirs`` resolve against its
+            folder; the database keys hands by this file's hash). For a hand built without a TOML
+            file (:func:`reach_icr.hand.builder.hand_from_urdf`) this is the URDF/MJCF file.
+        fingers: finger subset, as in :func:`load_hand`.
+        srdf: an SRDF file whose ``disable_collisions`` pairs the finger-finger check skips; the
+            description key ``srdf`` (relative to ``desc_path``) when ``None``.
+
+    Raises:
+        Everything :func:`load_hand` raises.
+    """
+    return _build_hand(description_from_doc(doc, desc_path, srdf), fingers)
+
+
+def _build_hand(desc: HandDescription, fingers) -> Hand:
+    """The Pinocchio model of a checked description, with a finger subset selected."""
     where, urdf = str(desc.path), desc.urdf
     full = _build_model(urdf)
     palm_fid = _frame_id(full, desc.palm_frame, "palm_frame", urdf)
@@ -523,7 +566,8 @@ def load_hand(name_or_path, fingers=None) -> Hand:
         rest_configuration=_ro(rest_q), palm_in_world=_ro(palm_in_world),
         reach_tolerance=desc.reach_tolerance, link_penetration_tol=desc.link_penetration_tol,
         tip_penetration_tol=desc.tip_penetration_tol, approach_direction=_ro(desc.approach_direction),
-        planar=desc.planar, world_to_palm=_ro(np.linalg.inv(palm_in_world)), description=desc,
+        planar=desc.planar, world_to_palm=_ro(np.linalg.inv(palm_in_world)),
+        disabled_collision_pairs=desc.disabled_collision_pairs, description=desc,
     )
 
 
