@@ -318,7 +318,8 @@ def diagnose_hand(hand, obj=None, *, directions: int = defaults.PLAN_DIRECTIONS,
 
 def _ik_probe(hand, ws, obj, checker, top, probe_points: int = 12) -> list[dict]:
     """Per finger: sampled candidates, IK-confirmed, and IK-confirmed and clear, over ``top`` poses."""
-    from .reach import candidate_mask, confirm_points
+    from .ik import confirm_points
+    from .reach import candidate_mask
 
     out = [{"poses": len(top), "sampled": 0, "ik": 0, "ik and clear": 0} for _ in hand.fingers]
     for _score, _i, T in top:
