@@ -20,6 +20,7 @@ from ..errors import InvalidParameterError
 from ..geometry.objects import get_object
 from ..hand.model import load_hand
 from ..logs import progress_stream
+from ..planning.plan_json import plan_document
 from ..planning.planner import plan
 from ..settings import PlanSettings, setting_info
 from .main import EXIT_NOT_FOUND, write_json
@@ -128,7 +129,8 @@ def run(args) -> int:
     settings = settings_from_args(args)
     res = plan(args.object, args.hand, settings, progress=None if args.quiet else progress_stream("reach_icr.plan"),
                use_cache=not args.no_cache)
-    write_json(args.json, res.to_dict())
+    obj, hand = _object_and_hand(args, settings)
+    write_json(args.json, plan_document(res, hand, obj))
     t = res.timing_s
     stages = ", ".join(f"{k} {t.get(k, 0.0):.2f}" for k in
                        ("workspace", "filter", "initial_grasp", "icr", "ik", "collision", "extension"))
@@ -147,10 +149,6 @@ def run(args) -> int:
           f"{c['collision_checks']} object collision checks, {c['finger_pair_checks']} finger checks; "
           f"time [s]: {stages}, total {t.get('total', 0.0):.2f}")
     if args.png or args.html or args.glb:
-        obj = get_object(args.object)
-        if settings.object_scale != 1.0:
-            obj = obj.moved(scale=settings.object_scale)
-        hand = load_hand(args.hand, fingers=settings.fingers)
         if args.png:
             from ..viz.html import plot_plan_png
 
@@ -164,3 +162,11 @@ def run(args) -> int:
 
             write_plan_glb(res, obj, hand, args.glb)
     return 0
+
+
+def _object_and_hand(args, settings: PlanSettings):
+    """The object (same surface and scale as the planner's) and the hand (same fingers)."""
+    obj = get_object(args.object)
+    if settings.object_scale != 1.0:
+        obj = obj.moved(scale=settings.object_scale)
+    return obj, load_hand(args.hand, fingers=settings.fingers)
