@@ -50,20 +50,24 @@ PEER = {
 
 
 def add_parser(subparsers) -> None:
+    from ..cli.args import add_output_args, choice_list, fraction, nonneg_int, positive_int
+
     p = subparsers.add_parser("icr", help="per-grasp ICR time by stage (hull, growth) on the four 3D cells")
-    p.add_argument("--trials", type=int, default=50, help="random grasps per cell (default 50)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--alpha", type=float, default=0.5)
-    p.add_argument("--edges", type=int, default=6)
-    p.add_argument("--layers", type=int, default=1)
+    p.add_argument("--trials", type=positive_int, default=50, help="random grasps per cell (default 50)")
+    p.add_argument("--seed", type=nonneg_int, default=0)
+    p.add_argument("--alpha", type=fraction, default=0.5)
+    p.add_argument("--edges", type=positive_int, default=6)
+    p.add_argument("--layers", type=positive_int, default=1)
     p.add_argument("--normal-ray", action=argparse.BooleanOptionalAction, default=True,
                    help="add the normal force (the peer's convention; default on)")
-    p.add_argument("--tests", default=",".join(defaults.TESTS), help="comma-separated inclusion tests")
-    p.add_argument("--cells", default=",".join(c[0] for c in CELLS), help="comma-separated cells")
+    p.add_argument("--tests", type=choice_list(defaults.TESTS), default=defaults.TESTS,
+                   help="comma-separated inclusion tests (default all)")
+    p.add_argument("--cells", type=choice_list(tuple(c[0] for c in CELLS)), default=tuple(c[0] for c in CELLS),
+                   help="comma-separated cells (default all)")
     p.add_argument("--no-reference", action="store_true", help="skip the numpy reference column")
     p.add_argument("--cold", action="store_true", help="also time the first call in a fresh process")
-    p.add_argument("--audit", type=int, default=0, metavar="SAMPLES", help="also audit each result")
-    p.add_argument("--json", metavar="PATH")
+    p.add_argument("--audit", type=nonneg_int, default=0, metavar="SAMPLES", help="also audit each result")
+    add_output_args(p)
 
 
 def _median(x) -> float:
@@ -195,8 +199,10 @@ def cold_calls(wait_s: float = 900.0) -> list[dict]:
 
 
 def run(args) -> int:
-    tests = tuple(t for t in args.tests.split(",") if t)
-    cells = tuple(c for c in args.cells.split(",") if c)
+    from ..cli.common import write_outputs
+
+    tests = tuple(args.tests)
+    cells = tuple(args.cells)
     load0 = os.getloadavg()
     t0 = time.perf_counter()
     rows = bench_icr(args.trials, args.seed, args.alpha, args.edges, args.layers, args.normal_ray, tests, cells,
@@ -218,8 +224,5 @@ def run(args) -> int:
                                                                              "second_call_s"))
             print(f"| {c['process']} | {' | '.join(cells_)} | {c['compiled']} |")
         data["cold"] = cold
-    if args.json:
-        from ..cli.main import write_json
-
-        write_json(args.json, data)
+    write_outputs(args, data)
     return 0

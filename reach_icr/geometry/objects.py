@@ -358,7 +358,13 @@ def _mesh_model(vertices, faces, name, source_index=None, strict=False) -> Surfa
     """Build a model from a mesh whose vertices are already clean (used by all 3D builders)."""
     import trimesh
 
-    mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    # a mesh far from metre scale gets its normals, winding and centre on a copy scaled to unit
+    # size: trimesh's tolerances are absolute (1e-8), so a tiny mesh (e.g. 50 nm) would lose its
+    # normals. Meshes of 1 mm to 1 km are computed as given (results identical to before)
+    v_in = np.asarray(vertices, dtype=float)
+    size = float(np.ptp(v_in, axis=0).max()) if len(v_in) else 1.0
+    unit = size if np.isfinite(size) and size > 0 and not 1e-3 <= size <= 1e3 else 1.0
+    mesh = trimesh.Trimesh(v_in / unit, faces, process=False, validate=False)
     watertight = bool(mesh.is_watertight)
     if not watertight:
         msg = (
@@ -374,11 +380,11 @@ def _mesh_model(vertices, faces, name, source_index=None, strict=False) -> Surfa
     if np.any(bad):
         raise DegenerateMeshError(f"mesh '{name}' has {int(bad.sum())} vertices without a normal")
     if watertight and mesh.volume > 0:
-        center = np.asarray(mesh.center_mass, dtype=float)
+        center = np.asarray(mesh.center_mass, dtype=float) * unit
     else:
         areas = mesh.area_faces
-        center = (mesh.triangles_center * areas[:, None]).sum(axis=0) / areas.sum()
-    pts = np.asarray(mesh.vertices, dtype=float)
+        center = (mesh.triangles_center * areas[:, None]).sum(axis=0) / areas.sum() * unit
+    pts = v_in
     fc = np.asarray(mesh.faces, dtype=np.int64)
     indptr, indices = _csr_from_edges(len(pts), mesh.edges_unique)
     return SurfaceModel(
@@ -462,6 +468,8 @@ def load_mesh(path, name: str | None = None, strict: bool = False, **options) ->
 
     p = Path(path)
     label = name or p.stem
+    if p.is_dir():
+        raise MeshLoadError(f"'{path}' is a folder, not a mesh file")
     if not p.is_file():
         raise MeshLoadError(f"mesh file '{path}' does not exist")
     if p.stat().st_size == 0:
@@ -684,7 +692,12 @@ def get_object(name_or_path, strict: bool = False, surface: str | None = None, s
             raise InvalidParameterError(
                 f"'{key}' is a 2D contour: its surface is its vertices; drop surface='{surface}'")
         return from_trimesh(obj.to_trimesh(), name=key, strict=strict, surface=surface, **options)
-    if Path(key).exists():
+    path = Path(key)
+    if path.is_dir():
+        raise MeshLoadError(f"'{key}' is a folder, not a mesh file; give a file in it (.stl, .obj, .ply...)")
+    if not path.exists() and (path.suffix or "/" in key or "\\" in key):  # meant as a file
+        raise MeshLoadError(f"mesh file '{key}' does not exist; check the path")
+    if path.exists():
         return load_mesh(key, strict=strict, surface=defaults.MESH_SURFACE if surface is None else surface, **options)
     raise UnknownObjectError(
         f"unknown object '{key}': use a built-in ({', '.join(BUILTIN_OBJECTS)}) or a mesh file path"

@@ -458,7 +458,9 @@ def compute_icr(
             f"initial grasp {g.tolist()} on '{obj.name}' is not force closure (Q = {hull.quality:.3g}: "
             f"{hull.reason}); pick other points or raise mu"
         )
-    r = a * hull.quality
+    # the relative slack of the audit's Q >= alpha*Q0 check: at alpha = 1 the initial contacts'
+    # own wrenches lie exactly on the radius-Q0 planes, and rounding must not push them out
+    r = a * hull.quality * (1 - defaults.QUALITY_RTOL)
     if test in _KERNEL_TESTS and numba_enabled():  # compiled growth, same regions (planes built inside)
         t1 = time.perf_counter()
         regions, tests_run = _grow_compiled(wrench_set, g, hull, r, test, mask)
