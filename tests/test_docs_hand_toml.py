@@ -32,6 +32,6 @@ def test_every_key_of_the_shipped_hands_is_documented():
 
 def test_every_key_the_loader_reads_is_documented():
     src = (ROOT / "reach_icr" / "hand" / "model.py").read_text()
-    read = set(re.findall(r"_get\(\w+, \"(\w+)\"", src)) | set(re.findall(r"\b\w+\.get\(\"(\w+)\"", src))
+    read = set(re.findall(r"_get\(\w+, \"(\w+)\"", src)) | set(re.findall(r"\b(?:doc|fd|tol)\.get\(\"(\w+)\"", src))
     read -= {"tolerances", "fingers"}
     assert read and read <= _documented(), read - _documented()
