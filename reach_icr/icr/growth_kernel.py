@@ -125,31 +125,39 @@ def _serve(W, p, j, AT, vptr, vidx, v, r, S, rows, serial, killer):
 
 
 @numba.njit(cache=True, nogil=True)
-def _vertex_test(W, p, parent, AT, vptr, vidx, r, slack, S, rows, serial, killer, J, M, first):
-    """The ``vertex`` test of point ``p`` (discovered from the accepted point ``parent``, or -1).
+def _vertex_test(W, p, nbrs, nn, AT, vptr, vidx, r, slack, S, rows, serial, killer, J, M, first):
+    """The ``vertex`` test of point ``p``; ``nbrs[:nn]`` are its accepted neighbours (the point
+    that discovered it first).
 
     ``J[p, v]`` is the wrench of ``p`` that serves vertex ``v`` and ``M[p, v]`` a lower bound of
-    its margin. A vertex is settled without any facet when the parent's serving wrench moved
-    less than the parent's margin (``a_k`` are unit vectors, so ``a_k . w`` moves at most
+    its margin. A vertex is settled without any facet when a neighbour's serving wrench moved
+    less than that neighbour's margin (``a_k`` are unit vectors, so ``a_k . w`` moves at most
     ``|dw|``), with ``slack`` to spare for rounding; else it is decided from the margins.
     Returns the rejecting vertex, or -1 when ``p`` is accepted."""
     m, w = W.shape[1], W.shape[2]
     V = vptr.shape[0] - 1
     for vv in range(V):
         v = (first + vv) % V
-        start = 0
-        if parent >= 0:
-            j = J[parent, v]
+        start = -1
+        settled = False
+        for t in range(nn):  # certificates of the accepted neighbours, the BFS parent first
+            q = nbrs[t]
+            j = J[q, v]
             d = 0.0
             for c in range(w):
-                x = W[p, j, c] - W[parent, j, c]
+                x = W[p, j, c] - W[q, j, c]
                 d += x * x
             d = np.sqrt(d)
-            if d <= M[parent, v] - slack:
+            if d <= M[q, v] - slack:
                 J[p, v] = j
-                M[p, v] = M[parent, v] - d
-                continue
-            start = j
+                M[p, v] = M[q, v] - d
+                settled = True
+                break
+            if start < 0:
+                start = j
+        if settled:
+            continue
+        start = max(start, 0)
         # cheap rejection first: every wrench fails its last failing facet of v
         dead = True
         for j in range(m):
@@ -230,6 +238,7 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
     marked = np.zeros(N, np.int64)
     queue = np.empty(N, np.int64)
     parent = np.empty(N, np.int64)
+    nbrs = np.empty(64, np.int64)
     vmax = 1
     for i in range(n):
         c = 0
@@ -268,7 +277,16 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
                     first = bad
                     ok = False
             else:
-                bad = _vertex_test(W, p, par, AT, vptr, vidx, r, slack, S, rows, serial, killer, J, M, first)
+                nn = 0
+                if par >= 0:
+                    nbrs[0] = par
+                    nn = 1
+                    for e in range(indptr[p], indptr[p + 1]):
+                        q = indices[e]
+                        if q != par and accepted[i, q] and nn < nbrs.shape[0]:
+                            nbrs[nn] = q
+                            nn += 1
+                bad = _vertex_test(W, p, nbrs, nn, AT, vptr, vidx, r, slack, S, rows, serial, killer, J, M, first)
                 if bad >= 0:
                     first = bad
                     ok = False
