@@ -256,17 +256,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--alpha", type=float, default=defaults.ALPHA, help=f"quality fraction (default {defaults.ALPHA})")
     p.add_argument("--test", choices=defaults.TESTS, default=defaults.TEST, help="inclusion test (default vertex)")
     p.add_argument("--audit", type=int, metavar="SAMPLES", default=0, help="audit with this many placements")
-    p.add_argument("--extend", choices=("paper", "certified"), help="extend the regions (issue 4)")
+    p.add_argument("--extend", choices=defaults.EXTENSION_METHODS, help="extend the regions")
     p.add_argument("--json", metavar="PATH", help="write results as JSON")
     p.set_defaults(func=cmd_icr)
 
     from . import db as cli_db
+    from . import hand as cli_hand
     from . import optimal as cli_optimal
     from . import plan as cli_plan
 
     cli_optimal.add_parser(sub)
     cli_plan.add_parser(sub)
     cli_db.add_parser(sub)
+    cli_hand.add_parser(sub)
 
     p = sub.add_parser("bench", help="benchmarks that print tables")
     bsub = p.add_subparsers(dest="bench", required=True, parser_class=_Parser)
@@ -284,6 +286,9 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
 def main(argv=None) -> int:
     """Entry point of the ``reach-icr`` console script."""
     warnings.formatwarning = _one_line_warning
+    from ..logs import cli_logging
+
+    cli_logging()  # progress: records of the `reach_icr` logger, drawn on stderr
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

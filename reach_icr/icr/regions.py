@@ -8,7 +8,7 @@ graph from the initial contact ``p_i``, through accepted points only. A point is
 ``paper``
     the seed paper's Algorithm 2: for every facet touching a wrench of finger ``i``, *some*
     primitive wrench of the point lies beyond it. Not sound in general
-    (``shared/design/soundness.md``); audit it.
+    (``docs/soundness.md``); audit it.
 ``vertex``
     for every hull vertex ``v`` owned by finger ``i``, *one* primitive wrench of the point lies
     beyond all facets incident to ``v`` at once. Sound: the normal cones of the vertices cover
@@ -36,14 +36,15 @@ from dataclasses import dataclass, field
 from itertools import combinations
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.optimize import linprog
 
 from .. import defaults
 from ..errors import InvalidParameterError, NoGraspFoundError, NotForceClosureError
-from ..geometry.closure import GraspHull, grasp_hull, grasp_quality, lp_force_closure
+from ..geometry.closure import GraspHull, grasp_hull, grasp_quality
+from ..geometry.lp import solve_blocks
 from ..geometry.wrenches import WrenchSet
 from ..jit import frozen, numba_enabled
+from .audit import Audit, audit_regions
+from .choices import INCLUSION_TESTS
 
 __all__ = [
     "Audit",
@@ -80,115 +81,6 @@ def gather_neighbors(indptr: np.ndarray, indices: np.ndarray, nodes: np.ndarray)
         return np.zeros(0, np.int64)
     offs = np.repeat(starts - np.cumsum(lengths) + lengths, lengths)
     return indices[offs + np.arange(total)]
-
-
-# ---------------------------------------------------------------------------------------------
-# audit
-@dataclass(frozen=True)
-class Audit:
-    """Soundness audit of a region set: finger placements checked against the guarantee."""
-
-    n_checked: int
-    """Placements checked."""
-    n_combinations: int
-    """Placements the regions allow (product of region sizes)."""
-    exhaustive: bool
-    """Whether every placement was checked (else a seeded random sample)."""
-    threshold: float
-    """The promised quality ``alpha * Q0`` (0 under the ``fc`` criterion)."""
-    fc_fraction: float
-    """Fraction of checked placements that are force closure (Qhull, ``Q > 0``)."""
-    quality_fraction: float
-    """Fraction with ``Q >= threshold`` (relative slack ``QUALITY_RTOL``)."""
-    worst_quality: float
-    """Lowest ``Q`` seen."""
-    counterexamples: tuple
-    """Up to 5 ``(placement, Q)`` pairs that break the guarantee, worst first."""
-    lp_disagreements: int
-    """Placements where Qhull and the LP force-closure test disagree."""
-    seed: int
-    """Seed of the sample."""
-
-    @property
-    def sound(self) -> bool:
-        """True when every checked placement kept the guarantee."""
-        return self.quality_fraction == 1.0 and self.fc_fraction == 1.0
-
-    def to_dict(self) -> dict:
-        """JSON-ready dict."""
-        return {
-            "n_checked": self.n_checked,
-            "n_combinations": self.n_combinations,
-            "exhaustive": self.exhaustive,
-            "threshold": self.threshold,
-            "fc_fraction": self.fc_fraction,
-            "quality_fraction": self.quality_fraction,
-            "worst_quality": self.worst_quality,
-            "counterexamples": [{"grasp": list(g), "quality": q} for g, q in self.counterexamples],
-            "lp_disagreements": self.lp_disagreements,
-            "seed": self.seed,
-        }
-
-
-def audit_regions(
-    wrench_set: WrenchSet,
-    regions,
-    threshold: float,
-    samples: int = defaults.AUDIT_SAMPLES,
-    seed: int = defaults.SEED,
-    exhaustive_limit: int = defaults.AUDIT_EXHAUSTIVE_LIMIT,
-    rtol: float = defaults.QUALITY_RTOL,
-    lp_check: bool = True,
-) -> Audit:
-    """Audit finger placements drawn from ``regions`` (one index array per finger).
-
-    Args:
-        wrench_set: primitive wrenches of the object.
-        regions: sequence of ``n`` int arrays.
-        threshold: the promised quality (``alpha * Q0``; 0 for plain force closure).
-        samples: placements drawn when there are more than ``exhaustive_limit``.
-        seed: seed of the sample.
-        exhaustive_limit: enumerate every placement up to this many.
-        rtol: relative slack on ``threshold``.
-        lp_check: also decide force closure by LP and count disagreements with Qhull.
-    """
-    regs = [np.asarray(r, np.int64) for r in regions]
-    sizes = [len(r) for r in regs]
-    total = int(np.prod([int(s) for s in sizes], dtype=object))
-    rng = np.random.default_rng(seed)
-    if total <= exhaustive_limit:
-        grid = np.indices(sizes).reshape(len(sizes), -1).T
-        exhaustive = True
-    else:
-        grid = np.column_stack([rng.integers(0, s, size=samples) for s in sizes])
-        exhaustive = False
-    combos = np.column_stack([regs[i][grid[:, i]] for i in range(len(regs))])
-    ws = wrench_set.wrenches[combos].reshape(len(combos), -1, wrench_set.wrench_dim)
-    q = np.array([grasp_quality(x) for x in ws])
-    fc_hull = q > defaults.FACET_TOL
-    disagreements = 0
-    if lp_check and len(ws):
-        chunk = 256
-        fc_lp = np.concatenate([lp_force_closure(ws[s : s + chunk])[0] for s in range(0, len(ws), chunk)])
-        # placements with coinciding fingers or |Q| at round-off are not counted as disagreements
-        clear = np.abs(q) > 1e-7
-        disagreements = int(np.sum((fc_lp != fc_hull) & clear))
-    ok = q >= threshold * (1 - rtol) - 1e-12
-    bad = np.flatnonzero(~ok)
-    worst = bad[np.argsort(q[bad])][: defaults.AUDIT_MAX_COUNTEREXAMPLES]
-    n = max(len(q), 1)
-    return Audit(
-        n_checked=len(q),
-        n_combinations=total,
-        exhaustive=exhaustive,
-        threshold=float(threshold),
-        fc_fraction=float(fc_hull.sum() / n),
-        quality_fraction=float(ok.sum() / n),
-        worst_quality=float(q.min()) if len(q) else float("nan"),
-        counterexamples=tuple((tuple(int(x) for x in combos[j]), float(q[j])) for j in worst),
-        lp_disagreements=disagreements,
-        seed=int(seed),
-    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -253,7 +145,7 @@ class ICRResult:
     @property
     def sound_by_construction(self) -> bool:
         """Whether the inclusion test carries a proof (``vertex``, ``convex``)."""
-        return self.test in ("vertex", "convex")
+        return INCLUSION_TESTS.get(self.test).sound
 
     def audit(self, samples: int = defaults.AUDIT_SAMPLES, seed: int = defaults.SEED, **kw) -> Audit:
         """Audit the regions against ``Q >= alpha * Q0`` (see :func:`audit_regions`)."""
@@ -316,21 +208,19 @@ def _finger_planes(hull: GraspHull, finger: int) -> _FingerPlanes:
 def _lp_feasible(Gs) -> np.ndarray:
     """Exact fallback: one block-diagonal HiGHS LP, ``max s_b`` s.t. ``G_b^T lambda_b >= s_b``,
     ``lambda_b`` in the simplex; a block is feasible when its re-checked ``lambda`` works."""
-    B = len(Gs)
     m = Gs[0].shape[0]
     nvar = m + 1
-    A_ub = sp.block_diag([np.hstack([-G.T, np.ones((G.shape[1], 1))]) for G in Gs], format="csr")
-    A_eq = sp.kron(sp.eye(B), sp.csr_matrix(np.r_[np.ones(m), 0.0][None, :]), format="csr")
-    c = np.zeros(B * nvar)
-    c[m::nvar] = -1.0
-    bounds = np.tile(np.array([[0.0, 1.0]] * m + [[-1e3, 1.0]]), (B, 1))
-    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(A_ub.shape[0]), A_eq=A_eq, b_eq=np.ones(B),
-                  bounds=bounds, method="highs")
-    out = np.zeros(B, bool)
-    if res.status != 0:
-        return out
-    x = res.x.reshape(B, nvar)
+    c = np.zeros(nvar)
+    c[m] = -1.0
+    bounds = np.array([[0.0, 1.0]] * m + [[-1e3, 1.0]])
+    sol = solve_blocks(c, A_ub=[np.hstack([-G.T, np.ones((G.shape[1], 1))]) for G in Gs],
+                       b_ub=[np.zeros(G.shape[1]) for G in Gs], A_eq=[np.r_[np.ones(m), 0.0][None, :]] * len(Gs),
+                       b_eq=np.ones(1), bounds=bounds)
+    out = np.zeros(len(Gs), bool)
+    x = sol.x
     for j, (G, row) in enumerate(zip(Gs, x)):
+        if not sol.solved[j]:  # no solution, no certificate
+            continue
         lam = np.clip(row[:m], 0.0, None)
         lam = lam / lam.sum()
         out[j] = float((lam @ G).min()) >= -1e-12  # re-check the certificate itself
@@ -551,8 +441,7 @@ def compute_icr(
     obj = wrench_set.obj
     g = obj.check_indices(grasp)
     a = check_alpha(alpha)
-    if test not in defaults.TESTS:
-        raise InvalidParameterError(f"unknown inclusion test '{test}': use one of {', '.join(defaults.TESTS)}")
+    INCLUSION_TESTS.check(test)
     n, N, m = len(g), obj.n_points, wrench_set.n_per_point
     mask = None
     if candidate_mask is not None:
