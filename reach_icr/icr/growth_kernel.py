@@ -212,6 +212,21 @@ def _paper_test(W, p, AT, r, S, rows, serial, first):
 
 
 @numba.njit(cache=True, nogil=True)
+def _accepted_neighbours(indptr, indices, accepted, p, parent, nbrs):
+    """Fill ``nbrs`` with the accepted neighbours of ``p``, ``parent`` first; returns their count."""
+    if parent < 0:
+        return 0
+    nbrs[0] = parent
+    nn = 1
+    for e in range(indptr[p], indptr[p + 1]):
+        q = indices[e]
+        if q != parent and accepted[q] and nn < nbrs.shape[0]:
+            nbrs[nn] = q
+            nn += 1
+    return nn
+
+
+@numba.njit(cache=True, nogil=True)
 def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test, mask, slack):
     """Grow every finger's region.
 
@@ -277,15 +292,7 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
                     first = bad
                     ok = False
             else:
-                nn = 0
-                if par >= 0:
-                    nbrs[0] = par
-                    nn = 1
-                    for e in range(indptr[p], indptr[p + 1]):
-                        q = indices[e]
-                        if q != par and accepted[i, q] and nn < nbrs.shape[0]:
-                            nbrs[nn] = q
-                            nn += 1
+                nn = _accepted_neighbours(indptr, indices, accepted[i], p, par, nbrs)
                 bad = _vertex_test(W, p, nbrs, nn, AT, vptr, vidx, r, slack, S, rows, serial, killer, J, M, first)
                 if bad >= 0:
                     first = bad
