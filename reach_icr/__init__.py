@@ -52,10 +52,14 @@ _EXPORTS = {
     "plan": ".planning.planner",
     "primitive_wrenches": ".geometry.wrenches",
     "random_grasp": ".icr.regions",
+    "ContactModel": ".settings",
+    "ICRSettings": ".settings",
+    "PlanSettings": ".settings",
 }
 
 __all__ = [
     "Audit",
+    "ContactModel",
     "DatabaseError",
     "DegenerateMeshError",
     "ExtensionResult",
@@ -65,6 +69,7 @@ __all__ = [
     "GraspIndexError",
     "Hand",
     "ICRResult",
+    "ICRSettings",
     "InvalidParameterError",
     "MeshLoadError",
     "NoGraspFoundError",
@@ -74,6 +79,7 @@ __all__ = [
     "ObjectTooLargeError",
     "OptimalICR",
     "PlanResult",
+    "PlanSettings",
     "PlannedGrasp",
     "ReachICRError",
     "ReachICRWarning",

@@ -148,7 +148,8 @@ def test_point_contacts_on_the_panda_explain_why_nothing_is_found():
 
 def test_cli_plan_panda_reports_regions_tolerance_and_opening(tmp_path):
     out = tmp_path / "p.json"
-    r = subprocess.run([sys.executable, "-m", "reach_icr", "plan", "bottle", "--hand", "panda_hand", "--top", "1",
+    r = subprocess.run([sys.executable, "-m", "reach_icr", "plan", "bottle", "--hand", "panda_hand",
+                        "--contact", "soft", "--top", "1",
                         "--quiet", "--json", str(out)], capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr
     assert "palm-pose tolerance" in r.stdout and "jaw opening" in r.stdout

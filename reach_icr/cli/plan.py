@@ -12,9 +12,12 @@ the exit status is 3.
 
 from __future__ import annotations
 
+import json
 import sys
 
 from .. import defaults
+from ..errors import InvalidParameterError
+from ..settings import PlanSettings
 from .args import (
     EXIT_NOT_FOUND,
     add_contact_args,
@@ -53,6 +56,8 @@ def add_parser(subparsers) -> None:
                    help="comma-separated stand-offs [m] (default: scaled to the hand)")
     p.add_argument("--pose-budget", type=positive_int, default=defaults.PLAN_POSE_BUDGET,
                    help=f"poses given the grasp search (default {defaults.PLAN_POSE_BUDGET})")
+    p.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE",
+                   help="any other planner setting (reach_icr.settings; VALUE read as JSON), e.g. ik_tolerance=1e-5")
     p.add_argument("--no-cache", action="store_true", help="rebuild the fingertip workspaces, ignore the cache")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--json", metavar="PATH", type=json_output, required=True,
@@ -81,16 +86,8 @@ def run(args) -> int:
                  + (2 if args.contact == "soft" else 0))
     n_fingers = len([f for f in (args.fingers or "").split(",") if f.strip()]) or 4
     check_grasp_size(n_fingers, per_point, 6 if obj.dim == 3 else 3)
-    res = plan(
-        args.object, args.hand, fingers=args.fingers, object_scale=args.object_scale, mu=args.mu,
-        edges=args.edges, layers=args.layers, normal_ray=args.normal_ray, contact=args.contact,
-        mu_torsion=args.mu_torsion, alpha=args.alpha,
-        test=args.test, extend=args.extend, top=args.top, seed=args.seed, score=args.score,
-        progress=None if args.quiet else progress_stream("reach_icr.plan"),
-        directions=args.directions, rolls=args.rolls,
-        standoffs=None if args.standoffs is None else list(args.standoffs), pose_budget=args.pose_budget,
-        use_cache=not args.no_cache,
-    )
+    res = plan(args.object, args.hand, settings_from_args(args),
+               progress=None if args.quiet else progress_stream("reach_icr.plan"), use_cache=not args.no_cache)
     obj, hand = _object_and_hand(args)
     from ..planning.plan_json import plan_document
 
@@ -160,3 +157,39 @@ def _object_and_hand(args):
     if args.object_scale != 1.0:
         obj = obj.moved(scale=args.object_scale)
     return obj, load_hand(args.hand, fingers=args.fingers)
+
+
+#: Settings with a flag of their own: ``(flag, flat key)``; every other setting is ``--setting KEY=VALUE``.
+SETTING_FLAGS: tuple[tuple[str, str], ...] = tuple(
+    (f"--{k.replace('_', '-')}", k) for k in (
+        "fingers", "object_scale", "mu", "edges", "layers", "normal_ray", "contact", "mu_torsion", "alpha", "test",
+        "extend", "top", "seed", "score", "directions", "rolls", "standoffs", "pose_budget"))
+
+
+def _extra_settings(items) -> dict:
+    flags = dict((key, flag) for flag, key in SETTING_FLAGS)
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise InvalidParameterError(f"--setting takes KEY=VALUE, got '{item}'")
+        if key in flags:
+            raise InvalidParameterError(f"--setting {key}=...: use {flags[key]} for this setting")
+        try:
+            out[key] = json.loads(text)
+        except json.JSONDecodeError:
+            out[key] = text
+    return out
+
+
+def settings_from_args(args) -> PlanSettings:
+    """The :class:`~reach_icr.settings.PlanSettings` of parsed ``plan`` arguments.
+
+    Raises:
+        InvalidParameterError: a bad value or an unknown ``--setting`` key.
+    """
+    values = {key: getattr(args, key) for _, key in SETTING_FLAGS}
+    if values["standoffs"] is not None:
+        values["standoffs"] = list(values["standoffs"])
+    return PlanSettings.from_dict(values, **_extra_settings(getattr(args, "setting", [])))

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-import inspect
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -73,57 +72,44 @@ def collect_mesh_paths(specs: Iterable) -> list[Path]:
     return out
 
 
-def plan_parameters(**options) -> dict:
-    """Every keyword of :func:`reach_icr.planning.planner.plan` that shapes its results, defaults filled in.
+#: Settings hashed whatever their value: the ``plan()`` keywords hashed before the settings object
+#: existed. Any other setting enters the hash only when it differs from its default, so runs stored
+#: before a setting existed keep their hash.
+HASHED_ALWAYS = (
+    "fingers", "object_scale", "mu", "edges", "layers", "normal_ray", "alpha", "test", "extend", "top", "seed",
+    "score", "directions", "standoffs", "rolls", "pose_budget", "probe_poses", "probe_points", "restarts",
+    "grasp_tries", "ik_seeds", "finger_pair_budget", "workspace_samples", "check_size",
+)
 
-    Keywords that do not change results (``progress``...) are left out. The returned dict,
-    as canonical JSON, is what a run's ``param_hash`` hashes.
+
+def plan_parameters(**options) -> dict:
+    """The planner settings of a run (:class:`~reach_icr.settings.PlanSettings`, by flat key), the given
+    ``options`` over the defaults, validated, in the canonical form a run's ``param_hash`` hashes.
+
+    The canonical form holds the settings of :data:`HASHED_ALWAYS` and every other setting that
+    differs from its default; the contact model is left out for point contacts and has
+    ``mu_torsion`` filled in for soft ones (so stored point runs keep their hash).
 
     Raises:
-        InvalidParameterError: an option that ``plan`` does not take.
+        InvalidParameterError: an option that is not a planner setting, or a bad value.
     """
-    from ..planning.planner import plan
+    from ..settings import PlanSettings, setting_info
 
-    sig = inspect.signature(plan)
-    known = {
-        name: p.default
-        for name, p in list(sig.parameters.items())[2:]
-        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and name not in _NON_RESULT_KEYWORDS
-    }
+    known = setting_info()
     unknown = sorted(set(options) - set(known))
     if unknown:
         raise InvalidParameterError(
             f"unknown planner option(s): {', '.join(unknown)}; plan() takes: {', '.join(sorted(known))}"
         )
-    params = {k: (None if v is inspect.Parameter.empty else v) for k, v in known.items()}
-    params.update(options)
-    if isinstance(params.get("fingers"), str):
-        params["fingers"] = [f.strip() for f in params["fingers"].split(",") if f.strip()]
-    _canonical_contact(params)
-    out = _jsonable(params)
-    try:
-        _dumps(out)
-    except (TypeError, ValueError) as exc:
-        raise InvalidParameterError(f"planner options must be plain numbers, strings or lists: {exc}") from None
-    _check_parameters(out)
+    settings = PlanSettings.from_dict(options)
+    flat = _jsonable(settings.to_dict())
+    out = {k: v for k, v in flat.items() if k in HASHED_ALWAYS or v != known[k]["default"]}
+    out.pop("contact", None)
+    out.pop("mu_torsion", None)
+    if settings.contact.kind != "point":
+        out["contact"], out["mu_torsion"] = settings.contact.kind, settings.contact.resolved_mu_torsion
+    _dumps(out)
     return out
-
-
-def _canonical_contact(params: dict) -> None:
-    """Contact model keys in canonical form, in place: left out when not given (the hand's
-    default: runs stored before contact models existed keep their hash), ``contact`` alone for
-    point contacts, ``mu_torsion`` filled in for soft ones."""
-    from ..geometry.contact import check_contact_model
-
-    given, mt_given = params.pop("contact", None), params.pop("mu_torsion", None)
-    if given is None:
-        if mt_given is not None:
-            raise InvalidParameterError("mu_torsion needs contact='soft' (--contact soft)")
-        return
-    kind, mt = check_contact_model(given, mt_given)
-    params["contact"] = kind
-    if kind == "soft":
-        params["mu_torsion"] = mt
 
 
 def _check_parameters(params: dict) -> None:

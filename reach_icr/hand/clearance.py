@@ -60,8 +60,11 @@ import numpy as np
 
 from .. import defaults
 from ..errors import InvalidParameterError, URDFLoadError
-from .collision import _eroded, _hand_links, resolve_mesh_uri
+from .collision import _eroded, resolve_mesh_uri
+from .geometry import _hand_links
+from .ik import solve_tip_ik
 from .model import Hand
+from .reach import as_transform, surface_in_palm
 
 __all__ = [
     "ClearanceCheck",
@@ -653,7 +656,7 @@ def ik_alternatives(hand, workspace, surface, transform_object_to_palm, finger, 
 
     Args:
         hand, workspace, surface, transform_object_to_palm: as for
-            :func:`~reach_icr.hand.reach.confirm_points`.
+            :func:`~reach_icr.hand.ik.confirm_points`.
         finger: the finger (or its name).
         point: surface point index.
         checker: a :class:`~reach_icr.hand.collision.CollisionChecker`; solutions that hit the
@@ -663,8 +666,6 @@ def ik_alternatives(hand, workspace, surface, transform_object_to_palm, finger, 
     Yields:
         ``(k,)`` joint values putting the tip on the point, pad in its cone, clear of the object.
     """
-    from .reach import as_transform, solve_tip_ik, surface_in_palm
-
     f = hand.finger(finger) if isinstance(finger, str) else finger
     n = defaults.CLEARANCE_IK_ALTERNATIVES if n_seeds is None else int(n_seeds)
     ws = workspace.of(f)

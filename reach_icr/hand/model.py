@@ -1,4 +1,9 @@
-"""Hands: a TOML description, a URDF, and a Pinocchio model with one kinematic chain per finger.
+"""Hands: a Pinocchio model with one kinematic chain per finger, built from a TOML description.
+
+The description (:mod:`reach_icr.hand.description`) is read and checked first; :func:`load_hand`
+parses the URDF once into the Pinocchio model, and everything else derived from the hand (its
+collision geometry, always-colliding pairs and viewer meshes: :mod:`reach_icr.hand.collision`)
+is built from that hand once (:meth:`Hand.derive`). A finger subset (:meth:`Hand.select`) shares it.
 
 Hand description (TOML)
 -----------------------
@@ -30,8 +35,7 @@ Hand description (TOML)
 
 - ``urdf`` is a path relative to the TOML file (or absolute), or
   ``example-robot-data:<relative path>``, resolved under the installed example-robot-data data
-  folder (``site-packages/cmeel.prefix/share/example-robot-data``), else under the copy shipped
-  in ``robots/example-robot-data/`` (the files of the Allegro and Panda hands only).
+  folder (``site-packages/cmeel.prefix/share/example-robot-data``).
 - The **tip point** of a finger is the tip frame's origin moved by ``tip_offset`` (in the tip
   frame). A contact at surface point ``p`` with outward normal ``n`` puts the tip point at
   ``p + tip_radius * n`` (for a spherical fingertip: its centre). The **pad normal** is
@@ -58,28 +62,38 @@ Shipped hands live in ``robots/`` (see :func:`available_hands`).
 
 from __future__ import annotations
 
-import hashlib
-import importlib.metadata
 import math
-import sys
-from dataclasses import dataclass
-from functools import lru_cache
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
-from .. import defaults
 from ..errors import (
     FingerWithoutJointsError,
     HandDescriptionError,
     MissingFrameError,
     UnknownFingerError,
-    UnknownHandError,
     UnsupportedJointError,
     URDFLoadError,
 )
+from .description import (  # noqa: F401 (re-exported: the hand's file helpers live in description)
+    ERD_PREFIX,
+    FingerSpec,
+    HandDescription,
+    _read_toml,
+    _resolve_description,
+    _resolve_urdf,
+    available_hands,
+    description_from_doc,
+    example_robot_data_dir,
+    read_description,
+    read_srdf_disabled_pairs,
+    robots_dir,
+)
 
 __all__ = [
+    "ERD_PREFIX",
     "Finger",
     "Hand",
     "available_hands",
@@ -87,51 +101,6 @@ __all__ = [
     "load_hand",
     "robots_dir",
 ]
-
-ERD_PREFIX = "example-robot-data:"
-
-
-# ---------------------------------------------------------------------------------------------
-# locating data
-def robots_dir() -> Path:
-    """Folder holding the shipped hand descriptions.
-
-    ``reach_icr.robots_data`` (the installed package-data copy of ``robots/``) when present,
-    else the repository's ``robots/`` folder next to the package.
-    """
-    installed = Path(__file__).resolve().parent.parent / "robots_data"  # wheel: package data
-    if installed.is_dir():
-        return installed
-    return Path(__file__).resolve().parents[2] / "robots"  # source checkout / editable
-
-
-@lru_cache(maxsize=1)
-def example_robot_data_dir() -> Path:
-    """Data folder of the installed example-robot-data wheel (holds ``robots/``).
-
-    Raises:
-        HandDescriptionError: example-robot-data is not installed or has no data folder.
-    """
-    candidates = []
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-        candidates.append(Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data"))))
-    except importlib.metadata.PackageNotFoundError:
-        pass
-    for entry in sys.path:
-        candidates.append(Path(entry) / "cmeel.prefix" / "share" / "example-robot-data")
-    for c in candidates:
-        if (c / "robots").is_dir():
-            return c
-    raise HandDescriptionError(
-        "example-robot-data is not installed (or ships no robots/ folder): "
-        "`pip install example-robot-data`, or point the hand's `urdf` at a file path"
-    )
-
-
-def available_hands() -> tuple[str, ...]:
-    """Names of the shipped hand descriptions (``robots/*.toml``), sorted."""
-    return tuple(sorted(p.stem for p in robots_dir().glob("*.toml")))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -224,9 +193,16 @@ class Hand:
     grasps (description key ``approach_direction``, default ``+z``)."""
     planar: bool
     """Whether the hand works in the palm's ``z = 0`` plane (for 2D contours)."""
-    disabled_collision_pairs: tuple = ()
+    world_to_palm: np.ndarray
+    """``(4, 4)`` float: inverse of :attr:`palm_in_world` (Pinocchio's world to the palm frame)."""
+    disabled_collision_pairs: tuple
     """``((link_a, link_b), ...)``: link pairs the finger-finger check skips (an SRDF's
     ``disable_collisions``), each pair sorted."""
+    description: HandDescription = field(repr=False)
+    """The checked TOML description the hand was built from."""
+    derived: dict = field(default_factory=dict, repr=False)
+    """What is built from the hand once and shared by its finger subsets (collision geometry...),
+    by name; see :meth:`derive`."""
 
     @classmethod
     def from_urdf(cls, path_or_model, palm: str, fingers: dict, tip_radius: float | None = None, **options):
@@ -235,9 +211,78 @@ class Hand:
         See :func:`reach_icr.hand.builder.hand_from_urdf` (pad direction, tip point and cone
         derived from the tip links' geometry where not given).
         """
-        from .builder import hand_from_urdf
+        from .builder import hand_from_urdf  # builder builds on this module
 
         return hand_from_urdf(path_or_model, palm=palm, fingers=fingers, tip_radius=tip_radius, **options)
+
+    @property
+    def mimic_joints(self) -> tuple:
+        """``(mimic joint, leader joint, multiplier, offset)`` for every mimic joint of the hand."""
+        return tuple(m for f in self.all_fingers for m in f.mimic)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Every joint of the hand (every finger's chain, mimic joints included), by finger."""
+        return tuple(n for f in self.all_fingers for n in f.chain_joint_names)
+
+    @property
+    def coupled_fingers(self) -> tuple[tuple[str, str], ...]:
+        """Pairs of fingers that share an actuated joint (through a mimic joint): such fingers
+        cannot be placed independently of each other."""
+        out = []
+        for a, fa in enumerate(self.all_fingers):
+            for fb in self.all_fingers[a + 1 :]:
+                if set(fa.joint_names) & set(fb.joint_names):
+                    out.append((fa.name, fb.name))
+        return tuple(out)
+
+    def joint_state(self, finger_q: dict | None = None) -> dict[str, float]:
+        """Whole-hand joint state: every joint of the hand by name, mimic joints included.
+
+        Args:
+            finger_q: ``{finger name: (k,) joint values}``; fingers not given are at rest.
+
+        Returns:
+            ``{joint name: value [rad or m]}`` over :attr:`joint_names` (see
+            :class:`~reach_icr.hand.joint_state.HandJoints`).
+
+        Raises:
+            CoupledJointsError: two coupled fingers were given different shared-joint values.
+        """
+        from .joint_state import HandJoints  # joint_state builds on this module
+
+        return HandJoints.from_hand(self).state(finger_q)
+
+    @property
+    def key(self) -> str:
+        """Identity of the hand's files: ``"<description sha256>:<urdf sha256>"`` (keys what is
+        derived from the hand and shared between loads of the same files)."""
+        return f"{self.description.sha256}:{self.urdf_sha256}"
+
+    def select(self, fingers=None) -> Hand:
+        """The same hand with a finger subset selected (no re-reading: the model is shared).
+
+        Args:
+            fingers: finger names (a list, or ``"thumb,index,middle"``); all fingers if ``None``.
+                The order given is kept.
+
+        Raises:
+            UnknownFingerError: a name the hand does not have, none given, or a repeat.
+        """
+        return replace(self, fingers=_selected(self.name, self.all_fingers, fingers))
+
+    def derive(self, key, build):
+        """``build()`` once per hand and key, shared with the hand's finger subsets."""
+        if key not in self.derived:
+            self.derived[key] = build()
+        return self.derived[key]
+
+    def frames_in_palm(self, q_full: np.ndarray, frame_ids, data=None) -> list[np.ndarray]:
+        """``(4, 4)`` poses in the palm frame of Pinocchio frames ``frame_ids`` at configuration
+        ``q_full`` ``(nq,)`` (the forward-kinematics loop of the hand modules, written once)."""
+        data = self.model.createData() if data is None else data
+        pin.framesForwardKinematics(self.model, data, q_full)
+        return [self.world_to_palm @ data.oMf[fid].homogeneous for fid in frame_ids]
 
     @property
     def finger_names(self) -> tuple[str, ...]:
@@ -283,44 +328,6 @@ class Hand:
             q[f.q_indices] = np.asarray(qf, dtype=float).reshape(f.n_joints)
         return q
 
-    @property
-    def mimic_joints(self) -> tuple:
-        """``(mimic joint, leader joint, multiplier, offset)`` for every mimic joint of the hand."""
-        return tuple(m for f in self.all_fingers for m in f.mimic)
-
-    @property
-    def joint_names(self) -> tuple[str, ...]:
-        """Every joint of the hand (every finger's chain, mimic joints included), by finger."""
-        return tuple(n for f in self.all_fingers for n in f.chain_joint_names)
-
-    @property
-    def coupled_fingers(self) -> tuple[tuple[str, str], ...]:
-        """Pairs of fingers that share an actuated joint (through a mimic joint): such fingers
-        cannot be placed independently of each other."""
-        out = []
-        for a, fa in enumerate(self.all_fingers):
-            for fb in self.all_fingers[a + 1 :]:
-                if set(fa.joint_names) & set(fb.joint_names):
-                    out.append((fa.name, fb.name))
-        return tuple(out)
-
-    def joint_state(self, finger_q: dict | None = None) -> dict[str, float]:
-        """Whole-hand joint state: every joint of the hand by name, mimic joints included.
-
-        Args:
-            finger_q: ``{finger name: (k,) joint values}``; fingers not given are at rest.
-
-        Returns:
-            ``{joint name: value [rad or m]}`` over :attr:`joint_names` (see
-            :class:`~reach_icr.hand.joint_state.HandJoints`).
-
-        Raises:
-            CoupledJointsError: two coupled fingers were given different shared-joint values.
-        """
-        from .joint_state import HandJoints
-
-        return HandJoints.from_hand(self).state(finger_q)
-
     def tip_in_palm(self, finger: Finger | str, q_finger) -> tuple[np.ndarray, np.ndarray]:
         """Forward kinematics of one finger's tip point.
 
@@ -332,106 +339,19 @@ class Hand:
             ``(tip_in_palm (3,) [m], pad_in_palm (3,) [-])``: tip point and pad normal in the
             palm frame.
         """
-        import pinocchio as pin
-
         f = self.finger(finger) if isinstance(finger, str) else finger
         data = self.model.createData()
         q = self.configuration({f.name: q_finger})
         pin.forwardKinematics(self.model, data, q)
         pin.updateFramePlacement(self.model, data, f.frame_id)
         M = data.oMf[f.frame_id]
-        world_to_palm = np.linalg.inv(self.palm_in_world)
-        tip = world_to_palm[:3, :3] @ M.translation + world_to_palm[:3, 3]
-        pad = world_to_palm[:3, :3] @ (M.rotation @ f.pad_direction)
+        tip = self.world_to_palm[:3, :3] @ M.translation + self.world_to_palm[:3, 3]
+        pad = self.world_to_palm[:3, :3] @ (M.rotation @ f.pad_direction)
         return tip, pad
 
 
 # ---------------------------------------------------------------------------------------------
 # loading
-def _read_toml(path: Path) -> dict:
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        try:
-            import tomli as tomllib
-        except ModuleNotFoundError:
-            raise HandDescriptionError(
-                "reading hand descriptions on Python 3.10 needs the `tomli` package: "
-                "`pip install tomli` (or use Python >= 3.11)"
-            ) from None
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except OSError as exc:
-        raise HandDescriptionError(f"cannot read hand description {path}: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise HandDescriptionError(f"hand description {path} is not valid TOML: {exc}") from None
-
-
-def _resolve_description(name_or_path) -> Path:
-    key = str(name_or_path)
-    p = Path(key)
-    if p.suffix == ".toml" or p.exists():
-        if p.is_file():
-            return p.resolve()
-        raise UnknownHandError(f"hand description file '{key}' does not exist")
-    cand = robots_dir() / f"{key}.toml"
-    if cand.is_file():
-        return cand
-    raise UnknownHandError(
-        f"unknown hand '{key}': use a shipped hand ({', '.join(available_hands())}) "
-        "or the path of a hand description .toml file"
-    )
-
-
-def _resolve_urdf(spec: str, base: Path) -> Path:
-    if spec.startswith(ERD_PREFIX):
-        rel = spec[len(ERD_PREFIX) :].lstrip("/")
-        shipped = robots_dir() / "example-robot-data" / rel  # the two shipped hands' files
-        try:
-            path = example_robot_data_dir() / rel
-        except HandDescriptionError:
-            if not shipped.is_file():
-                raise
-            path = shipped
-        if not path.is_file() and shipped.is_file():
-            path = shipped
-    else:
-        path = Path(spec)
-        if not path.is_absolute():
-            path = base / path
-    if not path.is_file():
-        raise URDFLoadError(f"URDF '{spec}' not found (looked for {path})")
-    return path.resolve()
-
-
-def _get(d: dict, key: str, where: str, kind, required: bool = True, default=None):
-    if key not in d:
-        if required:
-            raise HandDescriptionError(f"{where}: missing key '{key}'")
-        return default
-    val = d[key]
-    if kind is float:
-        if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
-            raise HandDescriptionError(f"{where}: '{key}' must be a finite number, got {val!r}")
-        return float(val)
-    if kind is str:
-        if not isinstance(val, str) or not val:
-            raise HandDescriptionError(f"{where}: '{key}' must be a non-empty string, got {val!r}")
-        return val
-    if kind == "vec3":
-        arr = np.asarray(val, dtype=object)
-        if arr.shape != (3,) or not all(
-            isinstance(x, int | float) and not isinstance(x, bool) for x in arr
-        ):
-            raise HandDescriptionError(f"{where}: '{key}' must be a list of 3 numbers, got {val!r}")
-        out = np.asarray(val, dtype=float)
-        if not np.all(np.isfinite(out)):
-            raise HandDescriptionError(f"{where}: '{key}' must be finite, got {val!r}")
-        return out
-    return val
-
-
 def _frame_names(model) -> list[str]:
     return sorted({f.name for f in model.frames if f.name != "universe"})
 
@@ -446,8 +366,6 @@ def _frame_id(model, name: str, what: str, urdf: Path) -> int:
 
 
 def _build_model(urdf: Path):
-    import pinocchio as pin
-
     try:
         return pin.buildModelFromUrdf(str(urdf), mimic=True)
     except (RuntimeError, ValueError, OSError) as exc:
@@ -464,6 +382,22 @@ def _chain(model, tip_joint: int, palm_joint: int) -> list[int] | None:
         chain.append(j)
         j = int(model.parents[j])
     return chain[::-1]
+
+
+def _selected(hand_name: str, built: tuple, fingers) -> tuple:
+    if fingers is None:
+        return tuple(built)
+    names = [s.strip() for s in fingers.split(",") if s.strip()] if isinstance(fingers, str) else list(fingers)
+    by_name = {f.name: f for f in built}
+    bad = [n for n in names if n not in by_name]
+    if bad or not names:
+        raise UnknownFingerError(
+            f"hand '{hand_name}' has no finger(s) {', '.join(map(repr, bad)) or '(none given)'}; "
+            f"its fingers are: {', '.join(by_name)}"
+        )
+    if len(set(names)) != len(names):
+        raise UnknownFingerError(f"finger subset {names} repeats a finger")
+    return tuple(by_name[n] for n in names)
 
 
 def _actuated(model, chain: list[int], where: str) -> tuple[list[str], list[str], tuple]:
@@ -490,13 +424,77 @@ def _actuated(model, chain: list[int], where: str) -> tuple[list[str], list[str]
     return chain_names, actuated, tuple(mimic)
 
 
+@dataclass(frozen=True)
+class _Chain:
+    """A finger's chain in the full model: every joint, the actuated ones, the mimic table."""
+
+    names: list
+    actuated: list
+    mimic: tuple
+
+
+def _finger_chain(full, spec: FingerSpec, palm_joint: int, where: str, urdf: Path) -> _Chain:
+    """A finger's chain, checked (1-DoF joints below the palm)."""
+    fw = f"{where}: finger '{spec.name}'"
+    tip_fid = _frame_id(full, spec.tip_frame, f"finger '{spec.name}' tip_frame", urdf)
+    chain = _chain(full, int(full.frames[tip_fid].parentJoint), palm_joint)
+    if not chain:
+        why = ("is not below the palm frame in the kinematic tree" if chain is None
+               else "is attached to the palm by fixed joints only")
+        raise FingerWithoutJointsError(
+            f"{fw}: tip frame '{spec.tip_frame}' {why}, so the finger has no joints; pick a tip "
+            f"frame moved by the finger's joints. Available frames: {', '.join(_frame_names(full))}"
+        )
+    return _Chain(*_actuated(full, chain, fw))
+
+
+def _rest(spec: FingerSpec, jnames, lower, upper, fw: str) -> np.ndarray:
+    if spec.rest is None:
+        return np.clip(0.0, lower, upper)
+    try:
+        rest_v = np.asarray(spec.rest, dtype=float).reshape(len(jnames))
+    except (TypeError, ValueError):
+        raise HandDescriptionError(
+            f"{fw}: 'rest' must be a list of {len(jnames)} numbers (one per joint: {', '.join(jnames)})"
+        ) from None
+    if np.any(rest_v < lower) or np.any(rest_v > upper):
+        raise HandDescriptionError(f"{fw}: 'rest' values must lie within joint limits")
+    return rest_v
+
+
+def _finger(model, spec: FingerSpec, chain: _Chain, where: str) -> Finger:
+    """Build one finger on the reduced model (adds its tip-point frame to ``model``)."""
+    fw = f"{where}: finger '{spec.name}'"
+    jnames = chain.actuated
+    jids = tuple(int(model.getJointId(n)) for n in chain.names)
+    qidx = np.array([model.joints[model.getJointId(n)].idx_q for n in jnames], dtype=np.int64)
+    lower = np.asarray(model.lowerPositionLimit)[qidx].astype(float)
+    upper = np.asarray(model.upperPositionLimit)[qidx].astype(float)
+    if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))) or np.any(upper < lower):
+        raise HandDescriptionError(f"{fw}: joints {', '.join(jnames)} need finite URDF limits (lower <= upper)")
+    rest_v = _rest(spec, jnames, lower, upper, fw)
+    tip_fid = int(model.getFrameId(spec.tip_frame))
+    tf = model.frames[tip_fid]
+    placement = tf.placement * pin.SE3(np.eye(3), spec.tip_offset)
+    point_fid = int(model.addFrame(pin.Frame(f"{spec.name}_tip_point", tf.parentJoint, tip_fid, placement,
+                                             pin.OP_FRAME)))
+    pad = spec.pad_direction
+    return Finger(
+        name=spec.name, tip_frame=spec.tip_frame, tip_radius=spec.tip_radius, tip_offset=_ro(spec.tip_offset),
+        pad_direction=_ro(pad / np.linalg.norm(pad)), pad_half_angle=math.radians(spec.pad_half_angle_deg),
+        joint_names=tuple(jnames), q_indices=_ro(qidx), lower=_ro(lower), upper=_ro(upper), rest=_ro(rest_v),
+        frame_id=point_fid, joint_ids=jids, chain_joint_names=tuple(chain.names), mimic=chain.mimic,
+    )
+
+
 def load_hand(name_or_path, fingers=None) -> Hand:
     """Load a hand description and build its Pinocchio model.
 
     Args:
         name_or_path: a shipped hand name (see :func:`available_hands`) or a ``.toml`` path.
         fingers: finger names to use (a list, or a comma-separated string such as
-            ``"thumb,index,middle"``); all fingers if ``None``. The order given is kept.
+            ``"thumb,index,middle"``); all fingers if ``None``. The order given is kept
+            (:meth:`Hand.select`).
 
     Returns:
         A frozen :class:`Hand`.
@@ -511,8 +509,7 @@ def load_hand(name_or_path, fingers=None) -> Hand:
         UnsupportedJointError: a finger joint is not 1-DoF revolute or prismatic.
         UnknownFingerError: ``fingers`` names a finger the hand does not have.
     """
-    desc_path = _resolve_description(name_or_path)
-    return hand_from_description(_read_toml(desc_path), desc_path, fingers)
+    return _build_hand(read_description(name_or_path), fingers)
 
 
 def hand_from_description(doc: dict, desc_path: Path, fingers=None, srdf=None) -> Hand:
@@ -530,233 +527,48 @@ def hand_from_description(doc: dict, desc_path: Path, fingers=None, srdf=None) -
     Raises:
         Everything :func:`load_hand` raises.
     """
-    import pinocchio as pin
+    return _build_hand(description_from_doc(doc, desc_path, srdf), fingers)
 
-    desc_path = Path(desc_path)
-    where = str(desc_path)
-    if not isinstance(doc, dict):
-        raise HandDescriptionError(f"{where}: top level must be a table")
-    name = _get(doc, "name", where, str, required=False, default=desc_path.stem)
-    urdf_spec = _get(doc, "mjcf" if "mjcf" in doc and "urdf" not in doc else "urdf", where, str)
-    palm_frame = _get(doc, "palm_frame", where, str)
-    urdf = _resolve_urdf(urdf_spec, desc_path.parent)
-    if urdf.suffix.lower() in (".xml", ".mjcf"):  # MuJoCo MJCF: Pinocchio's parser, as an equivalent URDF
-        from .mjcf import mjcf_to_urdf
 
-        urdf = mjcf_to_urdf(urdf)
-    urdf_bytes = urdf.read_bytes()
-    sha = hashlib.sha256(urdf_bytes).hexdigest()
-
-    extra_dirs = doc.get("package_dirs", [])
-    if not isinstance(extra_dirs, list) or not all(isinstance(x, str) for x in extra_dirs):
-        raise HandDescriptionError(f"{where}: 'package_dirs' must be a list of strings")
-    pkg_dirs = [
-        (desc_path.parent / d).resolve() if not Path(d).is_absolute() else Path(d)
-        for d in extra_dirs
-    ]
-    pkg_dirs += [urdf.parent, *urdf.parents]
-    try:
-        pkg_dirs.append(example_robot_data_dir().parent)
-    except HandDescriptionError:
-        pass
-
-    tol = doc.get("tolerances", {})
-    if not isinstance(tol, dict):
-        raise HandDescriptionError(f"{where}: [tolerances] must be a table")
-    unknown_tol = set(tol) - {"reach", "link_penetration", "tip_penetration"}
-    if unknown_tol:
-        raise HandDescriptionError(
-            f"{where}: unknown key(s) in [tolerances]: {', '.join(sorted(unknown_tol))} "
-            "(known: reach, link_penetration, tip_penetration)"
-        )
-    reach_tol = _get(tol, "reach", where, float, False, defaults.REACH_TOLERANCE)
-    link_tol = _get(tol, "link_penetration", where, float, False, defaults.LINK_PENETRATION_TOL)
-    tip_tol = _get(tol, "tip_penetration", where, float, False, defaults.TIP_PENETRATION_TOL)
-    if reach_tol <= 0 or link_tol < 0 or tip_tol < 0:
-        raise HandDescriptionError(f"{where}: tolerances must be >= 0 (reach > 0)")
-
-    approach = _get(doc, "approach_direction", where, "vec3", False, np.array([0.0, 0.0, 1.0]))
-    if np.linalg.norm(approach) < 1e-12:
-        raise HandDescriptionError(f"{where}: 'approach_direction' must be a non-zero vector")
-    planar = doc.get("planar", False)
-    if not isinstance(planar, bool):
-        raise HandDescriptionError(f"{where}: 'planar' must be true or false, got {planar!r}")
-
-    raw_fingers = doc.get("fingers")
-    if not isinstance(raw_fingers, list) or not raw_fingers:
-        raise HandDescriptionError(f"{where}: needs at least one [[fingers]] table")
-
-    srdf_spec = srdf if srdf is not None else doc.get("srdf")
-    disabled = () if srdf_spec is None else read_srdf_disabled_pairs(_resolve_urdf(str(srdf_spec), desc_path.parent))
+def _build_hand(desc: HandDescription, fingers) -> Hand:
+    """The Pinocchio model of a checked description, with a finger subset selected."""
+    where, urdf = str(desc.path), desc.urdf
     full = _build_model(urdf)
-    palm_fid = _frame_id(full, palm_frame, "palm_frame", urdf)
+    palm_fid = _frame_id(full, desc.palm_frame, "palm_frame", urdf)
     palm_joint = int(full.frames[palm_fid].parentJoint)
-
-    specs, finger_joint_names, seen = [], [], set()
-    for i, fd in enumerate(raw_fingers):
-        fw = f"{where}: finger #{i + 1}"
-        if not isinstance(fd, dict):
-            raise HandDescriptionError(f"{fw} must be a table")
-        fname = _get(fd, "name", fw, str)
-        fw = f"{where}: finger '{fname}'"
-        if fname in seen:
-            raise HandDescriptionError(f"{fw}: duplicate finger name")
-        seen.add(fname)
-        tip_frame = _get(fd, "tip_frame", fw, str)
-        radius = _get(fd, "tip_radius", fw, float)
-        if radius < 0:
-            raise HandDescriptionError(f"{fw}: 'tip_radius' must be >= 0 [m], got {radius}")
-        offset = _get(fd, "tip_offset", fw, "vec3", False, np.zeros(3))
-        pad = _get(fd, "pad_direction", fw, "vec3")
-        if np.linalg.norm(pad) < 1e-12:
-            raise HandDescriptionError(f"{fw}: 'pad_direction' must be a non-zero vector")
-        half_deg = _get(fd, "pad_half_angle_deg", fw, float, False, defaults.PAD_HALF_ANGLE_DEG)
-        if not 0 < half_deg <= 180:
-            raise HandDescriptionError(
-                f"{fw}: 'pad_half_angle_deg' must be in (0, 180] degrees, got {half_deg}"
-            )
-        tip_fid = _frame_id(full, tip_frame, f"finger '{fname}' tip_frame", urdf)
-        chain = _chain(full, int(full.frames[tip_fid].parentJoint), palm_joint)
-        if not chain:
-            why = (
-                "is not below the palm frame in the kinematic tree"
-                if chain is None
-                else "is attached to the palm by fixed joints only"
-            )
-            raise FingerWithoutJointsError(
-                f"{fw}: tip frame '{tip_frame}' {why}, so the finger has no joints; pick a tip "
-                f"frame moved by the finger's joints. Available frames: "
-                f"{', '.join(_frame_names(full))}"
-            )
-        chain_names, jnames, mimic = _actuated(full, chain, fw)
-        overlap = set(chain_names) & set(finger_joint_names)
+    chains, owned = [], set()
+    for spec in desc.fingers:
+        chain = _finger_chain(full, spec, palm_joint, where, urdf)
+        overlap = set(chain.names) & owned
         if overlap:
             raise HandDescriptionError(
-                f"{fw}: shares joint(s) {', '.join(sorted(overlap))} with another finger"
+                f"{where}: finger '{spec.name}': shares joint(s) {', '.join(sorted(overlap))} with another finger"
             )
-        finger_joint_names += chain_names
-        rest = fd.get("rest")
-        specs.append((fname, tip_frame, radius, offset, pad, half_deg, jnames, rest, chain_names, mimic))
-
-    # reduced model: lock every joint that belongs to no finger
-    keep = set(finger_joint_names) | {n for spec in specs for n in spec[6]}
+        owned |= set(chain.names)
+        chains.append(chain)
+    # reduced model: lock every joint that belongs to no finger (a mimic joint's leader belongs to it)
+    keep = owned | {n for c in chains for n in c.actuated}
     lock = [j for j in range(1, full.njoints) if full.names[j] not in keep]
     model = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
     data = model.createData()
     q0 = pin.neutral(model)
     pin.framesForwardKinematics(model, data, q0)
-    palm_fid = int(model.getFrameId(palm_frame))
+    palm_fid = int(model.getFrameId(desc.palm_frame))
     palm_in_world = np.asarray(data.oMf[palm_fid].homogeneous).copy()
-
-    built, rest_q = [], q0.copy()
-    for fname, tip_frame, radius, offset, pad, half_deg, jnames, rest, chain_names, mimic in specs:
-        fw = f"{where}: finger '{fname}'"
-        jids = tuple(int(model.getJointId(n)) for n in chain_names)
-        qidx = np.array([model.joints[model.getJointId(n)].idx_q for n in jnames], dtype=np.int64)
-        lower = np.asarray(model.lowerPositionLimit)[qidx].astype(float)
-        upper = np.asarray(model.upperPositionLimit)[qidx].astype(float)
-        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))) or np.any(upper < lower):
-            raise HandDescriptionError(
-                f"{fw}: joints {', '.join(jnames)} need finite URDF limits (lower <= upper)"
-            )
-        if rest is None:
-            rest_v = np.clip(0.0, lower, upper)
-        else:
-            try:
-                rest_v = np.asarray(rest, dtype=float).reshape(len(jnames))
-            except (TypeError, ValueError):
-                raise HandDescriptionError(
-                    f"{fw}: 'rest' must be a list of {len(jnames)} numbers (one per joint: "
-                    f"{', '.join(jnames)})"
-                ) from None
-            if np.any(rest_v < lower) or np.any(rest_v > upper):
-                raise HandDescriptionError(f"{fw}: 'rest' values must lie within joint limits")
-        rest_q[qidx] = rest_v
-        tip_fid = int(model.getFrameId(tip_frame))
-        tf = model.frames[tip_fid]
-        point_name = f"{fname}_tip_point"
-        placement = tf.placement * pin.SE3(np.eye(3), offset)
-        point_fid = int(
-            model.addFrame(pin.Frame(point_name, tf.parentJoint, tip_fid, placement, pin.OP_FRAME))
-        )
-        built.append(
-            Finger(
-                name=fname,
-                tip_frame=tip_frame,
-                tip_radius=radius,
-                tip_offset=_ro(offset),
-                pad_direction=_ro(pad / np.linalg.norm(pad)),
-                pad_half_angle=math.radians(half_deg),
-                joint_names=tuple(jnames),
-                q_indices=_ro(qidx),
-                lower=_ro(lower),
-                upper=_ro(upper),
-                rest=_ro(rest_v),
-                frame_id=point_fid,
-                joint_ids=jids,
-                chain_joint_names=tuple(chain_names),
-                mimic=mimic,
-            )
-        )
-
-    if fingers is None:
-        selected = tuple(built)
-    else:
-        if isinstance(fingers, str):
-            names = [s.strip() for s in fingers.split(",") if s.strip()]
-        else:
-            names = list(fingers)
-        by_name = {f.name: f for f in built}
-        bad = [n for n in names if n not in by_name]
-        if bad or not names:
-            raise UnknownFingerError(
-                f"hand '{name}' has no finger(s) {', '.join(map(repr, bad)) or '(none given)'}; "
-                f"its fingers are: {', '.join(by_name)}"
-            )
-        if len(set(names)) != len(names):
-            raise UnknownFingerError(f"finger subset {names} repeats a finger")
-        selected = tuple(by_name[n] for n in names)
-
+    built = tuple(_finger(model, spec, c, where) for spec, c in zip(desc.fingers, chains, strict=True))
+    rest_q = q0.copy()
+    for f in built:
+        rest_q[f.q_indices] = f.rest
     return Hand(
-        name=name,
-        description_path=desc_path,
-        urdf_path=urdf,
-        urdf_sha256=sha,
-        package_dirs=tuple(dict.fromkeys(pkg_dirs)),
-        palm_frame=palm_frame,
-        palm_frame_id=palm_fid,
-        fingers=selected,
-        all_fingers=tuple(built),
-        model=model,
-        rest_configuration=_ro(rest_q),
-        palm_in_world=_ro(palm_in_world),
-        reach_tolerance=reach_tol,
-        link_penetration_tol=link_tol,
-        tip_penetration_tol=tip_tol,
-        approach_direction=_ro(approach / np.linalg.norm(approach)),
-        planar=planar,
-        disabled_collision_pairs=disabled,
+        name=desc.name, description_path=desc.path, urdf_path=urdf, urdf_sha256=desc.urdf_sha256,
+        package_dirs=desc.package_dirs, palm_frame=desc.palm_frame, palm_frame_id=palm_fid,
+        fingers=_selected(desc.name, built, fingers), all_fingers=built, model=model,
+        rest_configuration=_ro(rest_q), palm_in_world=_ro(palm_in_world),
+        reach_tolerance=desc.reach_tolerance, link_penetration_tol=desc.link_penetration_tol,
+        tip_penetration_tol=desc.tip_penetration_tol, approach_direction=_ro(desc.approach_direction),
+        planar=desc.planar, world_to_palm=_ro(np.linalg.inv(palm_in_world)),
+        disabled_collision_pairs=desc.disabled_collision_pairs, description=desc,
     )
-
-
-def read_srdf_disabled_pairs(path: Path) -> tuple:
-    """The ``<disable_collisions link1=... link2=...>`` pairs of an SRDF file, each sorted.
-
-    Raises:
-        HandDescriptionError: the file cannot be read or is not XML.
-    """
-    import xml.etree.ElementTree as ET
-
-    try:
-        root = ET.parse(str(path)).getroot()
-    except (OSError, ET.ParseError) as exc:
-        raise HandDescriptionError(f"cannot read SRDF {path}: {exc}") from None
-    pairs = set()
-    for el in root.iter("disable_collisions"):
-        a, b = el.get("link1"), el.get("link2")
-        if a and b and a != b:
-            pairs.add(tuple(sorted((a, b))))
-    return tuple(sorted(pairs))
 
 
 def _ro(a) -> np.ndarray:

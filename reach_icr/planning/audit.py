@@ -23,6 +23,12 @@ import numpy as np
 
 from .. import defaults
 from ..errors import InvalidParameterError
+from ..geometry.closure import grasp_quality, lp_force_closure
+from ..geometry.objects import get_object
+from ..geometry.wrenches import primitive_wrenches
+from ..hand.collision import CollisionChecker, HandCollisionModel
+from ..hand.model import Hand, load_hand
+from ..hand.recheck import CoalRecheck
 
 __all__ = ["GraspAudit", "PlanAudit", "audit_plan"]
 
@@ -118,8 +124,6 @@ def _rows(sizes, samples, rng) -> tuple[np.ndarray, bool]:
 
 
 def _audit_grasp(grasp, hand, wset, checker, recheck, alpha, samples, rng, margin) -> GraspAudit:
-    from ..geometry.closure import grasp_quality, lp_force_closure
-
     rows, exhaustive = _rows(grasp.sizes, samples, rng)
     contacts = np.column_stack([f.region[rows[:, i]] for i, f in enumerate(grasp.fingers)])
     ws = wset.wrenches[contacts].reshape(len(contacts), -1, wset.wrench_dim)
@@ -169,30 +173,27 @@ def audit_plan(result, samples: int = 200, object=None, hand=None, seed: int = d
     Returns:
         A frozen :class:`PlanAudit`.
     """
-    from ..geometry.objects import get_object
-    from ..geometry.wrenches import primitive_wrenches
-    from ..hand.collision import CollisionChecker
-    from ..hand.model import Hand, load_hand
-    from ..hand.recheck import CoalRecheck
-
     t0 = time.perf_counter()
     if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
         raise InvalidParameterError(f"audit samples must be an integer >= 1, got {samples!r}")
-    p = result.parameters
+    s = result.settings  # the plan's own settings, from its recorded parameters
     obj = get_object(result.object_name if object is None else object)
-    scale = float(p.get("object_scale", 1.0))
-    if scale != 1.0:
-        obj = obj.moved(scale=scale)
+    if s.object_scale != 1.0:
+        obj = obj.moved(scale=s.object_scale)
     if not isinstance(hand, Hand):
         hand = load_hand(result.hand_name if hand is None else hand, fingers=list(result.finger_names))
     elif tuple(hand.finger_names) != tuple(result.finger_names):
-        hand = load_hand(hand.description_path, fingers=list(result.finger_names))
-    wset = primitive_wrenches(obj, mu=p.get("mu", defaults.MU), n_edges=p.get("edges", defaults.N_EDGES),
-                              n_layers=p.get("layers", defaults.N_LAYERS), normal_ray=p.get("normal_ray", False))
-    checker = CollisionChecker(hand, obj, seed=int(p.get("seed", defaults.SEED)))
+        hand = hand.select(list(result.finger_names))
+    c = s.contact
+    wset = primitive_wrenches(obj, mu=c.mu, n_edges=c.edges, n_layers=c.layers, normal_ray=c.normal_ray,
+                              contact=c.kind, mu_torsion=c.mu_torsion)
+    cs = s.collision
+    checker = CollisionChecker(hand, obj, model=HandCollisionModel.of(
+        hand, cs.link_penetration, cs.tip_penetration, s.seed, cs.always_colliding_samples,
+        cs.always_colliding_fraction))
     recheck = CoalRecheck(hand)
     rng = np.random.default_rng(seed)
-    alpha = float(p.get("alpha", defaults.ALPHA))
+    alpha = s.icr.alpha
     grasps = tuple(
         _audit_grasp(g, hand, wset, checker, recheck, alpha, int(samples), rng, margin) for g in result.results
     )

@@ -61,7 +61,9 @@ JAW_TOL_CHUNK = 16
 
 
 def _candidate_palms(obj, hand, jaw, directions, rolls, depths):
-    from .planner import _rotation_a_to_d, _rotvec, fibonacci_sphere
+    from ..frames import rotation_a_to_d as _rotation_a_to_d
+    from ..frames import rotvec as _rotvec
+    from .poses import fibonacci_sphere
 
     dirs = fibonacci_sphere(directions) if np.ndim(directions) == 0 else np.asarray(directions, float)
     pts = obj.points
@@ -210,7 +212,7 @@ def _coarse_ranking(obj, jaw, wset, palms, meta):
 
 
 def _check_size(obj, hand, jaw):
-    from .planner import object_thickness
+    from .poses import object_thickness
 
     thick = object_thickness(obj)
     if math.isfinite(thick) and thick > jaw.max_opening:
@@ -221,7 +223,7 @@ def _check_size(obj, hand, jaw):
         )
 
 
-def plan_parallel_jaw(obj, hand, jaw, wset, *, alpha, test, extend, top, seed, score, say, params, t_start,
+def plan_parallel_jaw(obj, hand, jaw, wset, *, alpha, test, extend, top, seed, score, say, params, t_start,  # noqa: PLR0913 (one record in a follow-up)
                       directions=JAW_DIRECTIONS, rolls=JAW_ROLLS, check_size=True):
     """Plan a parallel-jaw grasp (module docstring). Called by :func:`~reach_icr.planning.planner.plan`.
 
@@ -232,7 +234,7 @@ def plan_parallel_jaw(obj, hand, jaw, wset, *, alpha, test, extend, top, seed, s
     from ..geometry.closure import grasp_quality
     from ..hand.collision import CollisionChecker
     from ..icr.regions import compute_icr
-    from .planner import PlanResult
+    from .results import PlanResult
 
     timing = {k: 0.0 for k in ("filter", "initial_grasp", "icr", "tolerance", "collision", "extension")}
     counts = {"poses": 0, "poses_valid": 0, "poses_searched": 0, "poses_confirmed": 0}
@@ -290,7 +292,7 @@ def plan_parallel_jaw(obj, hand, jaw, wset, *, alpha, test, extend, top, seed, s
     return finish(_ranked(results, score, hand))
 
 
-def _confirm_pose(obj, hand, jaw, wset, checker, palm0, meta, cl, b, alpha, test, extend, seed, timing,
+def _confirm_pose(obj, hand, jaw, wset, checker, palm0, meta, cl, b, alpha, test, extend, seed, timing,  # noqa: PLR0913
                   compute_icr):
     t0 = time.perf_counter()
     palm = _shifted(palm0, jaw, float(cl.shift[b]))
@@ -353,8 +355,16 @@ def _configurations(jaw, obj, palm, finger_index, region):
     return ((s - a0) / da)[:, None]
 
 
+def _score(kind: str, sizes, quality: float) -> float:
+    if kind == "volume":
+        return float(np.prod([float(x) for x in sizes]))
+    if kind == "min_region":
+        return float(min(sizes))
+    return float(quality)
+
+
 def _ranked(results, score, hand):
-    from .planner import FingerResult, PlannedGrasp, _ro, _score
+    from .results import FingerResult, PlannedGrasp, _ro
 
     out = []
     for r in results:
