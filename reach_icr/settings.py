@@ -107,7 +107,12 @@ def optional(inner):
     """``None`` or what ``inner`` accepts."""
 
     def check(key, v):
-        return None if v is None else inner(key, v)
+        if v is None:
+            return None
+        try:
+            return inner(key, v)
+        except InvalidParameterError as exc:
+            raise InvalidParameterError(f"{exc} (or leave it out)") from None
 
     return check
 
