@@ -128,7 +128,7 @@ ALWAYS_COLLIDING_SAMPLES: int = 64
 #: fingers, or of a finger and the palm or a resting finger, stay at least this far apart [m].
 FINGER_CLEARANCE: float = 0.0005
 #: Clearance: other IK solutions tried per conflicting region point before removing points.
-CLEARANCE_IK_ALTERNATIVES: int = 8
+CLEARANCE_IK_ALTERNATIVES: int = 4
 
 # --- extension (reach_icr.icr.extension) ---------------------------------------------------------
 #: Extension methods known to :func:`reach_icr.icr.extension.extend_icr`.
@@ -202,8 +202,6 @@ PLAN_LOCAL_RINGS: int = 2
 PLAN_LOCAL_STEPS: int = 60
 #: Initial grasp: force-closure grasps per pose tried for IK/collision confirmation.
 PLAN_GRASP_TRIES: int = 12
-#: Sampled finger-finger/finger-palm checks per confirmed pose.
-PLAN_FINGER_PAIR_BUDGET: int = 32
 #: Size check: the object is too large when its thinnest part plus two tip radii exceeds
 #: this factor times the largest fingertip span (generous: borderline objects are searched).
 PLAN_SIZE_FACTOR: float = 1.5

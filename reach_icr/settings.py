@@ -296,6 +296,11 @@ class CollisionSettings(_Group):
     always_colliding_samples: int = setting(defaults.ALWAYS_COLLIDING_SAMPLES, "count",
                                             "random configurations finding those pairs", integer(1),
                                             "always_colliding_samples")
+    finger_clearance: float = setting(defaults.FINGER_CLEARANCE, "m", "fingers, palm and resting fingers stay this "
+                                      "far apart in every placement", real(0.0), "finger_clearance")
+    clearance_ik_alternatives: int = setting(defaults.CLEARANCE_IK_ALTERNATIVES, "count",
+                                             "other IK solutions tried per conflicting point", integer(0),
+                                             "clearance_ik_alternatives")
 
 
 @dataclass(frozen=True)
@@ -375,8 +380,6 @@ class PlanSettings(_Group):
     score: str = setting(defaults.PLAN_SCORE, "-", "pose score", one_of(defaults.PLAN_SCORES, "score"))
     top: int = setting(defaults.PLAN_TOP, "count", "poses returned", integer(1))
     seed: int = setting(defaults.SEED, "-", "seed of every random choice", integer(0))
-    finger_pair_budget: int = setting(defaults.PLAN_FINGER_PAIR_BUDGET, "count",
-                                      "sampled finger-finger checks per returned pose", integer(0))
     check_size: bool = setting(True, "-", "refuse objects far wider than the hand opens", flag)
     size_factor: float = setting(defaults.PLAN_SIZE_FACTOR, "-", "size check: allowed thickness / span", positive)
     thickness_sources: int = setting(defaults.PLAN_THICKNESS_SOURCES, "count",

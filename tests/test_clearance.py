@@ -202,3 +202,93 @@ def test_coupled_fingers_pair_only_at_one_value_of_their_shared_joint():
     for qa in res.configurations[0]:
         for qb in res.configurations[1]:
             hand.joint_state({"left": qa, "right": qb})  # raises if the coupling were broken
+
+
+# --- the planner: clearance as a stage, the audit ------------------------------------------
+SMALL = dict(fingers="thumb,index,middle", directions=6, rolls=4, pose_budget=3, top=2, seed=3)
+
+
+@pytest.fixture(scope="module")
+def bottle_plan():
+    from reach_icr.planning.planner import plan
+
+    return plan("bottle", "allegro", **SMALL)
+
+
+def _every_pair_distance(grasp, hand) -> float:
+    """Brute force over every pair of region points of two fingers and every point against the
+    palm and the resting fingers, coal through Pinocchio (not the path that pruned the regions);
+    the smallest distance seen [m]."""
+    recheck = CoalRecheck(hand)
+    best = np.inf
+    for a, fa in enumerate(grasp.fingers):
+        for qa in fa.configurations:
+            best = min(best, recheck.min_distance({fa.name: qa}))
+        for fb in grasp.fingers[a + 1 :]:
+            for qa in fa.configurations:
+                for qb in fb.configurations:
+                    best = min(best, recheck.min_distance({fa.name: qa, fb.name: qb}, static=False))
+    return best
+
+
+#: FCL (which certified) and coal (which re-checks) agree on a distance to well below this [m].
+LIBRARY_SLACK = 1e-6
+
+
+def test_allegro_bottle_every_pair_clear_by_brute_force_with_coal(bottle_plan):
+    best = bottle_plan.best
+    fc = best.to_dict()["finger_collisions"]
+    sizes = best.sizes
+    pairs = sum(sizes[i] * sizes[j] for i in range(len(sizes)) for j in range(i + 1, len(sizes)))
+    assert fc["colliding"] == 0 and fc["checked"] == pairs
+    assert fc["cleared_by_region_bounds"] + fc["cleared_by_link_bounds"] + fc["tested_exactly"] == pairs
+    hand = load_hand("allegro", fingers=SMALL["fingers"])  # the ring finger rests: part of the check
+    assert _every_pair_distance(best, hand) >= MARGIN - LIBRARY_SLACK
+
+
+@pytest.mark.slow
+def test_allegro_bottle_default_plan_top_result_every_pair_clear():
+    from reach_icr.planning.planner import plan
+
+    best = plan("bottle", "allegro").best
+    assert best.to_dict()["finger_collisions"]["colliding"] == 0
+    assert _every_pair_distance(best, load_hand("allegro")) >= MARGIN - LIBRARY_SLACK
+
+
+def test_plan_audit_checks_all_three_promises(bottle_plan):
+    audit = bottle_plan.audit(samples=40)
+    assert len(audit.grasps) == len(bottle_plan.results)
+    for g in audit.grasps:
+        assert g.n_checked == min(40, int(np.prod(bottle_plan.results[g.rank - 1].sizes)))
+        assert g.fc_fraction == 1.0 and g.quality_fraction == 1.0 and g.lp_disagreements == 0
+        assert g.object_collisions == 0 and g.finger_contacts == 0 and g.min_finger_distance >= MARGIN - LIBRARY_SLACK
+    assert audit.sound and json.loads(json.dumps(audit.to_dict()))["sound"] is True
+
+
+def test_plan_json_keeps_whole_hand_states(bottle_plan):
+    from reach_icr.planning.planner import PlanResult
+
+    back = PlanResult.from_dict(json.loads(json.dumps(bottle_plan.to_dict())))
+    best, again = bottle_plan.best, back.best
+    state = again.initial_joint_state()
+    assert list(state) == list(load_hand("allegro").joint_names)  # every joint, the resting ring included
+    assert state == best.initial_joint_state()
+    rows = [len(f.region) - 1 for f in again.fingers]
+    state = again.joint_state(rows)
+    for f in again.fingers:
+        assert [state[n] for n in f.joint_names] == f.configurations[-1].tolist()
+    assert again.to_dict()["finger_collisions"] == best.to_dict()["finger_collisions"]
+
+
+def test_cli_plan_audit_prints_and_stores(tmp_path, capsys):
+    from reach_icr.cli import main
+
+    out = tmp_path / "plan.json"
+    rc = main(["plan", "bottle", "--hand", "allegro", "--fingers", SMALL["fingers"], "--directions", "6",
+               "--rolls", "4", "--pose-budget", "3", "--top", "1", "--seed", "3", "--quiet",
+               "--audit", "20", "--json", str(out)])
+    assert rc == 0
+    stdout = capsys.readouterr().out
+    assert "audit rank 1: 20 placements" in stdout and "finger contacts 0" in stdout
+    d = json.loads(out.read_text())
+    assert d["audit"]["samples"] == 20 and d["audit"]["sound"] is True

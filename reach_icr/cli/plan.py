@@ -75,6 +75,9 @@ def add_parser(subparsers) -> None:
                    help="any other planner setting (reach_icr.settings; VALUE read as JSON), e.g. ik_tolerance=1e-5")
     p.add_argument("--no-cache", action="store_true", help="rebuild the fingertip workspaces, ignore the cache")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--audit", type=int, default=0, metavar="N",
+                   help="re-check N sampled placements per grasp (force closure and Q, object, finger contacts on "
+                        "an independent collision path); printed and stored in the JSON as 'audit'")
     p.add_argument("--json", metavar="PATH", required=True, help="write the plan as JSON ('-' for stdout)")
     p.add_argument("--png", metavar="PATH", help="picture of the best pose (matplotlib)")
     p.add_argument("--html", metavar="PATH", help="self-contained offline 3D viewer of the best pose")
@@ -126,7 +129,12 @@ def run(args) -> int:
     settings = settings_from_args(args)
     res = plan(args.object, args.hand, settings, progress=None if args.quiet else sys.stderr,
                use_cache=not args.no_cache)
-    write_json(args.json, res.to_dict())
+    out = res.to_dict()
+    audit = None
+    if args.audit and not res.empty:
+        audit = res.audit(samples=args.audit, object=args.object, hand=args.hand)
+        out["audit"] = audit.to_dict()
+    write_json(args.json, out)
     t = res.timing_s
     stages = ", ".join(f"{k} {t.get(k, 0.0):.2f}" for k in
                        ("workspace", "filter", "initial_grasp", "icr", "ik", "collision", "extension"))
@@ -138,8 +146,10 @@ def run(args) -> int:
             f"#{r.rank}: {res.object_name} with {res.hand_name} ({', '.join(res.finger_names)}): grasp "
             f"{r.grasp.tolist()} Q0 = {r.quality:.4g}, reachable region sizes {list(r.sizes)} "
             f"(volume {r.volume}, before IK {r.icr_volume}), finger contacts in "
-            f"{r.finger_pair_collisions}/{r.finger_pair_checks} sampled placements"
+            f"{r.finger_pair_collisions} of {r.finger_pair_checks} point pairs"
         )
+    if audit is not None:
+        print(audit.summary())
     c = res.counts
     print(f"{c['poses']} poses, {c['candidates']} candidates, {c['ik_calls']} IK calls, "
           f"{c['collision_checks']} object collision checks, {c['finger_pair_checks']} finger checks; "

@@ -496,7 +496,7 @@ def collect_mesh_paths(specs: Iterable) -> list[Path]:
 HASHED_ALWAYS = (
     "fingers", "object_scale", "mu", "edges", "layers", "normal_ray", "alpha", "test", "extend", "top", "seed",
     "score", "directions", "standoffs", "rolls", "pose_budget", "probe_poses", "probe_points", "restarts",
-    "grasp_tries", "ik_seeds", "finger_pair_budget", "workspace_samples", "check_size",
+    "grasp_tries", "ik_seeds", "workspace_samples", "check_size",
 )
 
 

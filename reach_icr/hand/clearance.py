@@ -501,7 +501,7 @@ def _component(indptr, indices, points: np.ndarray, keep: np.ndarray, start: int
 
 #: Re-seeding stops after this many conflicting points in a row kept every posture in conflict
 #: (conflicts of the fingertips themselves, fixed by the contact points, no posture can clear).
-RESEED_GIVE_UP = 8
+RESEED_GIVE_UP = 4
 
 
 def _reseed(model, regions, confs, check, alternatives, max_alternatives) -> int:

@@ -35,21 +35,20 @@ import heapq
 import time
 from dataclasses import replace
 
-import numpy as np
-
+from ..hand.joint_state import HandJoints
 from ..settings import PlanSettings
 from .poses import candidate_palm_poses, hand_span, object_thickness, palm_poses
-from .records import ConfirmedRegions, FingerPairs, InitialGrasp
+from .records import ClearedRegions, InitialGrasp
 from .results import FingerResult, PlannedGrasp, PlanResult, _ro
 from .scene import PlanningScene, Progress, StageTimer, Tally
 from .stages import (
     PlanRun,
+    clear_finger_pairs,
     confirm_regions,
     filter_poses,
     find_initial_grasp,
     grow_regions,
     probe_attainability,
-    sample_finger_pairs,
 )
 
 __all__ = [
@@ -100,41 +99,47 @@ def _initial_grasps(run: PlanRun, probed) -> list[InitialGrasp]:
     return out
 
 
-def _planned(run: PlanRun, cr: ConfirmedRegions, pairs: FingerPairs) -> PlannedGrasp:
-    """The result record of a confirmed pose (rank 0 until ranked)."""
+def _planned(run: PlanRun, cr: ClearedRegions) -> PlannedGrasp:
+    """The result record of a confirmed, cleared pose (rank 0 until ranked)."""
     ig, pose = cr.initial, cr.initial.filtered.pose
     fingers = tuple(
         FingerResult(name=f.name, tip_frame=f.tip_frame, tip_radius=float(f.tip_radius),
                      joint_names=tuple(f.joint_names), region=_ro(idx), configurations=_ro(qq),
                      initial_contact=int(start), initial_configuration=_ro(qs))
         for f, idx, qq, start, qs in zip(run.scene.hand.fingers, cr.regions, cr.configurations, ig.icr.grasp,
-                                         ig.configurations, strict=True)
+                                         cr.initial_configurations, strict=True)
     )
     return PlannedGrasp(
         rank=0, palm_in_object=pose.palm_in_object, approach_direction=pose.direction, roll=pose.roll,
         standoff=pose.standoff, grasp=_ro(ig.icr.grasp), quality=float(ig.icr.quality), regions=cr.regions,
-        score=run.score.final(cr.sizes, ig.icr.quality), icr_volume=cr.icr_volume,
-        extension=run.scene.settings.icr.extend, fingers=fingers, finger_pair_checks=pairs.checked,
-        finger_pair_collisions=pairs.colliding,
+        score=run.score.final(cr.sizes, ig.icr.quality), icr_volume=cr.confirmed.icr_volume,
+        extension=run.scene.settings.icr.extend, fingers=fingers, finger_pair_checks=cr.report["checked"],
+        finger_pair_collisions=cr.report["colliding"], joints=HandJoints.from_hand(run.scene.hand),
+        clearance=cr.report,
     )
 
 
 def _confirm_and_rank(run: PlanRun, searched: list[InitialGrasp]) -> list[PlannedGrasp]:
     """Confirm poses best bound first, skipping those that cannot enter the top; ranked results."""
     top = run.scene.settings.top
-    rng = np.random.default_rng(run.scene.settings.seed)
     best: list[tuple[float, int, PlannedGrasp]] = []  # min-heap of (score, -index, result)
     for ig in searched:
         if len(best) >= top and ig.bound <= best[0][0]:
             run.tally.poses_skipped += 1
             continue
-        cr = confirm_regions(run, ig)
-        pairs = sample_finger_pairs(run, rng, cr)
+        confirmed = confirm_regions(run, ig)
+        cr = clear_finger_pairs(run, confirmed)
+        if cr is None:
+            run.tally.poses_unclear += 1
+            run.say(f"pose {ig.filtered.pose.index}: the initial contacts' fingers touch; pose dropped")
+            continue
         run.tally.poses_confirmed += 1
-        res = _planned(run, cr, pairs)
-        run.say(f"pose {ig.filtered.pose.index}: confirmed sizes {cr.sizes} (from "
-                f"{list(cr.grown_sizes)}), score {res.score:.4g}; "
-                f"finger contacts in {pairs.colliding} of {pairs.checked} sampled placements")
+        res = _planned(run, cr)
+        rep = cr.report
+        run.say(f"pose {ig.filtered.pose.index}: confirmed sizes {confirmed.sizes} (from "
+                f"{list(confirmed.grown_sizes)}), pairwise clear {cr.sizes} ({rep['before']['colliding']} of "
+                f"{rep['before']['checked']} point pairs in contact before, {rep['reseeded']} re-seeded), "
+                f"score {res.score:.4g}")
         item = (res.score, -ig.filtered.pose.index, res)
         if len(best) < top:
             heapq.heappush(best, item)

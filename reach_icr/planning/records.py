@@ -19,9 +19,9 @@ from .poses import PalmPose
 __all__ = [
     "Attainability",
     "AttainedGrasp",
+    "ClearedRegions",
     "ConfirmedRegions",
     "FilteredPose",
-    "FingerPairs",
     "InitialGrasp",
     "PoseCandidate",
     "ProbedPose",
@@ -99,14 +99,6 @@ class AttainedGrasp:
     """``(n, N)`` bool: the candidate mask less the contacts found unattainable (shrunk)."""
 
 
-@dataclass(frozen=True, eq=False)
-class FingerPairs:
-    """Sampled finger-finger / finger-palm checks of a confirmed pose."""
-
-    checked: int
-    """Placements checked."""
-    colliding: int
-    """Of those, in contact."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,4 +138,34 @@ class ConfirmedRegions:
     @property
     def sizes(self) -> list[int]:
         """Points per confirmed region."""
+        return [len(r) for r in self.regions]
+
+
+@dataclass(frozen=True, eq=False)
+class ClearedRegions:
+    """Confirmed regions made jointly attainable: every pair of points of two fingers, and every
+    point against the palm and the resting fingers, clear by the margin
+    (:mod:`reach_icr.hand.clearance`)."""
+
+    confirmed: ConfirmedRegions
+    """Where they come from."""
+    regions: tuple
+    """``n`` sorted int arrays: the pairwise-clear regions (sub-regions of the confirmed ones)."""
+    configurations: tuple
+    """``n`` arrays ``(m_i, k_i)`` [rad or m]: one joint vector per region point (re-seeded
+    points carry their new one)."""
+    initial_configurations: tuple
+    """Per finger, ``(k,)`` joint values at the initial contact [rad or m]."""
+    report: dict
+    """``finger_collisions`` of the plan JSON: ``checked`` (point pairs), ``colliding`` (0),
+    how they were decided, conflicts before, re-seeded and removed points, margin, time."""
+
+    @property
+    def initial(self) -> InitialGrasp:
+        """The initial grasp."""
+        return self.confirmed.initial
+
+    @property
+    def sizes(self) -> list[int]:
+        """Points per region."""
         return [len(r) for r in self.regions]

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..errors import InvalidParameterError
 from ..frames import inverse, quat_to_matrix, quat_xyzw
+from ..hand.joint_state import HandJoints
 from ..settings import PlanSettings
 
 __all__ = ["FingerResult", "PlanResult", "PlannedGrasp"]
@@ -113,9 +114,14 @@ class PlannedGrasp:
     fingers: tuple
     """One :class:`FingerResult` per finger, in the hand's finger order."""
     finger_pair_checks: int
-    """Placements checked for finger-finger / finger-palm contact (sampled, within budget)."""
+    """Point pairs ``(p in R_i, q in R_j)`` of the regions checked for finger-finger contact
+    (every pair: :mod:`reach_icr.hand.clearance`)."""
     finger_pair_collisions: int
-    """Of those, in contact."""
+    """Of those, in contact (0 for the planner's results: they are made pairwise clear)."""
+    joints: HandJoints | None = None
+    """The hand's joints (names, rest values, mimic couplings), for whole-hand joint states."""
+    clearance: dict = field(default_factory=dict)
+    """How the regions were made pairwise clear (the plan JSON's ``finger_collisions``)."""
 
     @property
     def volume(self) -> int:
@@ -155,6 +161,33 @@ class PlannedGrasp:
         """``{finger name: (k,) joint values}`` at the initial grasp."""
         return {f.name: f.initial_configuration for f in self.fingers}
 
+    def initial_joint_state(self) -> dict[str, float]:
+        """Whole-hand joint state at the initial grasp: every joint of the hand by name
+        (resting fingers at rest, mimic joints on their leaders) [rad or m]."""
+        return self._joints().state(self.initial_configurations())
+
+    def joint_state(self, rows) -> dict[str, float]:
+        """Whole-hand joint state of one placement.
+
+        Args:
+            rows: one index per finger into its region (``fingers[i].region[rows[i]]`` is the
+                contact, ``fingers[i].configurations[rows[i]]`` its joint values).
+
+        Returns:
+            ``{joint name: value [rad or m]}`` over every joint of the hand.
+        """
+        rows = [int(r) for r in np.asarray(rows).reshape(-1)]
+        if len(rows) != len(self.fingers) or any(not 0 <= r < len(f.region) for f, r in zip(self.fingers, rows)):
+            raise InvalidParameterError(
+                f"give one region index per finger within its region sizes {list(self.sizes)}, got {rows}"
+            )
+        return self._joints().state({f.name: f.configurations[r] for f, r in zip(self.fingers, rows)})
+
+    def _joints(self) -> HandJoints:
+        if self.joints is None:
+            raise InvalidParameterError("this result carries no hand joints (a JSON from before they were stored)")
+        return self.joints
+
     def to_dict(self) -> dict:
         """JSON-ready dict (one entry of the plan JSON's ``results``)."""
         return {
@@ -174,10 +207,16 @@ class PlannedGrasp:
             "icr_volume": self.icr_volume,
             "extension": self.extension,
             "finger_collisions": {
+                **self.clearance,
                 "checked": self.finger_pair_checks,
                 "colliding": self.finger_pair_collisions,
             },
             "fingers": [f.to_dict() for f in self.fingers],
+            **(
+                {"initial_joint_state": self.initial_joint_state(), "hand_joints": self.joints.to_dict()}
+                if self.joints is not None
+                else {}
+            ),
         }
 
     @classmethod
@@ -203,6 +242,8 @@ class PlannedGrasp:
             fingers=tuple(FingerResult.from_dict(f) for f in d["fingers"]),
             finger_pair_checks=int(fc.get("checked", 0)),
             finger_pair_collisions=int(fc.get("colliding", 0)),
+            joints=HandJoints.from_dict(d["hand_joints"]) if "hand_joints" in d else None,
+            clearance={k: v for k, v in fc.items() if k not in ("checked", "colliding")},
         )
 
 
@@ -227,7 +268,8 @@ class PlanResult:
     (every finger has a candidate), ``poses_searched``, ``poses_grasped`` (a confirmed initial
     grasp), ``poses_confirmed``, ``poses_skipped`` (bound could not win), ``candidates`` (sum of
     candidate counts over reachable poses), ``ik_calls``, ``collision_checks`` (configurations
-    against the object), ``finger_pair_checks``."""
+    against the object), ``finger_pair_checks`` (point pairs the certified clearance decided),
+    ``poses_unclear`` (poses dropped because the initial contacts' fingers touch)."""
     parameters: dict = field(default_factory=dict)
     """Every setting used, by flat key (:meth:`~reach_icr.settings.PlanSettings.to_dict`), and
     ``poses`` (the number of candidate palm poses). :attr:`settings` reads it back."""
@@ -244,6 +286,18 @@ class PlanResult:
         """The :class:`~reach_icr.settings.PlanSettings` of this plan, from :attr:`parameters`:
         ``plan(object, hand, settings=result.settings)`` re-runs it."""
         return PlanSettings.from_dict(self.parameters)
+
+    def audit(self, samples: int = 200, object=None, hand=None, seed: int = 0):
+        """Re-check ``samples`` placements of every grasp: force closure and ``Q`` (Qhull + LP),
+        each finger against the object, finger against finger on an independent collision path
+        (:func:`~reach_icr.planning.audit.audit_plan`, which documents the arguments).
+
+        Returns:
+            A frozen :class:`~reach_icr.planning.audit.PlanAudit`.
+        """
+        from .audit import audit_plan
+
+        return audit_plan(self, samples=samples, object=object, hand=hand, seed=seed)
 
     @property
     def best(self) -> PlannedGrasp | None:

@@ -73,14 +73,15 @@ class Tally:
     poses_grasped: int = 0
     poses_confirmed: int = 0
     poses_skipped: int = 0
+    poses_unclear: int = 0
     candidates: int = 0
     ik_calls: int = 0
+    finger_pair_checks: int = 0
 
     def as_dict(self, collision_counts) -> dict:
-        """The counts, with the collision model's ``collision_checks`` and ``finger_pair_checks``."""
+        """The counts, with the collision model's ``collision_checks``."""
         out = asdict(self)
         out["collision_checks"] = collision_counts.object_checks
-        out["finger_pair_checks"] = collision_counts.finger_pair_checks
         return out
 
 

@@ -11,7 +11,13 @@
    :class:`ProbedPose` -> :class:`InitialGrasp`.
 4. :func:`confirm_regions`: optional extension, then IK + collision for every region point:
    :class:`InitialGrasp` -> :class:`ConfirmedRegions`.
-5. :func:`sample_finger_pairs`: finger-finger and finger-palm contact of sampled placements.
+5. :func:`clear_finger_pairs`: every pair of points of two fingers, and every point against the
+   palm and the resting fingers, made clear by the margin (:mod:`reach_icr.hand.clearance`:
+   swept bounds, exact FCL distances, re-seeded IK, then greedy removal that keeps the initial
+   contacts and each region's component): :class:`ConfirmedRegions` -> :class:`ClearedRegions`
+   (``None`` when the initial contacts themselves conflict). Removing points keeps the regions
+   sound, for the same reason as the pruning below. The initial grasp is held to the same
+   certified check (:meth:`PlanRun.fingers_free`).
 
 Three feedback loops carry what kinematics learnt back into the grasp search, each by name:
 
@@ -29,6 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..hand.clearance import check_clearance, clearance_model, ik_alternatives, resolve_conflicts
 from ..hand.ik import IKBatch, confirm_points
 from ..hand.reach import candidate_mask
 from ..icr.extension import extend_icr
@@ -38,9 +45,9 @@ from .poses import PalmPose
 from .records import (
     Attainability,
     AttainedGrasp,
+    ClearedRegions,
     ConfirmedRegions,
     FilteredPose,
-    FingerPairs,
     InitialGrasp,
     PoseCandidate,
     ProbedPose,
@@ -50,13 +57,13 @@ from .scoring import get_score
 
 __all__ = [
     "PlanRun",
+    "clear_finger_pairs",
     "confirm_regions",
     "filter_poses",
     "find_initial_grasp",
     "grow_regions",
     "probe_attainability",
     "prune_to_confirmed_component",
-    "sample_finger_pairs",
     "shrink_mask",
 ]
 
@@ -68,6 +75,8 @@ class PlanRun:
     def __init__(self, scene: PlanningScene, timer: StageTimer, tally: Tally, say):
         self.scene, self.timer, self.tally, self.say = scene, timer, tally, say
         self.score = get_score(scene.settings.score)
+        with timer.stage("clearance"):  # built once per hand and margin (cached)
+            self.clearance = clearance_model(scene.hand, scene.settings.collision.finger_clearance, scene.settings.seed)
 
     def confirm(self, T, finger, indices, cm, extra_seeds=None) -> IKBatch:
         """IK + object collision for points of one finger; time split into ``ik`` and ``collision``."""
@@ -83,11 +92,12 @@ class PlanRun:
         return b
 
     def fingers_free(self, configurations) -> bool:
-        """Finger-finger / finger-palm check of one placement (``n`` joint vectors)."""
-        fingers = self.scene.hand.fingers
-        with self.timer.stage("collision"):
-            return self.scene.collision.fingers_free(
-                {f.name: q for f, q in zip(fingers, configurations, strict=True)})
+        """Certified finger-finger / finger-palm check of one placement (``n`` joint vectors):
+        the same check, margin and geometry as :func:`clear_finger_pairs`."""
+        with self.timer.stage("clearance"):
+            chk = check_clearance(self.clearance, [np.asarray(q, dtype=float)[None] for q in configurations])
+        self.tally.finger_pair_checks += chk.counts.pairs
+        return chk.clear
 
 
 # ---------------------------------------------------------------------------------------------
@@ -286,15 +296,40 @@ def confirm_regions(run: PlanRun, ig: InitialGrasp) -> ConfirmedRegions:
 
 
 # ---------------------------------------------------------------------------------------------
-# stage 5: finger pairs
-def sample_finger_pairs(run: PlanRun, rng: np.random.Generator, cr: ConfirmedRegions) -> FingerPairs:
-    """``finger_pair_budget`` placements, one random region point per finger, checked."""
-    budget = run.scene.settings.finger_pair_budget
-    n = run.scene.hand.n_fingers
-    checked = colliding = 0
-    if budget > 0 and n >= 2:
-        for _ in range(budget):
-            qs = [cr.configurations[f][int(rng.integers(0, len(cr.regions[f])))] for f in range(n)]
-            checked += 1
-            colliding += int(not run.fingers_free(qs))
-    return FingerPairs(checked, colliding)
+# stage 5: finger-pair clearance
+def clear_finger_pairs(run: PlanRun, cr: ConfirmedRegions) -> ClearedRegions | None:
+    """Stage ``clearance``: make the confirmed regions jointly attainable (module docstring).
+
+    Returns:
+        The :class:`ClearedRegions`, or ``None`` when the initial contacts conflict.
+    """
+    sc, ig = run.scene, cr.initial
+    T = ig.filtered.object_to_palm
+    fingers = sc.hand.fingers
+    n_alt = sc.settings.collision.clearance_ik_alternatives
+
+    def alternatives(a: int, point: int):
+        return ik_alternatives(sc.hand, sc.workspace, sc.obj, T, fingers[a], point, checker=sc.collision,
+                               n_seeds=max(n_alt, 1))
+
+    with run.timer.stage("clearance", split_collision=True):
+        res = resolve_conflicts(run.clearance, cr.regions, cr.configurations, ig.icr.grasp,
+                                (sc.obj.neighbor_indptr, sc.obj.neighbor_indices),
+                                alternatives=alternatives if n_alt > 0 else None, max_alternatives=n_alt)
+    run.tally.finger_pair_checks += res.before.counts.pairs + res.after.counts.pairs
+    if not res.feasible:
+        return None
+    before, after = res.before.counts, res.after.counts
+    report = {
+        "checked": after.pairs, "colliding": after.colliding,
+        "cleared_by_region_bounds": after.cleared_by_region_bounds,
+        "cleared_by_link_bounds": after.cleared_by_link_bounds, "tested_exactly": after.tested_exactly,
+        "static_checked": after.static_checked, "static_colliding": after.static_colliding,
+        "margin": res.after.margin,
+        "before": {"checked": before.pairs, "colliding": before.colliding,
+                   "static_colliding": before.static_colliding, "sizes": [len(r) for r in cr.regions]},
+        "reseeded": res.reseeded, "removed": list(res.removed), "timing_s": res.time_s,
+    }
+    rows = [int(np.searchsorted(r, int(p))) for r, p in zip(res.regions, ig.icr.grasp, strict=True)]
+    initial = tuple(np.array(q[j]) for q, j in zip(res.configurations, rows, strict=True))
+    return ClearedRegions(cr, res.regions, res.configurations, initial, report)
