@@ -292,3 +292,12 @@ def test_cli_plan_audit_prints_and_stores(tmp_path, capsys):
     assert "audit rank 1: 20 placements" in stdout and "finger contacts 0" in stdout
     d = json.loads(out.read_text())
     assert d["audit"]["samples"] == 20 and d["audit"]["sound"] is True
+
+
+def test_extended_regions_go_through_the_same_clearance():
+    from reach_icr.planning.planner import plan
+
+    res = plan("bottle", "allegro", extend="certified", **SMALL)
+    best = res.best
+    assert best.extension == "certified" and best.to_dict()["finger_collisions"]["colliding"] == 0
+    assert _every_pair_distance(best, load_hand("allegro", fingers=SMALL["fingers"])) >= MARGIN - LIBRARY_SLACK
