@@ -99,7 +99,7 @@ def _plan_parser():
 def test_plan_cli_flags_agree_with_the_settings():
     p = _plan_parser()
     info = setting_info()
-    non_settings = {"help", "object", "hand", "setting", "no_cache", "quiet", "json", "png", "html"}
+    non_settings = {"help", "object", "hand", "setting", "no_cache", "quiet", "json", "png", "html", "audit"}
     dests = {a.dest: a for a in p._actions}
     for dest, action in dests.items():
         assert dest in info or dest in non_settings, f"--{dest} is neither a setting nor a known option"
