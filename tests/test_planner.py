@@ -187,8 +187,9 @@ def test_candidate_poses_face_the_object():
 
 
 def test_planar_hand_plan_is_deterministic():
-    a = plan("circle", "planar3", directions=6, pose_budget=3, top=1, seed=5)
-    b = plan("circle", "planar3", directions=6, pose_budget=3, top=1, seed=5)
+    # (6 directions and a budget of 3 poses find no grasp whose fingertips are 0.5 mm apart)
+    a = plan("circle", "planar3", directions=12, pose_budget=6, top=1, seed=5)
+    b = plan("circle", "planar3", directions=12, pose_budget=6, top=1, seed=5)
     assert not a.empty, a.reason
     da, db = a.to_dict(), b.to_dict()
     da.pop("timing_s")
@@ -200,7 +201,7 @@ def test_cli_plan_writes_json_and_exit_codes(tmp_path, capsys):
     from reach_icr.cli.main import main
 
     out = tmp_path / "plan.json"
-    rc = main(["plan", "circle", "--hand", "planar3", "--directions", "6", "--pose-budget", "2", "--top", "1",
+    rc = main(["plan", "circle", "--hand", "planar3", "--directions", "12", "--pose-budget", "6", "--top", "1",
                "--quiet", "--json", str(out)])
     assert rc == 0
     d = json.loads(out.read_text())

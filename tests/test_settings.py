@@ -148,7 +148,7 @@ def _no_timing(d: dict) -> dict:
 
 
 def test_a_plan_re_runs_exactly_from_its_json():
-    first = plan("circle", "planar3", directions=6, pose_budget=3, top=1, seed=5, ik_tolerance=2e-4,
+    first = plan("circle", "planar3", directions=12, pose_budget=6, top=1, seed=5, ik_tolerance=2e-4,
                  restarts=4, finger_clearance=0.001)
     assert not first.empty
     recorded = json.loads(json.dumps(first.to_dict()))

@@ -158,7 +158,8 @@ class ClearedRegions:
     """Per finger, ``(k,)`` joint values at the initial contact [rad or m]."""
     report: dict
     """``finger_collisions`` of the plan JSON: ``checked`` (point pairs), ``colliding`` (0),
-    how they were decided, conflicts before, re-seeded and removed points, margin, time."""
+    how they were decided, conflicts before, re-seeded and removed points, margin (the time is
+    the plan's ``timing_s["clearance"]``)."""
 
     @property
     def initial(self) -> InitialGrasp:

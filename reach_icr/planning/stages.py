@@ -328,7 +328,7 @@ def clear_finger_pairs(run: PlanRun, cr: ConfirmedRegions) -> ClearedRegions | N
         "margin": res.after.margin,
         "before": {"checked": before.pairs, "colliding": before.colliding,
                    "static_colliding": before.static_colliding, "sizes": [len(r) for r in cr.regions]},
-        "reseeded": res.reseeded, "removed": list(res.removed), "timing_s": res.time_s,
+        "reseeded": res.reseeded, "removed": list(res.removed),
     }
     rows = [int(np.searchsorted(r, int(p))) for r, p in zip(res.regions, ig.icr.grasp, strict=True)]
     initial = tuple(np.array(q[j]) for q, j in zip(res.configurations, rows, strict=True))
