@@ -149,12 +149,12 @@ def _no_timing(d: dict) -> dict:
 
 def test_a_plan_re_runs_exactly_from_its_json():
     first = plan("circle", "planar3", directions=12, pose_budget=6, top=1, seed=5, ik_tolerance=2e-4,
-                 restarts=4, finger_clearance=0.001)
+                 restarts=8, finger_clearance=0.0002)
     assert not first.empty
     recorded = json.loads(json.dumps(first.to_dict()))
-    assert recorded["parameters"]["ik_tolerance"] == 2e-4 and recorded["parameters"]["restarts"] == 4
+    assert recorded["parameters"]["ik_tolerance"] == 2e-4 and recorded["parameters"]["restarts"] == 8
     again = plan("circle", "planar3", PlanSettings.from_dict(recorded["parameters"]))
     assert _no_timing(json.loads(json.dumps(again.to_dict()))) == _no_timing(recorded)
     # keywords over a settings object: the keyword wins
     other = plan("circle", "planar3", first.settings, top=2)
-    assert other.parameters["top"] == 2 and other.parameters["restarts"] == 4
+    assert other.parameters["top"] == 2 and other.parameters["restarts"] == 8
