@@ -280,20 +280,6 @@ def test_plan_json_keeps_whole_hand_states(bottle_plan):
     assert again.to_dict()["finger_collisions"] == best.to_dict()["finger_collisions"]
 
 
-def test_cli_plan_audit_prints_and_stores(tmp_path, capsys):
-    from reach_icr.cli import main
-
-    out = tmp_path / "plan.json"
-    rc = main(["plan", "bottle", "--hand", "allegro", "--fingers", SMALL["fingers"], "--directions", "6",
-               "--rolls", "4", "--pose-budget", "3", "--top", "1", "--seed", "3", "--quiet",
-               "--audit", "20", "--json", str(out)])
-    assert rc == 0
-    stdout = capsys.readouterr().out
-    assert "audit rank 1: 20 placements" in stdout and "finger contacts 0" in stdout
-    d = json.loads(out.read_text())
-    assert d["audit"]["samples"] == 20 and d["audit"]["sound"] is True
-
-
 def test_extended_regions_go_through_the_same_clearance():
     from reach_icr.planning.planner import plan
 

@@ -2,7 +2,7 @@
 
 ``reach-icr plan OBJECT --hand HAND [--fingers a,b,c] [--object-scale S] [--mu --edges --layers
 --alpha --test ...] [--extend paper|certified] [--top K] [--seed S] [--score volume|min_region|
-quality] --json PATH [--png PATH] [--html PATH]``
+quality] --json PATH [--png PATH] [--html PATH] [--glb PATH]``
 
 Writes the plan JSON (:meth:`reach_icr.planning.planner.PlanResult.to_dict`), a one-line summary per
 result on stdout and progress on stderr. When no pose gives an attainable force-closure grasp the
@@ -17,87 +17,137 @@ import sys
 
 from .. import defaults
 from ..errors import InvalidParameterError
-from ..geometry.objects import get_object
-from ..hand.model import load_hand
-from ..planning.planner import plan
-from ..settings import PlanSettings, setting_info
-from .main import EXIT_NOT_FOUND, write_json
-
-#: Settings with a flag of their own: ``(flag, flat key, type)``; help text, unit and default come from
-#: :func:`reach_icr.settings.setting_info`. Every other setting is reachable as ``--setting KEY=VALUE``.
-SETTING_FLAGS: tuple[tuple[str, str, object], ...] = (
-    ("--fingers", "fingers", str),
-    ("--object-scale", "object_scale", float),
-    ("--mu", "mu", float),
-    ("--edges", "edges", int),
-    ("--layers", "layers", int),
-    ("--normal-ray", "normal_ray", bool),
-    ("--contact", "contact", str),
-    ("--mu-torsion", "mu_torsion", float),
-    ("--alpha", "alpha", float),
-    ("--test", "test", str),
-    ("--extend", "extend", str),
-    ("--top", "top", int),
-    ("--seed", "seed", int),
-    ("--score", "score", str),
-    ("--directions", "directions", int),
-    ("--rolls", "rolls", int),
-    ("--standoffs", "standoffs", "list"),
-    ("--pose-budget", "pose_budget", int),
+from ..settings import PlanSettings
+from .args import (
+    EXIT_NOT_FOUND,
+    add_contact_args,
+    add_object_args,
+    fraction,
+    json_output,
+    nonneg_int,
+    output_path,
+    positive_float_list,
+    positive_int,
 )
-#: Choices of the flags that take one of a few names.
-_CHOICES = {"contact": defaults.CONTACT_KINDS, "test": defaults.TESTS, "extend": defaults.EXTENSION_METHODS,
-            "score": defaults.PLAN_SCORES}
-
-
-def _add_setting_flag(p, flag: str, key: str, kind) -> None:
-    info = setting_info()[key]
-    unit = "" if info["unit"] in ("-", "count") else f" [{info['unit']}]"
-    default = info["default"]
-    shown = "all" if key == "fingers" else ("scaled to the hand" if key == "standoffs" else default)
-    help_ = f"{info['doc']}{unit} (default {shown})"
-    if kind is bool:
-        p.add_argument(flag, dest=key, action="store_true", default=default, help=info["doc"])
-    elif kind == "list":
-        p.add_argument(flag, dest=key, default=default, help=f"comma-separated {help_}")
-    else:
-        p.add_argument(flag, dest=key, type=kind, default=default, choices=_CHOICES.get(key), help=help_)
+from .common import atomic_output, load_object, summary_stream, write_json
 
 
 def add_parser(subparsers) -> None:
     """Register the ``plan`` subcommand."""
     p = subparsers.add_parser("plan", help="plan palm poses with reachable ICRs for a hand")
-    p.add_argument("object", help="built-in object name or mesh file")
+    add_object_args(p, surface=False)
     p.add_argument("--hand", required=True, help="shipped hand name (allegro, panda_hand, planar3) or .toml file")
-    for flag, key, kind in SETTING_FLAGS:
-        _add_setting_flag(p, flag, key, kind)
+    p.add_argument("--fingers", help="finger subset, e.g. thumb,index,middle (default: all)")
+    add_contact_args(p)
+    p.add_argument("--alpha", type=fraction, default=defaults.ALPHA,
+                   help=f"quality fraction in (0, 1] (default {defaults.ALPHA})")
+    p.add_argument("--test", choices=defaults.TESTS, default=defaults.TEST, help="inclusion test (default vertex)")
+    p.add_argument("--extend", choices=defaults.EXTENSION_METHODS, help="extend the reachable regions")
+    p.add_argument("--top", type=positive_int, default=defaults.PLAN_TOP,
+                   help=f"poses returned (default {defaults.PLAN_TOP})")
+    p.add_argument("--seed", type=nonneg_int, default=defaults.SEED, help="seed (the plan is deterministic given it)")
+    p.add_argument("--score", choices=defaults.PLAN_SCORES, default=defaults.PLAN_SCORE,
+                   help="pose score: volume (default), min_region or quality (Q0)")
+    p.add_argument("--directions", type=positive_int, default=defaults.PLAN_DIRECTIONS,
+                   help=f"approach directions (default {defaults.PLAN_DIRECTIONS})")
+    p.add_argument("--rolls", type=positive_int, default=defaults.PLAN_ROLLS,
+                   help=f"roll angles (default {defaults.PLAN_ROLLS})")
+    p.add_argument("--standoffs", type=positive_float_list,
+                   help="comma-separated stand-offs [m] (default: scaled to the hand)")
+    p.add_argument("--pose-budget", type=positive_int, default=defaults.PLAN_POSE_BUDGET,
+                   help=f"poses given the grasp search (default {defaults.PLAN_POSE_BUDGET})")
     p.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE",
                    help="any other planner setting (reach_icr.settings; VALUE read as JSON), e.g. ik_tolerance=1e-5")
     p.add_argument("--no-cache", action="store_true", help="rebuild the fingertip workspaces, ignore the cache")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    p.add_argument("--audit", type=int, default=0, metavar="N",
-                   help="re-check N sampled placements per grasp (force closure and Q, object, finger contacts on "
-                        "an independent collision path); printed and stored in the JSON as 'audit'")
-    p.add_argument("--json", metavar="PATH", required=True, help="write the plan as JSON ('-' for stdout)")
-    p.add_argument("--png", metavar="PATH", help="picture of the best pose (matplotlib)")
-    p.add_argument("--html", metavar="PATH", help="self-contained offline 3D viewer of the best pose")
+    p.add_argument("--json", metavar="PATH", type=json_output, required=True,
+                   help="write the plan as JSON ('-' for stdout)")
+    p.add_argument("--png", metavar="PATH", type=output_path(".png"), help="picture of the best pose (matplotlib)")
+    p.add_argument("--html", metavar="PATH", type=output_path(".html", ".htm"),
+                   help="self-contained offline 3D viewer of the best pose")
+    p.add_argument("--glb", metavar="PATH", type=output_path(".glb"),
+                   help="binary glTF scene of the best pose (Blender, glTF viewers)")
     p.set_defaults(func=run)
 
 
-def _standoffs(text):
-    if text is None:
-        return None
-    try:
-        vals = [float(x) for x in str(text).split(",") if x.strip()]
-    except ValueError:
-        raise InvalidParameterError(f"--standoffs must be comma-separated numbers [m], got '{text}'") from None
-    if not vals:
-        raise InvalidParameterError("--standoffs needs at least one value [m]")
-    return vals
+def run(args) -> int:
+    """Handler of ``reach-icr plan``."""
+    from ..limits import check_grasp_size
+    from ..logs import progress_stream
+    from ..planning.planner import plan
+
+    if args.png:
+        from ..viz.png import _plt
+
+        _plt()  # matplotlib missing: say so before the work
+    say = summary_stream(args.json)
+    obj = load_object(args, warn=False)  # the planner says when an object is too large for the hand
+    per_point = (args.edges * (args.layers if obj.dim == 3 else 1) + bool(args.normal_ray)
+                 + (2 if args.contact == "soft" else 0))
+    n_fingers = len([f for f in (args.fingers or "").split(",") if f.strip()]) or 4
+    check_grasp_size(n_fingers, per_point, 6 if obj.dim == 3 else 3)
+    res = plan(args.object, args.hand, settings_from_args(args),
+               progress=None if args.quiet else progress_stream("reach_icr.plan"), use_cache=not args.no_cache)
+    obj, hand = _object_and_hand(args)
+    from ..planning.plan_json import plan_document
+
+    write_json(args.json, plan_document(res, hand, obj))
+    t = res.timing_s
+    stages = ", ".join(f"{k} {t.get(k, 0.0):.2f}" for k in
+                       ("workspace", "filter", "initial_grasp", "icr", "ik", "collision", "extension"))
+    if res.empty:
+        print(f"reach-icr: nothing found: {' '.join(res.reason.split())}", file=sys.stderr)
+        return EXIT_NOT_FOUND
+    for r in res.results:
+        print(
+            f"#{r.rank}: {res.object_name} with {res.hand_name} ({', '.join(res.finger_names)}): grasp "
+            f"{r.grasp.tolist()} Q0 = {r.quality:.4g}, reachable region sizes {list(r.sizes)} "
+            f"(volume {r.volume}, before IK {r.icr_volume}), finger contacts in "
+            f"{r.finger_pair_collisions}/{r.finger_pair_checks} sampled placements", file=say,
+        )
+    c = res.counts
+    print(f"{c['poses']} poses, {c['candidates']} candidates, {c['ik_calls']} IK calls, "
+          f"{c['collision_checks']} object collision checks, {c['finger_pair_checks']} finger checks; "
+          f"time [s]: {stages}, total {t.get('total', 0.0):.2f}", file=say)
+    if args.png or args.html or args.glb:
+        if args.png:
+            from ..viz.html import plot_plan_png
+
+            with atomic_output(args.png) as tmp:
+                plot_plan_png(res, obj, hand, tmp)
+        if args.html:
+            from ..viz.html import write_plan_html
+
+            with atomic_output(args.html) as tmp:
+                write_plan_html(res, obj, hand, tmp)
+        if args.glb:
+            from ..viz.scene3d import write_plan_glb
+
+            with atomic_output(args.glb) as tmp:
+                write_plan_glb(res, obj, hand, tmp)
+    return 0
+
+
+def _object_and_hand(args):
+    """The object (same surface and scale as the planner's) and the hand (same fingers)."""
+    from ..geometry.objects import get_object
+    from ..hand.model import load_hand
+
+    obj = get_object(args.object)
+    if args.object_scale != 1.0:
+        obj = obj.moved(scale=args.object_scale)
+    return obj, load_hand(args.hand, fingers=args.fingers)
+
+
+#: Settings with a flag of their own: ``(flag, flat key)``; every other setting is ``--setting KEY=VALUE``.
+SETTING_FLAGS: tuple[tuple[str, str], ...] = tuple(
+    (f"--{k.replace('_', '-')}", k) for k in (
+        "fingers", "object_scale", "mu", "edges", "layers", "normal_ray", "contact", "mu_torsion", "alpha", "test",
+        "extend", "top", "seed", "score", "directions", "rolls", "standoffs", "pose_budget"))
 
 
 def _extra_settings(items) -> dict:
-    flags = {key: flag for flag, key, _ in SETTING_FLAGS}
+    flags = dict((key, flag) for flag, key in SETTING_FLAGS)
     out = {}
     for item in items:
         key, sep, text = item.partition("=")
@@ -119,52 +169,7 @@ def settings_from_args(args) -> PlanSettings:
     Raises:
         InvalidParameterError: a bad value or an unknown ``--setting`` key.
     """
-    values = {key: getattr(args, key) for _, key, _ in SETTING_FLAGS}
-    values["standoffs"] = _standoffs(values["standoffs"])
-    return PlanSettings.from_dict(values, **_extra_settings(args.setting))
-
-
-def run(args) -> int:
-    """Handler of ``reach-icr plan``."""
-    settings = settings_from_args(args)
-    res = plan(args.object, args.hand, settings, progress=None if args.quiet else sys.stderr,
-               use_cache=not args.no_cache)
-    out = res.to_dict()
-    audit = None
-    if args.audit and not res.empty:
-        audit = res.audit(samples=args.audit, object=args.object, hand=args.hand)
-        out["audit"] = audit.to_dict()
-    write_json(args.json, out)
-    t = res.timing_s
-    stages = ", ".join(f"{k} {t.get(k, 0.0):.2f}" for k in
-                       ("workspace", "filter", "initial_grasp", "icr", "ik", "collision", "extension"))
-    if res.empty:
-        print(f"reach-icr: nothing found: {' '.join(res.reason.split())}", file=sys.stderr)
-        return EXIT_NOT_FOUND
-    for r in res.results:
-        print(
-            f"#{r.rank}: {res.object_name} with {res.hand_name} ({', '.join(res.finger_names)}): grasp "
-            f"{r.grasp.tolist()} Q0 = {r.quality:.4g}, reachable region sizes {list(r.sizes)} "
-            f"(volume {r.volume}, before IK {r.icr_volume}), finger contacts in "
-            f"{r.finger_pair_collisions} of {r.finger_pair_checks} point pairs"
-        )
-    if audit is not None:
-        print(audit.summary())
-    c = res.counts
-    print(f"{c['poses']} poses, {c['candidates']} candidates, {c['ik_calls']} IK calls, "
-          f"{c['collision_checks']} object collision checks, {c['finger_pair_checks']} finger checks; "
-          f"time [s]: {stages}, total {t.get('total', 0.0):.2f}")
-    if args.png or args.html:
-        obj = get_object(args.object)
-        if settings.object_scale != 1.0:
-            obj = obj.moved(scale=settings.object_scale)
-        hand = load_hand(args.hand, fingers=settings.fingers)
-        if args.png:
-            from ..viz.html import plot_plan_png
-
-            plot_plan_png(res, obj, hand, args.png)
-        if args.html:
-            from ..viz.html import write_plan_html
-
-            write_plan_html(res, obj, hand, args.html)
-    return 0
+    values = {key: getattr(args, key) for _, key in SETTING_FLAGS}
+    if values["standoffs"] is not None:
+        values["standoffs"] = list(values["standoffs"])
+    return PlanSettings.from_dict(values, **_extra_settings(getattr(args, "setting", [])))

@@ -150,8 +150,12 @@ class HandCollisionModel:
         self._data = hand.model.createData()
         self._request = fcl.CollisionRequest()
         self.skip_pairs: frozenset[tuple[int, int]] = frozenset()
-        self.skip_pairs = self._always_colliding(seed, samples, fraction)
-        """Index pairs of :attr:`geometries` in contact by design (skipped by the pair checks)."""
+        disabled = {tuple(p) for p in hand.disabled_collision_pairs}  # an SRDF's disable_collisions pairs
+        self.skip_pairs = self._always_colliding(seed, samples, fraction) | {
+            (a, b) for a in range(len(geoms)) for b in range(a + 1, len(geoms))
+            if tuple(sorted((geoms[a].link, geoms[b].link))) in disabled}
+        """Index pairs of :attr:`geometries` in contact by design (always colliding in random
+        configurations, or disabled by an SRDF), skipped by the pair checks."""
 
     @classmethod
     def of(cls, hand: Hand, link_penetration_tol: float | None = None, tip_penetration_tol: float | None = None,

@@ -31,7 +31,8 @@ Hand description (TOML)
 
 - ``urdf`` is a path relative to the TOML file (or absolute), or
   ``example-robot-data:<relative path>``, resolved under the installed example-robot-data data
-  folder (``site-packages/cmeel.prefix/share/example-robot-data``).
+  folder (``site-packages/cmeel.prefix/share/example-robot-data``), else under the copy shipped
+  in ``robots/example-robot-data/`` (the files of the Allegro and Panda hands only).
 - The **tip point** of a finger is the tip frame's origin moved by ``tip_offset`` (in the tip
   frame). A contact at surface point ``p`` with outward normal ``n`` puts the tip point at
   ``p + tip_radius * n`` (for a spherical fingertip: its centre). The **pad normal** is
@@ -50,6 +51,7 @@ import hashlib
 import importlib.metadata
 import math
 import sys
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -71,8 +73,10 @@ __all__ = [
     "FingerSpec",
     "HandDescription",
     "available_hands",
+    "description_from_doc",
     "example_robot_data_dir",
     "read_description",
+    "read_srdf_disabled_pairs",
     "robots_dir",
 ]
 
@@ -174,6 +178,8 @@ class HandDescription:
     """Whether the hand works in the palm's ``z = 0`` plane."""
     fingers: tuple[FingerSpec, ...]
     """The fingers, in the file's order."""
+    disabled_collision_pairs: tuple = ()
+    """``((link_a, link_b), ...)`` sorted: an SRDF's ``disable_collisions`` pairs (key ``srdf``)."""
 
 
 def _read_toml(path: Path) -> dict:
@@ -210,7 +216,15 @@ def _resolve_description(name_or_path) -> Path:
 def _resolve_urdf(spec: str, base: Path) -> Path:
     if spec.startswith(ERD_PREFIX):
         rel = spec[len(ERD_PREFIX) :].lstrip("/")
-        path = example_robot_data_dir() / rel
+        shipped = robots_dir() / "example-robot-data" / rel  # the two shipped hands' files
+        try:
+            path = example_robot_data_dir() / rel
+        except HandDescriptionError:
+            if not shipped.is_file():
+                raise
+            path = shipped
+        if not path.is_file() and shipped.is_file():
+            path = shipped
     else:
         path = Path(spec)
         if not path.is_absolute():
@@ -301,8 +315,26 @@ def _finger_spec(fd, i: int, where: str, seen: set) -> FingerSpec:
     return FingerSpec(fname, tip_frame, radius, offset, pad, half_deg, fd.get("rest"))
 
 
+def read_srdf_disabled_pairs(path: Path) -> tuple:
+    """The ``<disable_collisions link1=... link2=...>`` pairs of an SRDF file, each sorted.
+
+    Raises:
+        HandDescriptionError: the file cannot be read or is not XML.
+    """
+    try:
+        root = ET.parse(str(path)).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise HandDescriptionError(f"cannot read SRDF {path}: {exc}") from None
+    pairs = set()
+    for el in root.iter("disable_collisions"):
+        a, b = el.get("link1"), el.get("link2")
+        if a and b and a != b:
+            pairs.add(tuple(sorted((a, b))))
+    return tuple(sorted(pairs))
+
+
 def read_description(name_or_path) -> HandDescription:
-    """Read and check a hand description (module docstring).
+    """Read and check a hand description file (module docstring).
 
     Raises:
         UnknownHandError: not a shipped hand name nor an existing file.
@@ -310,14 +342,40 @@ def read_description(name_or_path) -> HandDescription:
         URDFLoadError: the URDF file is missing.
     """
     desc_path = _resolve_description(name_or_path)
+    return description_from_doc(_read_toml(desc_path), desc_path)
+
+
+def _robot_file(doc: dict, where: str, base: Path) -> Path:
+    """The URDF (or MuJoCo MJCF, converted to an equivalent URDF) a description names."""
+    spec = _get(doc, "mjcf" if "mjcf" in doc and "urdf" not in doc else "urdf", where, str)
+    urdf = _resolve_urdf(spec, base)
+    if urdf.suffix.lower() in (".xml", ".mjcf"):  # MuJoCo MJCF: Pinocchio's parser, as an equivalent URDF
+        from .mjcf import mjcf_to_urdf  # mjcf builds on this module
+
+        urdf = mjcf_to_urdf(urdf)
+    return urdf
+
+
+def description_from_doc(doc: dict, desc_path, srdf=None) -> HandDescription:
+    """Check a parsed description (the TOML's tables) that comes from ``desc_path``.
+
+    Args:
+        doc: the description, as read from TOML (module docstring).
+        desc_path: where it comes from (relative paths resolve against its folder; hands are keyed
+            by this file's hash). For a hand built without a TOML file, the URDF/MJCF file.
+        srdf: an SRDF file whose ``disable_collisions`` pairs the finger-finger check skips; the
+            description key ``srdf`` (relative to ``desc_path``) when ``None``.
+
+    Raises:
+        HandDescriptionError, URDFLoadError: as :func:`read_description`.
+    """
+    desc_path = Path(desc_path)
     where = str(desc_path)
-    doc = _read_toml(desc_path)
     if not isinstance(doc, dict):
         raise HandDescriptionError(f"{where}: top level must be a table")
     name = _get(doc, "name", where, str, required=False, default=desc_path.stem)
-    urdf_spec = _get(doc, "urdf", where, str)
     palm_frame = _get(doc, "palm_frame", where, str)
-    urdf = _resolve_urdf(urdf_spec, desc_path.parent)
+    urdf = _robot_file(doc, where, desc_path.parent)
     sha = hashlib.sha256(urdf.read_bytes()).hexdigest()
     pkg_dirs = _package_dirs(doc, where, desc_path, urdf)
     reach_tol, link_tol, tip_tol = _tolerances(doc, where)
@@ -330,8 +388,10 @@ def read_description(name_or_path) -> HandDescription:
     raw_fingers = doc.get("fingers")
     if not isinstance(raw_fingers, list) or not raw_fingers:
         raise HandDescriptionError(f"{where}: needs at least one [[fingers]] table")
+    srdf_spec = srdf if srdf is not None else doc.get("srdf")
+    disabled = () if srdf_spec is None else read_srdf_disabled_pairs(_resolve_urdf(str(srdf_spec), desc_path.parent))
     seen: set = set()
     specs = tuple(_finger_spec(fd, i, where, seen) for i, fd in enumerate(raw_fingers))
     desc_sha = hashlib.sha256(desc_path.read_bytes()).hexdigest()
     return HandDescription(desc_path, name, urdf, sha, desc_sha, palm_frame, pkg_dirs, reach_tol, link_tol, tip_tol,
-                           approach / np.linalg.norm(approach), planar, specs)
+                           approach / np.linalg.norm(approach), planar, specs, disabled)

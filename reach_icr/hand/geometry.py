@@ -121,7 +121,18 @@ def _shape(g, hand: Hand):
     return "mesh", (np.asarray(mesh.vertices), np.asarray(mesh.faces), np.asarray(mesh.vertex_normals))
 
 
-def _finger_of_links(hand: Hand):
+def _site_parent(robot, link: str) -> str:
+    """A geometry-less tip link (a site): the link it is fixed to (up to 3 fixed joints up)."""
+    for _ in range(3):
+        lk = robot.link_map.get(link)
+        up = next((j for j in robot.robot.joints if j.child == link and j.type == "fixed"), None)
+        if lk is None or lk.collisions or up is None:
+            break
+        link = up.parent
+    return link
+
+
+def _finger_of_links(hand: Hand, robot):
     """``(finger of a Pinocchio joint id, touching link per finger)``."""
     model = hand.model
     finger_of_joint = {j: f.name for f in hand.all_fingers for j in f.joint_ids}
@@ -129,7 +140,7 @@ def _finger_of_links(hand: Hand):
     for f in hand.all_fingers:
         fr = model.frames[model.getFrameId(f.tip_frame)]
         # the tip frame may be a fixed-joint frame: the touching link is its parent body
-        tip_link[f.name] = fr.name if fr.type == pin.BODY else model.frames[fr.parentFrame].name
+        tip_link[f.name] = _site_parent(robot, fr.name if fr.type == pin.BODY else model.frames[fr.parentFrame].name)
     return finger_of_joint, tip_link
 
 
@@ -150,7 +161,7 @@ def _read(hand: Hand) -> tuple[LinkElement, ...]:
     except Exception as exc:
         raise URDFLoadError(f"yourdfpy cannot read {hand.urdf_path}: {exc}") from None
     model = hand.model
-    finger_of_joint, tip_link = _finger_of_links(hand)
+    finger_of_joint, tip_link = _finger_of_links(hand, robot)
     in_hand = _hand_links(robot, hand.palm_frame)
     order = in_hand + [name for name in robot.link_map if name not in set(in_hand)]
     out = []
