@@ -78,7 +78,7 @@ def collect_mesh_paths(specs: Iterable) -> list[Path]:
 HASHED_ALWAYS = (
     "fingers", "object_scale", "mu", "edges", "layers", "normal_ray", "alpha", "test", "extend", "top", "seed",
     "score", "directions", "standoffs", "rolls", "pose_budget", "probe_poses", "probe_points", "restarts",
-    "grasp_tries", "ik_seeds", "finger_pair_budget", "workspace_samples", "check_size",
+    "grasp_tries", "ik_seeds", "workspace_samples", "check_size",
 )
 
 
@@ -130,7 +130,7 @@ def _check_parameters(params: dict) -> None:
     if "alpha" in params:
         check_alpha(params["alpha"])
     for key, lo in (("top", 1), ("pose_budget", 1), ("restarts", 1), ("grasp_tries", 1),
-                    ("ik_seeds", 1), ("finger_pair_budget", 0), ("edges", 1), ("layers", 1)):
+                    ("ik_seeds", 1), ("edges", 1), ("layers", 1)):
         v = params.get(key)
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
             raise InvalidParameterError(f"{key} must be an integer >= {lo}, got {v!r}")
