@@ -5,42 +5,11 @@ parses the URDF once into the Pinocchio model, and everything else derived from 
 collision geometry, always-colliding pairs and viewer meshes: :mod:`reach_icr.hand.collision`)
 is built from that hand once (:meth:`Hand.derive`). A finger subset (:meth:`Hand.select`) shares it.
 
-Hand description (TOML)
------------------------
-.. code-block:: toml
+The description's keys (TOML) are documented once, in :mod:`reach_icr.hand.description` and
+``docs/hand-toml.md``.
 
-    name = "allegro"                       # optional, defaults to the file stem
-    description = "Allegro right hand"     # optional, free text
-    urdf = "example-robot-data:robots/allegro_hand_description/urdf/allegro_right_hand.urdf"
-                                           # or mjcf = "hand.xml" (MuJoCo; reach_icr.hand.mjcf)
-    palm_frame = "palm_link"
-    package_dirs = []                      # optional, extra roots for package:// mesh URIs
-    srdf = "hand.srdf"                     # optional, its disable_collisions pairs are skipped
-    approach_direction = [1.0, 0.0, 0.0]   # optional, palm frame: the side objects are grasped on
-    planar = false                         # optional, true: hand works in the z = 0 plane
-
-    [tolerances]                           # optional, per-hand overrides of reach_icr.defaults
-    reach = 0.005                          # [m] workspace filter tolerance (REACH_TOLERANCE)
-    link_penetration = 0.001               # [m] (LINK_PENETRATION_TOL)
-    tip_penetration = 0.002                # [m] (TIP_PENETRATION_TOL)
-
-    [[fingers]]
-    name = "index"
-    tip_frame = "link_3.0_tip"
-    tip_radius = 0.012                     # [m] surface-to-tip-point offset
-    tip_offset = [0.0, 0.0, 0.0]           # optional [m], tip point in the tip frame
-    pad_direction = [1.0, 0.0, 0.0]        # pad outward direction in the tip frame
-    pad_half_angle_deg = 60.0              # [deg] cone of surface normals the pad can touch
-    rest = [0.0, 0.0, 0.0, 0.0]            # optional, joint values when the finger is unused
-
-- ``urdf`` is a path relative to the TOML file (or absolute), or
-  ``example-robot-data:<relative path>``, resolved under the installed example-robot-data data
-  folder (``site-packages/cmeel.prefix/share/example-robot-data``).
-- The **tip point** of a finger is the tip frame's origin moved by ``tip_offset`` (in the tip
-  frame). A contact at surface point ``p`` with outward normal ``n`` puts the tip point at
-  ``p + tip_radius * n`` (for a spherical fingertip: its centre). The **pad normal** is
-  ``pad_direction`` expressed in the palm frame; it must oppose ``n`` within
-  ``pad_half_angle_deg``.
+Chains and joints
+-----------------
 - A finger's **chain** is the joints on the kinematic chain from the palm frame to its tip
   frame. Only 1-DoF revolute and prismatic joints are supported.
 - URDF ``<mimic>`` tags are honoured (Pinocchio >= 3.8 builds the joint as a
