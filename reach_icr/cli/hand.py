@@ -10,6 +10,7 @@ against the object at the best pose.
 from __future__ import annotations
 
 from .. import defaults
+from .args import positive_float_list
 
 
 def add_parser(subparsers) -> None:
@@ -23,7 +24,8 @@ def add_parser(subparsers) -> None:
                    help=f"approach directions (default {defaults.PLAN_DIRECTIONS})")
     p.add_argument("--rolls", type=int, default=defaults.PLAN_ROLLS,
                    help=f"roll angles (default {defaults.PLAN_ROLLS})")
-    p.add_argument("--standoffs", help="comma-separated stand-offs [m] (default: scaled to the hand)")
+    p.add_argument("--standoffs", type=positive_float_list,
+                   help="comma-separated stand-offs [m] (default: scaled to the hand)")
     p.add_argument("--pose-budget", type=int, default=defaults.PLAN_POSE_BUDGET,
                    help=f"poses given the planner's grasp search (default {defaults.PLAN_POSE_BUDGET})")
     p.add_argument("--mu", type=float, default=defaults.MU, help=f"friction coefficient (default {defaults.MU})")
@@ -39,8 +41,7 @@ def run(args) -> int:
     from ..errors import InvalidParameterError
     from ..hand.diagnostic import diagnose_hand, plot_hand_report
     from ..hand.model import load_hand
-    from .main import write_json
-    from .plan import _standoffs
+    from .common import write_json
 
     hand = load_hand(args.hand, fingers=args.fingers)
     obj = None
@@ -53,7 +54,8 @@ def run(args) -> int:
         if args.object_scale != 1.0:
             obj = obj.moved(scale=args.object_scale)
     report = diagnose_hand(hand, obj, directions=args.directions, rolls=args.rolls,
-                           standoffs=_standoffs(args.standoffs), run_plan=not args.no_plan, mu=args.mu,
+                           standoffs=list(args.standoffs) if args.standoffs else None,
+                           run_plan=not args.no_plan, mu=args.mu,
                            seed=args.seed, pose_budget=args.pose_budget)
     print(report.format())
     if args.json:

@@ -183,6 +183,13 @@ def _extra_settings(items) -> dict:
     return out
 
 
+def _default_contact(hand_name, fingers) -> str:
+    from ..hand.model import load_hand
+    from ..planning.jaw_model import jaw_geometry
+
+    return "soft" if jaw_geometry(load_hand(hand_name, fingers=fingers)) is not None else defaults.CONTACT
+
+
 def settings_from_args(args) -> PlanSettings:
     """The :class:`~reach_icr.settings.PlanSettings` of parsed ``plan`` arguments.
 
@@ -190,6 +197,8 @@ def settings_from_args(args) -> PlanSettings:
         InvalidParameterError: a bad value or an unknown ``--setting`` key.
     """
     values = {key: getattr(args, key) for _, key in SETTING_FLAGS}
+    if values["contact"] is None:  # no --contact: soft for a parallel-jaw gripper, else point
+        values["contact"] = _default_contact(args.hand, args.fingers)
     if values["standoffs"] is not None:
         values["standoffs"] = list(values["standoffs"])
     return PlanSettings.from_dict(values, **_extra_settings(getattr(args, "setting", [])))
