@@ -31,7 +31,7 @@ def test_every_key_of_the_shipped_hands_is_documented():
 
 
 def test_every_key_the_loader_reads_is_documented():
-    src = (ROOT / "reach_icr" / "hand" / "model.py").read_text()
+    src = (ROOT / "reach_icr" / "hand" / "description.py").read_text()  # the TOML loader
     read = set(re.findall(r"_get\(\w+, \"(\w+)\"", src)) | set(re.findall(r"\b(?:doc|fd|tol)\.get\(\"(\w+)\"", src))
     read -= {"tolerances", "fingers"}
     assert read and read <= _documented(), read - _documented()

@@ -66,8 +66,8 @@ def test_bar_records_are_lines_off_a_terminal():
 
 
 def test_cli_progress_on_stderr_and_quiet_silences_it(tmp_path):
-    base = [sys.executable, "-m", "reach_icr", "plan", "circle", "--hand", "planar3", "--directions", "6",
-            "--pose-budget", "2", "--top", "1", "--json", str(tmp_path / "p.json")]
+    base = [sys.executable, "-m", "reach_icr", "plan", "circle", "--hand", "planar3", "--directions", "12",
+            "--pose-budget", "6", "--top", "1", "--json", str(tmp_path / "p.json")]
     loud = subprocess.run(base, capture_output=True, text=True, timeout=300)
     quiet = subprocess.run([*base, "--quiet"], capture_output=True, text=True, timeout=300)
     assert loud.returncode == quiet.returncode == 0, loud.stderr

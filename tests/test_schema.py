@@ -31,7 +31,7 @@ def _run(*args, ok=(0,)):
 @pytest.fixture(scope="module")
 def plan_json(tmp_path_factory):
     out = tmp_path_factory.mktemp("plan") / "plan.json"
-    _run("plan", "circle", "--hand", "planar3", "--directions", "6", "--pose-budget", "2", "--top", "2",
+    _run("plan", "circle", "--hand", "planar3", "--directions", "12", "--pose-budget", "6", "--top", "2",
          "--quiet", "--json", out)
     return json.loads(out.read_text())
 

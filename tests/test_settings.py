@@ -101,12 +101,16 @@ def test_plan_cli_flags_agree_with_the_settings():
     info = setting_info()
     dests = {a.dest: a for a in p._actions}
     for dest, action in dests.items():
-        if dest in info:
+        if dest == "contact":  # no flag: decided by the hand (soft for a parallel-jaw gripper, else the default)
+            assert action.default is None
+        elif dest in info:
             assert action.default == info[dest]["default"], dest
     assert {key for _, key in SETTING_FLAGS} <= set(dests)
     # parsing no flags gives the default settings; a flag and --setting reach the object
     args = p.parse_args(["bottle", "--hand", "allegro", "--json", "-"])
     assert settings_from_args(args) == PlanSettings()
+    args = p.parse_args(["bottle", "--hand", "panda_hand", "--json", "-"])
+    assert settings_from_args(args).contact.kind == "soft"
     args = p.parse_args(["bottle", "--hand", "allegro", "--json", "-", "--mu", "0.7", "--standoffs", "0.01,0.02",
                          "--setting", "ik_tolerance=2e-4", "--setting", "workspace_sampler=halton"])
     s = settings_from_args(args)

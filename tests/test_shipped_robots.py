@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from reach_icr.errors import HandDescriptionError
+from reach_icr.hand import description as hand_description
 from reach_icr.hand import model as hand_model
 from reach_icr.hand.model import load_hand
 
@@ -14,6 +15,7 @@ def without_erd(monkeypatch):
         raise HandDescriptionError("example-robot-data is not installed")
 
     monkeypatch.setattr(hand_model, "example_robot_data_dir", missing)
+    monkeypatch.setattr(hand_description, "example_robot_data_dir", missing)  # where the URDF is resolved
 
 
 @pytest.mark.parametrize("name", ["allegro", "panda_hand"])

@@ -17,7 +17,7 @@ CHROMIUM = next((shutil.which(n) for n in ("chromium", "chromium-browser", "goog
 
 @pytest.fixture(scope="module")
 def scene():
-    res = plan("circle", "planar3", directions=6, pose_budget=2, top=1, seed=0)
+    res = plan("circle", "planar3", directions=12, pose_budget=6, top=1, seed=0)
     assert not res.empty, res.reason
     return res, get_object("circle"), load_hand("planar3")
 
@@ -187,8 +187,8 @@ def test_plan_command_writes_png_html_and_glb(tmp_path):
     import sys
 
     out = {k: tmp_path / f"plan.{k}" for k in ("json", "png", "html", "glb")}
-    cmd = [sys.executable, "-m", "reach_icr", "plan", "circle", "--hand", "planar3", "--directions", "6",
-           "--pose-budget", "2", "--top", "1", "--quiet", *[a for k, p in out.items() for a in (f"--{k}", str(p))]]
+    cmd = [sys.executable, "-m", "reach_icr", "plan", "circle", "--hand", "planar3", "--directions", "12",
+           "--pose-budget", "6", "--top", "1", "--quiet", *[a for k, p in out.items() for a in (f"--{k}", str(p))]]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert out["glb"].read_bytes()[:4] == b"glTF"
