@@ -38,7 +38,7 @@ def add_parser(subparsers) -> None:
     add_object_args(p, surface=False)
     p.add_argument("--hand", required=True, help="shipped hand name (allegro, panda_hand, planar3) or .toml file")
     p.add_argument("--fingers", help="finger subset, e.g. thumb,index,middle (default: all)")
-    add_contact_args(p)
+    add_contact_args(p, contact_default=None)  # decided by the hand: see _default_contact
     p.add_argument("--alpha", type=fraction, default=defaults.ALPHA,
                    help=f"quality fraction in (0, 1] (default {defaults.ALPHA})")
     p.add_argument("--test", choices=defaults.TESTS, default=defaults.TEST, help="inclusion test (default vertex)")
