@@ -60,8 +60,9 @@ import numpy as np
 
 from .. import defaults
 from ..errors import InvalidParameterError, URDFLoadError
-from .collision import _eroded, resolve_mesh_uri
+from .collision import _eroded
 from .geometry import _hand_links
+from .geometry import _shape as link_shape
 from .ik import solve_tip_ik
 from .model import Hand
 from .reach import as_transform, surface_in_palm
@@ -113,7 +114,6 @@ def _half_extents(kind: str, params) -> np.ndarray:
 def _load_elements(hand: Hand) -> list[_Element]:
     import fcl
     import pinocchio as pin
-    import trimesh
     import yourdfpy
 
     try:
@@ -132,24 +132,10 @@ def _load_elements(hand: Hand) -> list[_Element]:
         for col in robot.link_map[link].collisions:
             g = col.geometry
             origin = np.eye(4) if col.origin is None else np.asarray(col.origin, dtype=float)
-            if g.box is not None:
-                kind, params = "box", g.box.size
-            elif g.sphere is not None:
-                kind, params = "sphere", g.sphere.radius
-            elif g.cylinder is not None:
-                kind, params = "cylinder", (g.cylinder.radius, g.cylinder.length)
-            elif g.mesh is not None:
-                path = resolve_mesh_uri(g.mesh.filename, hand.urdf_path, hand.package_dirs)
-                try:
-                    mesh = trimesh.load(str(path), force="mesh")
-                except Exception as exc:
-                    raise URDFLoadError(f"cannot load mesh {path}: {exc}") from None
-                if g.mesh.scale is not None:
-                    mesh.apply_scale(np.asarray(g.mesh.scale, dtype=float))
-                kind = "mesh"
-                params = (np.asarray(mesh.vertices), np.asarray(mesh.faces), np.zeros_like(mesh.vertices))
-            else:
+            shape = link_shape(g, hand)  # the same reader as the collision model's geometry
+            if shape is None:
                 continue
+            kind, params = shape
             geom, radius = _eroded(kind, params, 0.0)
             half = _half_extents(kind, params)
             out.append(_Element(link, finger, origin, radius, half, fid, fcl.CollisionObject(geom, fcl.Transform())))
