@@ -22,6 +22,7 @@ from reach_icr.planning.jaw_model import (
     perturbations,
     perturbed_palms,
 )
+from reach_icr.planning.jaw_tolerance import candidate_contacts, certified, jaw_frame
 from reach_icr.planning.planner import PlanResult, plan
 
 YCB = Path(__file__).resolve().parents[2] / "shared" / "objects" / "ycb"
@@ -74,6 +75,66 @@ def test_closing_on_a_sphere_touches_its_extreme_points_and_centres_the_jaws(pan
         assert cl.q[0, 0] == pytest.approx(cl.q[0, 1])  # mimic: both fingers equal
 
 
+def _close_one_by_one(jaw, points, palm, tol=JAW_CONTACT_TOL):
+    """The closing model written out for one palm pose (no batching, no gathering): pad 1 the
+    smallest s inside its rectangle, pad 2 the largest; among the points within tol of it, the
+    nearest to the pad's centre (lowest index on ties)."""
+    X = (points - palm[:3, 3]) @ palm[:3, :3]
+    s, u, v = X @ jaw.axis, X @ jaw.u, X @ jaw.v
+    out = []
+    for pad in range(2):
+        cu, cv = jaw.face0[pad] @ jaw.u, jaw.face0[pad] @ jaw.v
+        w, h = jaw.half_size
+        idx = [i for i in range(len(points)) if abs(u[i] - cu) <= w and abs(v[i] - cv) <= h]
+        if not idx:
+            out.append(-1)
+            continue
+        key = s[idx] if pad == 0 else -s[idx]
+        ext = min(key)
+        touched = [i for i, k in zip(idx, key, strict=True) if k - ext <= tol]
+        out.append(min(touched, key=lambda i: ((u[i] - cu) ** 2 + (v[i] - cv) ** 2, i)))
+    return out
+
+
+def test_batched_closing_matches_the_model_written_out_pose_by_pose(panda):
+    jaw = jaw_geometry(panda)
+    obj = objects.get_object("bottle")
+    rng = np.random.default_rng(5)
+    palms = []
+    for _ in range(12):
+        palm = np.eye(4)
+        palm[:3, :3] = perturbations(1, 0.0, 0.6, seed=int(rng.integers(1 << 30)))[0, :3, :3]
+        palm[:3, 3] = obj.center - palm[:3, :3] @ jaw.tcp + rng.normal(scale=0.01, size=3)
+        palms.append(palm)
+    cl = close_jaws(jaw, obj.points, inverse_transforms(np.array(palms)))
+    for b, palm in enumerate(palms):
+        assert cl.contacts[b].tolist() == _close_one_by_one(jaw, obj.points, palm)
+
+
+def test_certified_candidates_hold_every_contact_of_random_palm_errors(panda, bottle_plan):
+    """The certificate's candidate sets against sampling: every palm error within (t, r), for
+    bounds below, at and well above the planned tolerance, closes on candidate contacts."""
+    best = bottle_plan.best
+    obj = objects.get_object("bottle")
+    jaw = jaw_geometry(panda)
+    fr = jaw_frame(jaw, obj.points, best.palm_in_object)
+    tol = best.parallel_jaw["palm_pose_tolerance"]
+    t0, r0 = tol["translation_mm"] * 1e-3, np.radians(tol["rotation_deg"])
+    for k, (t, r) in enumerate([(t0, r0), (0.5 * t0, 2 * r0), (3 * t0, 0.0), (0.0, 3 * r0), (0.002, 0.02)]):
+        cand = candidate_contacts(jaw, fr, t, r)
+        if cand is None:
+            continue
+        palms = perturbed_palms(best.palm_in_object, jaw.tcp, perturbations(400, t, r, seed=100 + k))
+        cl = close_jaws(jaw, obj.points, inverse_transforms(palms))
+        assert cl.valid.all()
+        assert cand[0][cl.contacts[:, 0]].all() and cand[1][cl.contacts[:, 1]].all()
+    masks = np.zeros((2, obj.n_points), bool)
+    for k in range(2):
+        masks[k, best.regions[k]] = True
+    assert certified(jaw, fr, masks, t0, r0)
+    assert tol["certified"] and tol["samples"] > 0
+
+
 def test_panda_plans_the_bottle_with_mimic_coupled_configurations_and_fk_on_the_contacts(panda, bottle_plan):
     assert not bottle_plan.empty, bottle_plan.reason
     best = bottle_plan.best
@@ -116,7 +177,7 @@ def test_palm_pose_tolerance_holds_on_fresh_random_palm_errors(panda, bottle_pla
     tol = best.parallel_jaw["palm_pose_tolerance"]
     t, r = tol["translation_mm"] * 1e-3, np.radians(tol["rotation_deg"])
     jaw = jaw_geometry(panda)
-    deltas = perturbations(300, t, r, seed=987654)
+    deltas = perturbations(1000, t, r, seed=987654)
     palms = perturbed_palms(best.palm_in_object, np.asarray(best.parallel_jaw["tcp_in_palm"]), deltas)
     cl = close_jaws(jaw, obj.points, inverse_transforms(palms))
     checker = CollisionChecker(panda, obj)

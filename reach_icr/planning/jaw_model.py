@@ -204,51 +204,62 @@ def close_jaws(jaw: JawGeometry, points, transforms, chunk: int = 64,
     T = np.asarray(transforms, dtype=float).reshape(-1, 4, 4)
     B = len(T)
     basis = np.stack([jaw.axis, jaw.u, jaw.v])  # (3, 3): s, u, v
-    centre = np.array([jaw.face0[:, k] for k in range(3)]).T @ basis.T  # (2, 3): s, u, v of face centres
-    q_open = jaw.open_q()
-    s_open = jaw.s_face(q_open)
+    centre = jaw.face0 @ basis.T  # (2, 3): s, u, v of the face centres
+    s_open = jaw.s_face(jaw.open_q())
     contacts = np.full((B, 2), -1, np.int64)
-    smin = np.full(B, np.nan)
-    smax = np.full(B, np.nan)
-    ok = np.zeros(B, bool)
+    smin = np.full(B, np.inf)
+    smax = np.full(B, -np.inf)
     for b0 in range(0, B, chunk):
         Tb = T[b0 : b0 + chunk]
         nb = len(Tb)
         M = np.einsum("kd,bde->bke", basis, Tb[:, :3, :3]).reshape(3 * nb, 3)  # rows: s, u, v per pose
-        off = np.einsum("kd,bd->bk", basis, Tb[:, :3, 3]).reshape(3 * nb)
-        X = (P @ M.T + off).reshape(len(P), nb, 3)  # one BLAS product: (n, b, 3) = s, u, v
-        S = X[..., 0]
-        good = np.ones(nb, bool)
-        rows = np.arange(nb)
+        off = np.einsum("kd,bd->bk", basis, Tb[:, :3, 3]).reshape(3 * nb, 1)
+        Y = (M @ P.T + off).reshape(nb, 3, len(P))  # one BLAS product: per pose, s, u, v of every point
         for pad in range(2):
-            inside = (np.abs(X[..., 1] - centre[pad, 1]) <= jaw.half_size[0]) & (
-                np.abs(X[..., 2] - centre[pad, 2]) <= jaw.half_size[1])
-            if pad == 0:
-                Sm = np.where(inside, S, np.inf)
-                idx = np.argmin(Sm, axis=0)
-            else:
-                Sm = np.where(inside, S, -np.inf)
-                idx = np.argmax(Sm, axis=0)
-            val = Sm[idx, rows]
-            hit = np.isfinite(val)
-            if contact_tol > 0:  # the touched points: the contact is the one nearest the pad's centre
-                touched = np.abs(Sm - val[None, :]) <= contact_tol
-                d2 = (X[..., 1] - centre[pad, 1]) ** 2 + (X[..., 2] - centre[pad, 2]) ** 2
-                idx = np.argmin(np.where(touched, d2, np.inf), axis=0)
-            contacts[b0 : b0 + nb, pad] = np.where(hit, idx, -1)
-            if pad == 0:
-                smin[b0 : b0 + nb] = val
-                good &= hit & (val > s_open[0])  # the open pad 1 starts outside the object
-            else:
-                smax[b0 : b0 + nb] = val
-                good &= hit & (val < s_open[1])
-        ok[b0 : b0 + nb] = good
+            c, ext = _pad_contacts(Y, centre[pad], jaw.half_size, pad == 1, contact_tol)
+            contacts[b0 : b0 + nb, pad] = c
+            (smin if pad == 0 else smax)[b0 : b0 + nb] = ext
+    hit = (contacts >= 0).all(axis=1)
+    ok = hit & (smin > s_open[0]) & (smax < s_open[1])  # the open pads start outside the object
     with np.errstate(invalid="ignore"):
         opening = smax - smin
         q, shift = _joint_values(jaw, smin, smax)
         in_range = np.all((q >= jaw.lower - 1e-12) & (q <= jaw.upper + 1e-12), axis=1)
     valid = ok & np.isfinite(opening) & (opening > 0) & in_range
     return Closing(contacts, valid, q, shift, opening)
+
+
+def _pad_contacts(Y: np.ndarray, centre: np.ndarray, half: np.ndarray, largest: bool, tol: float):
+    """One pad's contact per pose: ``(nb,)`` point index (-1: nothing inside the rectangle) and the
+    extreme ``s`` (``inf``, or ``-inf`` for the pad taking the ``largest`` s, when nothing is inside).
+
+    ``Y`` is ``(nb, 3, n)``: ``s, u, v`` of every point per pose. Only the points inside the pad's
+    rectangle are gathered (sorted by pose, then point), so the per-pose minimum, the touched
+    points and the nearest one to the centre are reductions over those alone; ties go to the
+    lowest point index."""
+    nb = Y.shape[0]
+    inside = (np.abs(Y[:, 1] - centre[1]) <= half[0]) & (np.abs(Y[:, 2] - centre[2]) <= half[1])
+    pose, point = np.nonzero(inside)
+    out = np.full(nb, -1, np.int64)
+    ext = np.full(nb, np.inf)
+    if len(pose):
+        s = Y[pose, 0, point]
+        s = -s if largest else s
+        counts = np.bincount(pose, minlength=nb)
+        has = counts > 0
+        starts = (np.cumsum(counts) - counts)[has]
+        ext[has] = np.minimum.reduceat(s, starts)
+        if tol > 0:  # the touched points: the contact is the one nearest the pad's centre
+            d2 = (Y[pose, 1, point] - centre[1]) ** 2 + (Y[pose, 2, point] - centre[2]) ** 2
+            key = np.where(s - ext[pose] <= tol, d2, np.inf)
+        else:
+            key = np.where(s == ext[pose], 0.0, np.inf)
+        best = np.full(nb, np.inf)
+        best[has] = np.minimum.reduceat(key, starts)
+        first = np.flatnonzero(key == best[pose])
+        firsts = first[np.unique(pose[first], return_index=True)[1]]
+        out[pose[firsts]] = point[firsts]
+    return out, (-ext if largest else ext)
 
 
 def _joint_values(jaw: JawGeometry, smin, smax):

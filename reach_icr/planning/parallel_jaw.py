@@ -11,12 +11,12 @@ the jaws. Stages (timed as ``filter``, ``initial_grasp``, ``icr``, ``tolerance``
 3. Per pose, best ``Q`` first: FCL checks of the palm, and of both fingers open (approach) and
    closed (grasp); the ICRs of the pair (:func:`~reach_icr.icr.regions.compute_icr`, the pad
    cones as candidate masks), so every pair of region points has ``Q >= alpha * Q0``.
-4. The palm-pose tolerance: the largest translation ``t`` [m] and rotation ``theta`` [rad]
-   (about the tool centre point) such that closing the jaws from every sampled palm pose within
-   them gives contacts inside the regions. It is found by bisection on fixed samples, for
-   translation alone, rotation alone and both together, then re-checked on fresh samples and
-   with FCL on a few of them (it shrinks until every check passes). It is a sampled bound, not
-   a proof: ``tolerance.samples`` says how many poses back it.
+4. The palm-pose tolerance (:mod:`~reach_icr.planning.jaw_tolerance`): the largest translation
+   ``t`` [m] and rotation ``theta`` [rad] (about the tool centre point) for which every palm
+   error within them provably closes the jaws on contacts inside the regions (a certificate
+   on the closing model, found by bisection), with FCL clearance of the closed hand sampled at
+   the bound. The size check (:func:`~reach_icr.planning.poses.object_thickness`, seconds on a
+   large scan) runs only when no palm pose closes, to say why.
 """
 
 from __future__ import annotations
@@ -28,7 +28,8 @@ import numpy as np
 
 from .. import defaults
 from ..errors import ObjectTooLargeError
-from .jaw_model import close_jaws, inverse_transforms, perturbations, perturbed_palms
+from .jaw_model import close_jaws, inverse_transforms
+from .jaw_tolerance import JAW_TOL_ROTATION_CAP, JAW_TOL_TRANSLATION_CAP, palm_pose_tolerance
 
 __all__ = ["plan_parallel_jaw"]
 
@@ -45,21 +46,6 @@ JAW_COARSE_POINTS = 4000
 JAW_EXACT_POSES = 96
 #: Poses given the full treatment (collision, regions, tolerance) at most.
 JAW_POSE_BUDGET = 6
-#: Tolerance search: caps [m], [rad], samples per bisection step, bisection steps, fresh
-#: verification samples and FCL-checked samples.
-JAW_TOL_TRANSLATION_CAP = 0.01
-JAW_TOL_ROTATION_CAP = math.radians(10.0)
-JAW_TOL_SAMPLES = 64
-JAW_TOL_STEPS = 6
-JAW_TOL_VERIFY = 1024
-JAW_TOL_FCL = 8
-#: Tolerance search: the joint bound found by bisection is scaled by this before its fresh
-#: re-check (sampling finds the boundary's larger cells; a margin keeps clear of the small ones).
-JAW_TOL_SAFETY = 0.7
-#: Tolerance search: palm errors closed per array operation (the check stops at the first failing chunk).
-JAW_TOL_CHUNK = 16
-
-
 def _candidate_palms(obj, hand, jaw, directions, rolls, depths):
     from ..frames import rotation_a_to_d as _rotation_a_to_d
     from ..frames import rotvec as _rotvec
@@ -111,71 +97,6 @@ def _shifted(palm, jaw, shift):
     T = palm.copy()
     T[:3, 3] = T[:3, 3] + palm[:3, :3] @ (jaw.axis * shift)
     return T
-
-
-def _inside(closing, regions_mask):
-    c = closing.contacts
-    return closing.valid & regions_mask[0][np.maximum(c[:, 0], 0)] & regions_mask[1][np.maximum(c[:, 1], 0)]
-
-
-def _tolerance(jaw, obj, palm, regions_mask, local, seed, checker, hand):
-    """Palm-pose tolerance of one planned pose (module docstring, stage 4)."""
-    pts = obj.points[local]
-    mask = (regions_mask[0][local], regions_mask[1][local])
-    tcp = jaw.tcp
-
-    def holds(t, r, n=JAW_TOL_SAMPLES, s=seed):
-        deltas = perturbations(n, t, r, seed=s)
-        palms = perturbed_palms(palm, tcp, deltas)
-        T = inverse_transforms(palms)
-        first = None
-        for c0 in range(0, n, JAW_TOL_CHUNK):  # stop at the first chunk with a contact outside
-            cl = close_jaws(jaw, pts, T[c0 : c0 + JAW_TOL_CHUNK])
-            first = cl if first is None else first
-            if not _inside(cl, mask).all():
-                return False, palms, first
-        return True, palms, first
-
-    def bisect(f, hi):
-        if f(hi):
-            return hi
-        lo = 0.0
-        for _ in range(JAW_TOL_STEPS):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if f(mid) else (lo, mid)
-        return lo
-
-    if not holds(0.0, 0.0, n=1)[0]:
-        return 0.0, 0.0, 0.0, 0.0, 0
-    t_only = bisect(lambda t: holds(t, 0.0)[0], JAW_TOL_TRANSLATION_CAP)
-    r_only = bisect(lambda r: holds(0.0, r)[0], JAW_TOL_ROTATION_CAP)
-    lam = bisect(lambda x: holds(x * t_only, x * r_only)[0], 1.0)
-    t, r = JAW_TOL_SAFETY * lam * t_only, JAW_TOL_SAFETY * lam * r_only
-    checked = 0
-    for attempt in range(8):
-        ok, palms, cl = holds(t, r, n=JAW_TOL_VERIFY, s=seed + 1000 + attempt)
-        checked += JAW_TOL_VERIFY
-        if ok:
-            ok = _fcl_ok(checker, hand, jaw, palms[:JAW_TOL_FCL], cl.q[:JAW_TOL_FCL], cl.shift[:JAW_TOL_FCL])
-            checked += JAW_TOL_FCL
-        if ok:
-            break
-        t, r = 0.8 * t, 0.8 * r
-    else:
-        t = r = 0.0
-    return t, r, t_only, r_only, checked
-
-
-def _fcl_ok(checker, hand, jaw, palms, qs, shifts) -> bool:
-    """Palm, and each finger closed on its contact, clear of the object (within tolerances)."""
-    for palm, q, sh in zip(palms, qs, shifts, strict=True):
-        T = np.linalg.inv(_shifted(palm, jaw, sh))
-        if not checker.static_free(T):
-            return False
-        for f, qf in zip(hand.fingers, q, strict=True):
-            if not checker.finger_free(f, [qf], T):
-                return False
-    return True
 
 
 def _local_points(jaw, obj, palm, margin, grasp):
@@ -245,8 +166,6 @@ def plan_parallel_jaw(obj, hand, jaw, wset, *, alpha, test, extend, top, seed, s
         return PlanResult(object_name=obj.name, hand_name=hand.name, finger_names=hand.finger_names,
                           results=tuple(results), timing_s=timing, counts=counts, parameters=params, reason=reason)
 
-    if check_size:
-        _check_size(obj, hand, jaw)
     t0 = time.perf_counter()
     palms, meta = _candidate_palms(obj, hand, jaw, directions, rolls, JAW_DEPTHS)
     counts["poses"] = len(palms)
@@ -256,6 +175,8 @@ def plan_parallel_jaw(obj, hand, jaw, wset, *, alpha, test, extend, top, seed, s
     counts["poses_valid"] = int(ok.sum())
     timing["filter"] = time.perf_counter() - t0
     if not ok.any():
+        if check_size:  # only now: the thickness estimate costs seconds on a large scan
+            _check_size(obj, hand, jaw)
         why = (f"closing the jaws of '{hand.name}' from {len(palms)} palm poses never gave two pad contacts "
                "within the pad cones and the opening; the object may be too large, too small or too thin")
         say(why)
@@ -326,7 +247,7 @@ def _confirm_pose(obj, hand, jaw, wset, checker, palm0, meta, cl, b, alpha, test
     rmask = np.zeros((2, obj.n_points), bool)
     for k in range(2):
         rmask[k, regions[k]] = True
-    tol_t, tol_r, t_only, r_only, n_checked = _tolerance(jaw, obj, palm, rmask, local, seed, checker, hand)
+    tol = palm_pose_tolerance(jaw, obj, palm, rmask, checker, hand, seed=seed)
     timing["tolerance"] += time.perf_counter() - t0
     d, phi, depth = meta
     return {
@@ -336,12 +257,7 @@ def _confirm_pose(obj, hand, jaw, wset, checker, palm0, meta, cl, b, alpha, test
             "joint_values": [float(x) for x in q],
             "tcp_in_palm": jaw.tcp.tolist(),
             "coupled": jaw.coupling is not None,
-            "palm_pose_tolerance": {
-                "translation_mm": 1e3 * tol_t, "rotation_deg": math.degrees(tol_r),
-                "translation_only_mm": 1e3 * t_only, "rotation_only_deg": math.degrees(r_only),
-                "about": "tool centre point (tcp_in_palm); translation in the palm frame",
-                "samples": int(n_checked),
-            },
+            "palm_pose_tolerance": tol.to_dict(),
         },
     }
 
