@@ -439,8 +439,9 @@ class PlanSettings(_Group):
         return getattr(getattr(self, group) if group else self, name)
 
 
-#: Keys a plan's ``parameters`` record besides the settings (derived counts), ignored on reading.
-RECORDED_KEYS: tuple[str, ...] = ("poses",)
+#: Keys a plan's ``parameters`` record besides the settings (derived: pose count, ``gripper`` of a
+#: parallel-jaw plan), ignored on reading.
+RECORDED_KEYS: tuple[str, ...] = ("poses", "gripper")
 
 
 def _jsonable(v):

@@ -265,6 +265,28 @@ def test_plan_audit_checks_all_three_promises(bottle_plan):
     assert audit.sound and json.loads(json.dumps(audit.to_dict()))["sound"] is True
 
 
+def test_cli_plan_audit_prints_and_stores_the_audit(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "plan.json"
+    args = ["--fingers", SMALL["fingers"], "--directions", "6", "--rolls", "4", "--pose-budget", "3",
+            "--top", "1", "--seed", "3"]
+    r = subprocess.run([sys.executable, "-m", "reach_icr", "plan", "bottle", "--hand", "allegro", *args,
+                        "--audit", "25", "--quiet", "--json", str(out)], capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr
+    assert "audit rank 1: " in r.stdout and "audit: sound" in r.stdout
+    d = json.loads(out.read_text())
+    g = d["audit"]["grasps"][0]
+    volume = int(np.prod([len(x) for x in d["results"][0]["regions"]]))
+    assert g["n_checked"] == min(25, volume) and g["finger_contacts"] == 0 and g["object_collisions"] == 0
+    assert g["fc_fraction"] == 1.0 and g["quality_fraction"] == 1.0 and d["audit"]["sound"] is True
+    assert "audit" not in d["parameters"]  # reads the plan, does not change it
+    bad = subprocess.run([sys.executable, "-m", "reach_icr", "plan", "bottle", "--hand", "allegro", "--audit", "-3",
+                          "--json", str(out)], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "--audit" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+
+
 def test_plan_json_keeps_whole_hand_states(bottle_plan):
     from reach_icr.planning.planner import PlanResult
 

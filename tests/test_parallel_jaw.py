@@ -210,15 +210,27 @@ def test_point_contacts_on_the_panda_explain_why_nothing_is_found():
 def test_cli_plan_panda_reports_regions_tolerance_and_opening(tmp_path):
     out = tmp_path / "p.json"
     r = subprocess.run([sys.executable, "-m", "reach_icr", "plan", "bottle", "--hand", "panda_hand",
-                        "--contact", "soft", "--top", "1",
+                        "--contact", "soft", "--top", "1", "--audit", "60",
                         "--quiet", "--json", str(out)], capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr
     assert "palm-pose tolerance" in r.stdout and "jaw opening" in r.stdout
+    assert "audit rank 1: 60 placements" in r.stdout and "audit: sound" in r.stdout
     d = json.loads(out.read_text())
     res = d["results"][0]
     assert set(res["parallel_jaw"]["palm_pose_tolerance"]) >= {"translation_mm", "rotation_deg", "samples"}
     assert d["parameters"]["contact"] == "soft" and d["parameters"]["gripper"] == "parallel_jaw"
     assert len(res["regions"]) == 2
+    audit = d["audit"]["grasps"][0]
+    assert d["audit"]["sound"] and audit["n_checked"] == 60 and audit["outside_regions"] == 0
+
+
+def test_jaw_audit_closes_the_jaws_from_palm_errors_within_the_tolerance(bottle_plan):
+    audit = bottle_plan.audit(samples=150, seed=4)
+    g = audit.grasps[0]
+    assert g.n_checked == 150 and not g.exhaustive
+    assert g.outside_regions == 0 and g.fc_fraction == 1.0 and g.quality_fraction == 1.0
+    assert g.lp_disagreements == 0 and g.object_collisions == 0 and g.finger_contacts == 0
+    assert audit.sound
 
 
 @pytest.mark.slow

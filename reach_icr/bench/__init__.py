@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 
 #: Benchmark modules; each exposes ``add_parser(subparsers)`` and ``run(args)``.
-BENCHMARKS = ("icr", "soundness", "table1", "table2", "plan", "db", "objects", "contact")
+BENCHMARKS = ("icr", "soundness", "table1", "table2", "plan", "db", "objects", "contact", "clearance")
 
 
 def add_bench_parsers(subparsers) -> None:

@@ -23,6 +23,8 @@ from .. import defaults
 
 EXIT_INPUT = 2
 EXIT_NOT_FOUND = 3
+#: An audit (``plan --audit N``) found a placement that breaks one of the plan's promises.
+EXIT_AUDIT_FAILED = 4
 
 #: Tokens that are values, not options, although they start with a dash: ``-1``, ``-1,2,3``,
 #: ``-0.5``, ``-1e-3`` (argparse alone only knows ``-1`` and ``-0.5``).
@@ -242,6 +244,18 @@ def add_contact_args(p: argparse.ArgumentParser, layers: bool = True, contact_de
     p.add_argument("--mu-torsion", type=finite_float, default=None, metavar="M",
                    help=f"soft contacts: torsional friction [m], moment per newton of normal force "
                         f"(default {defaults.MU_TORSION})")
+
+
+def add_audit_arg(p: argparse.ArgumentParser) -> None:
+    """``--audit N`` of ``plan``: re-check N placements per returned grasp, print and store it.
+
+    Not a planner setting: the audit reads the plan, it does not change it (the plan JSON's
+    ``parameters`` and the database's parameter hash do not include it)."""
+    p.add_argument("--audit", type=nonneg_int, default=0, metavar="N",
+                   help="re-check N sampled placements per returned grasp (parallel jaw: N palm errors within the "
+                        "palm-pose tolerance): force closure and Q >= alpha*Q0 (Qhull and LP), each finger against "
+                        "the object (FCL), finger against finger and palm (coal); printed and stored in the JSON "
+                        f"under 'audit'; exit status {EXIT_AUDIT_FAILED} when a placement fails (default 0: none)")
 
 
 def add_grasp_args(p: argparse.ArgumentParser) -> None:

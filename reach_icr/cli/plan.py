@@ -2,7 +2,11 @@
 
 ``reach-icr plan OBJECT --hand HAND [--fingers a,b,c] [--object-scale S] [--mu --edges --layers
 --alpha --test ...] [--extend paper|certified] [--top K] [--seed S] [--score volume|min_region|
-quality] --json PATH [--png PATH] [--html PATH] [--glb PATH]``
+quality] [--audit N] --json PATH [--png PATH] [--html PATH] [--glb PATH]``
+
+``--audit N`` re-checks N placements per result (:meth:`~reach_icr.planning.results.PlanResult.audit`),
+prints one line per result and stores the audit under ``audit`` in the JSON; exit status 4 when
+it finds a placement that breaks a promise.
 
 Writes the plan JSON (:meth:`reach_icr.planning.planner.PlanResult.to_dict`), a one-line summary per
 result on stdout and progress on stderr. When no pose gives an attainable force-closure grasp the
@@ -19,7 +23,9 @@ from .. import defaults
 from ..errors import InvalidParameterError
 from ..settings import PlanSettings
 from .args import (
+    EXIT_AUDIT_FAILED,
     EXIT_NOT_FOUND,
+    add_audit_arg,
     add_contact_args,
     add_object_args,
     fraction,
@@ -58,6 +64,7 @@ def add_parser(subparsers) -> None:
                    help=f"poses given the grasp search (default {defaults.PLAN_POSE_BUDGET})")
     p.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE",
                    help="any other planner setting (reach_icr.settings; VALUE read as JSON), e.g. ik_tolerance=1e-5")
+    add_audit_arg(p)
     p.add_argument("--no-cache", action="store_true", help="rebuild the fingertip workspaces, ignore the cache")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--json", metavar="PATH", type=json_output, required=True,
@@ -91,7 +98,11 @@ def run(args) -> int:
     obj, hand = _object_and_hand(args)
     from ..planning.plan_json import plan_document
 
-    write_json(args.json, plan_document(res, hand, obj))
+    doc = plan_document(res, hand, obj)
+    audit = res.audit(samples=args.audit, object=args.object, hand=hand) if args.audit and not res.empty else None
+    if audit is not None:
+        doc["audit"] = audit.to_dict()
+    write_json(args.json, doc)
     t = res.timing_s
     stages = ", ".join(f"{k} {t.get(k, 0.0):.2f}" for k in
                        ("workspace", "filter", "initial_grasp", "icr", "ik", "collision", "extension"))
@@ -112,6 +123,8 @@ def run(args) -> int:
         print(f"{c['poses']} poses, {c['candidates']} candidates, {c['ik_calls']} IK calls, "
               f"{c['collision_checks']} object collision checks, {c['finger_pair_checks']} finger checks; "
               f"time [s]: {stages}, total {t.get('total', 0.0):.2f}", file=say)
+    if audit is not None:
+        print(audit.summary() + f"\naudit: {'sound' if audit.sound else 'NOT SOUND'} ({audit.time_s:.1f} s)", file=say)
     if args.png or args.html or args.glb:
         if args.png:
             from ..viz.html import plot_plan_png
@@ -128,6 +141,9 @@ def run(args) -> int:
 
             with atomic_output(args.glb) as tmp:
                 write_plan_glb(res, obj, hand, tmp)
+    if audit is not None and not audit.sound:
+        print("reach-icr: the audit found placements that break the plan's promises (JSON 'audit')", file=sys.stderr)
+        return EXIT_AUDIT_FAILED
     return 0
 
 

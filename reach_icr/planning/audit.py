@@ -12,6 +12,13 @@ every placement when there are no more than ``samples``). Each placement is chec
    GeometryModel (:class:`~reach_icr.hand.recheck.CoalRecheck`), a collision path independent
    of the one that pruned the regions; a distance below the clearance margin is a contact,
    below zero an overlap.
+
+A parallel-jaw grasp promises something else: any palm error within its palm-pose tolerance
+closes the jaws on a pair of its regions. So its audit draws ``samples`` palm errors within the
+tolerance (:func:`~reach_icr.planning.jaw_model.perturbations`, errors at the bounds included),
+closes the jaws from each (:func:`~reach_icr.planning.jaw_model.close_jaws`) and checks the
+same three properties of the grasp it gets, plus that its contacts lie in the regions
+(``outside_regions``).
 """
 
 from __future__ import annotations
@@ -60,6 +67,9 @@ class GraspAudit:
     """Of those, placements where they overlap (distance < 0)."""
     min_finger_distance: float
     """Smallest finger-finger / finger-palm distance seen [m]."""
+    outside_regions: int = 0
+    """Parallel jaw: palm errors whose closing is invalid or touches a point outside the regions
+    (always 0 for other hands, whose placements are drawn from the regions)."""
 
     @property
     def sound(self) -> bool:
@@ -69,6 +79,7 @@ class GraspAudit:
             and self.quality_fraction == 1.0
             and self.object_collisions == 0
             and self.finger_contacts == 0
+            and self.outside_regions == 0
         )
 
     def to_dict(self) -> dict:
@@ -112,6 +123,7 @@ class PlanAudit:
                 f"FC {100 * g.fc_fraction:.1f}%, Q >= alpha*Q0 {100 * g.quality_fraction:.1f}%, "
                 f"object collisions {g.object_collisions}, finger contacts {g.finger_contacts} "
                 f"(overlaps {g.finger_overlaps}, min distance {1000 * g.min_finger_distance:.2f} mm)"
+                + (f", contacts outside the regions {g.outside_regions}" if g.outside_regions else "")
             )
         return "\n".join(out)
 
@@ -126,12 +138,7 @@ def _rows(sizes, samples, rng) -> tuple[np.ndarray, bool]:
 def _audit_grasp(grasp, hand, wset, checker, recheck, alpha, samples, rng, margin) -> GraspAudit:
     rows, exhaustive = _rows(grasp.sizes, samples, rng)
     contacts = np.column_stack([f.region[rows[:, i]] for i, f in enumerate(grasp.fingers)])
-    ws = wset.wrenches[contacts].reshape(len(contacts), -1, wset.wrench_dim)
-    q = np.array([grasp_quality(w) for w in ws])
-    fc = q > defaults.FACET_TOL
-    fc_lp = np.concatenate([lp_force_closure(ws[s : s + 256])[0] for s in range(0, len(ws), 256)]) if len(ws) else fc
-    disagree = int(np.sum((fc_lp != fc) & (np.abs(q) > 1e-7)))
-    ok_q = q >= alpha * grasp.quality * (1 - defaults.QUALITY_RTOL) - 1e-12
+    q, fc, disagree, ok_q = _quality_checks(wset, contacts, alpha, grasp.quality)
     T = grasp.transform_object_to_palm
     free: dict = {}
     obj_hits = contacts_n = overlaps = 0
@@ -157,8 +164,54 @@ def _audit_grasp(grasp, hand, wset, checker, recheck, alpha, samples, rng, margi
     )
 
 
+def _quality_checks(wset, contacts, alpha, q0):
+    """``(Q (m,), force closure by Qhull (m,), LP disagreements, Q >= alpha * Q0 (m,))``."""
+    ws = wset.wrenches[contacts].reshape(len(contacts), -1, wset.wrench_dim)
+    q = np.array([grasp_quality(w) for w in ws])
+    fc = q > defaults.FACET_TOL
+    fc_lp = np.concatenate([lp_force_closure(ws[s : s + 256])[0] for s in range(0, len(ws), 256)]) if len(ws) else fc
+    disagree = int(np.sum((fc_lp != fc) & (np.abs(q) > 1e-7)))
+    return q, fc, disagree, q >= alpha * q0 * (1 - defaults.QUALITY_RTOL) - 1e-12
+
+
+def _audit_jaw_grasp(grasp, hand, obj, wset, checker, recheck, alpha, samples, seed, margin) -> GraspAudit:
+    """Palm errors within the tolerance, the jaws closed from each (module docstring)."""
+    from .jaw_model import close_jaws, inverse_transforms, jaw_geometry, perturbations, perturbed_palms
+
+    jaw = jaw_geometry(hand)
+    tol = grasp.parallel_jaw["palm_pose_tolerance"]
+    t, r = 1e-3 * tol["translation_mm"], np.radians(tol["rotation_deg"])
+    palms = perturbed_palms(grasp.palm_in_object, jaw.tcp, perturbations(samples, t, r, seed=seed))
+    cl = close_jaws(jaw, obj.points, inverse_transforms(palms))
+    inside = np.zeros((2, obj.n_points), bool)
+    for k, f in enumerate(grasp.fingers):
+        inside[k, f.region] = True
+    ok = cl.valid & inside[0][np.maximum(cl.contacts[:, 0], 0)] & inside[1][np.maximum(cl.contacts[:, 1], 0)]
+    contacts = cl.contacts[ok]
+    q, fc, disagree, ok_q = _quality_checks(wset, contacts, alpha, grasp.quality)
+    obj_hits = contacts_n = overlaps = 0
+    dmin = np.inf
+    for palm, qq, sh in zip(palms[ok], cl.q[ok], cl.shift[ok], strict=True):
+        T = palm.copy()
+        T[:3, 3] += palm[:3, :3] @ (jaw.axis * sh)  # the coupled jaws centre on the contacts
+        Ti = np.linalg.inv(T)
+        free = checker.static_free(Ti) and all(checker.finger_free(f, [x], Ti) for f, x in zip(hand.fingers, qq))
+        obj_hits += int(not free)
+        d = recheck.min_distance({f.name: np.array([x]) for f, x in zip(hand.fingers, qq, strict=True)})
+        dmin = min(dmin, d)
+        contacts_n += int(d < margin)
+        overlaps += int(d < 0)
+    n = max(len(palms), 1)
+    return GraspAudit(
+        rank=grasp.rank, n_checked=len(palms), exhaustive=False, fc_fraction=float(fc.sum() / n),
+        quality_fraction=float(ok_q.sum() / n), worst_quality=float(q.min()) if len(q) else float("nan"),
+        lp_disagreements=disagree, object_collisions=obj_hits, finger_contacts=contacts_n,
+        finger_overlaps=overlaps, min_finger_distance=float(dmin), outside_regions=int((~ok).sum()),
+    )
+
+
 def audit_plan(result, samples: int = 200, object=None, hand=None, seed: int = defaults.SEED,
-               margin: float = defaults.FINGER_CLEARANCE) -> PlanAudit:
+               margin: float | None = None) -> PlanAudit:
     """Re-check sampled placements of every grasp of a plan (module docstring).
 
     Args:
@@ -168,7 +221,7 @@ def audit_plan(result, samples: int = 200, object=None, hand=None, seed: int = d
             object name if ``None`` (built-in objects). ``object_scale`` of the plan is applied.
         hand: the hand (name, ``.toml`` path or ``Hand``); the result's hand name if ``None``.
         seed: seed of the samples.
-        margin: clearance margin [m] for finger contacts.
+        margin: clearance margin [m] for finger contacts (default: the plan's ``finger_clearance``).
 
     Returns:
         A frozen :class:`PlanAudit`.
@@ -177,6 +230,7 @@ def audit_plan(result, samples: int = 200, object=None, hand=None, seed: int = d
     if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
         raise InvalidParameterError(f"audit samples must be an integer >= 1, got {samples!r}")
     s = result.settings  # the plan's own settings, from its recorded parameters
+    margin = s.collision.finger_clearance if margin is None else float(margin)
     obj = get_object(result.object_name if object is None else object)
     if s.object_scale != 1.0:
         obj = obj.moved(scale=s.object_scale)
@@ -194,8 +248,12 @@ def audit_plan(result, samples: int = 200, object=None, hand=None, seed: int = d
     recheck = CoalRecheck(hand)
     rng = np.random.default_rng(seed)
     alpha = s.icr.alpha
-    grasps = tuple(
-        _audit_grasp(g, hand, wset, checker, recheck, alpha, int(samples), rng, margin) for g in result.results
-    )
+    if result.parameters.get("gripper") == "parallel_jaw":
+        grasps = tuple(_audit_jaw_grasp(g, hand, obj, wset, checker, recheck, alpha, int(samples),
+                                        int(rng.integers(1 << 31)), margin) for g in result.results)
+    else:
+        grasps = tuple(
+            _audit_grasp(g, hand, wset, checker, recheck, alpha, int(samples), rng, margin) for g in result.results
+        )
     return PlanAudit(grasps=grasps, samples=int(samples), margin=float(margin), seed=int(seed),
                      time_s=time.perf_counter() - t0)
