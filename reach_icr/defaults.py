@@ -60,6 +60,16 @@ SEED: int = 0
 SURFACES: tuple[str, ...] = ("sampled", "vertices")
 #: Surface of mesh files when none is asked for (built-ins always use their vertices).
 MESH_SURFACE: str = "vertices"
+
+# --- point clouds (reach_icr.geometry.point_cloud) ------------------------------------------------
+#: Neighbours per point in a cloud's neighbour graph (made symmetric).
+CLOUD_NEIGHBOURS: int = 8
+#: Nearest points averaged in the cloud's signed distance (Hoppe's tangent planes).
+CLOUD_SDF_NEIGHBOURS: int = 4
+#: Most grid nodes of the cloud's reconstruction (the automatic edge grows until it fits).
+CLOUD_MAX_GRID_NODES: int = 300_000
+#: A cloud whose data covers at least this fraction of its reconstruction counts as complete.
+CLOUD_FULL_COVERAGE: float = 0.98
 #: Sample count the automatic spacing aims at (the spacing follows from the object's area).
 SURFACE_TARGET_POINTS: int = 4000
 #: The automatic spacing never exceeds this fraction of the smallest fingertip radius, when the

@@ -651,14 +651,22 @@ BUILTIN_GENERATORS = {
 }
 
 
+def _cloud_pair(cloud: tuple) -> tuple:
+    if len(cloud) != 2:
+        raise InvalidParameterError(f"a point cloud is a (points, normals) pair of (N, 3) arrays, got a "
+                                    f"tuple of {len(cloud)}")
+    return cloud
+
+
 def get_object(name_or_path, strict: bool = False, surface: str | None = None, spacing: float | None = None,
                seed: int = defaults.SEED, tip_radius: float | None = None, scale: float = 1.0) -> SurfaceModel:
     """A built-in object by name, or a mesh loaded from a path.
 
     Args:
         name_or_path: built-in name, mesh file path, a ``trimesh.Trimesh`` (through
-            :func:`from_trimesh`, its vertices by default), or a ``SurfaceModel`` (returned as is,
-            scaled by ``scale``).
+            :func:`from_trimesh`, its vertices by default), a ``SurfaceModel`` (returned as is,
+            scaled by ``scale``), or an oriented point cloud ``(points, normals)``, two ``(N, 3)``
+            arrays (:func:`~reach_icr.geometry.point_cloud.from_point_cloud`).
         strict: refuse an open mesh.
         surface: ``vertices`` or ``sampled``; ``None`` gives ``vertices`` for the built-ins and
             ``defaults.MESH_SURFACE`` for mesh files.
@@ -671,6 +679,11 @@ def get_object(name_or_path, strict: bool = False, surface: str | None = None, s
         InvalidParameterError: a sampled surface of a 2D contour, or bad options.
     """
     scale = _check_scale(scale)
+    if isinstance(name_or_path, tuple):  # an oriented point cloud (points, normals)
+        from .point_cloud import from_point_cloud
+
+        obj = from_point_cloud(*_cloud_pair(name_or_path))
+        return obj if scale == 1.0 else obj.moved(scale=scale)
     if isinstance(name_or_path, SurfaceModel):
         return name_or_path if scale == 1.0 else name_or_path.moved(scale=scale)
     import trimesh
