@@ -122,7 +122,7 @@ def test_scene3d_has_the_regions_contacts_and_the_hands_visual_meshes(bottle_sce
 def test_glb_round_trips_through_trimesh(bottle_scene, tmp_path):
     import trimesh
 
-    from reach_icr.viz.scene3d import write_plan_glb
+    from reach_icr.viz.viewer import write_plan_glb
 
     obj = bottle_scene[1]
     p = write_plan_glb(*bottle_scene, tmp_path / "plan.glb")
@@ -194,3 +194,36 @@ def test_plan_command_writes_png_html_and_glb(tmp_path):
     assert out["glb"].read_bytes()[:4] == b"glTF"
     assert "THREE.GLTFLoader" in out["html"].read_text()
     assert out["png"].stat().st_size > 5000
+
+
+def test_dae_parts_keep_their_own_colours():
+    """The Panda's .dae visual meshes hold several materials (white shell, black pads): each part
+    keeps its colour, read here directly with pycollada."""
+    collada = pytest.importorskip("collada")
+    from reach_icr.viz.hand_visuals import hand_visual_meshes
+
+    hand = load_hand("panda_hand")
+    dae = hand.urdf_path.parent.parent / "meshes" / "visual" / "hand.dae"
+    expected = {tuple(np.round(255 * np.asarray(m.effect.diffuse[:3])).astype(int)) for m in
+                collada.Collada(str(dae)).materials}
+    assert len(expected) >= 2
+    drawn = {tuple(int(c) for c in m.visual.material.baseColorFactor[:3])
+             for n, m in hand_visual_meshes(hand, None, hand.palm_in_world) if n.startswith("hand_panda_hand_")}
+    assert expected <= drawn
+
+
+def test_scene3d_of_a_point_cloud_draws_its_reconstruction(bottle_scene):
+    import trimesh
+
+    from reach_icr.geometry.point_cloud import from_point_cloud
+    from reach_icr.viz.scene3d import plan_scene3d
+
+    mesh = get_object("bottle").to_trimesh()
+    pts, face = trimesh.sample.sample_surface_even(mesh, 1500, seed=2)
+    cloud = from_point_cloud(pts, mesh.face_normals[face])
+    res = plan(cloud, "allegro", fingers="thumb,index,middle", directions=4, rolls=4, pose_budget=2, top=1)
+    assert not res.empty, res.reason
+    sc = plan_scene3d(res, cloud, bottle_scene[2])
+    drawn = sum(len(sc.geometry[n].faces) for n in sc.geometry if n.startswith("object"))
+    assert drawn == len(cloud.mesh_faces)
+    assert all(len(sc.geometry[f"object_{i}"].faces) > 0 for i in range(3))

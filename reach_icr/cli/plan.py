@@ -124,7 +124,7 @@ def run(args) -> int:
             with atomic_output(args.html) as tmp:
                 write_plan_html(res, obj, hand, tmp)
         if args.glb:
-            from ..viz.scene3d import write_plan_glb
+            from ..viz.viewer import write_plan_glb
 
             with atomic_output(args.glb) as tmp:
                 write_plan_glb(res, obj, hand, tmp)

@@ -63,7 +63,7 @@ def _link_of_frame(model, name: str) -> tuple[str, np.ndarray]:
 
 def _link_vertices(robot, link: str, hand_like) -> np.ndarray:
     """Vertices ``(V, 3)`` of a URDF link's collision (else visual) geometry, link frame [m]."""
-    from ..viz.scene3d import _geometry_mesh
+    from ..viz.hand_visuals import _geometry_mesh
 
     lk = robot.link_map.get(link)
     if lk is None:

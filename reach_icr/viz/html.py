@@ -2,8 +2,10 @@
 initial grasp. A PNG (matplotlib, imported lazily); the offline HTML viewer and the ``.glb`` are
 built from a :class:`trimesh.Scene` in :mod:`reach_icr.viz.scene3d`.
 
-Everything is drawn in the **object frame**; the PNG's hand links are its URDF collision geometry
-posed by Pinocchio forward kinematics at the initial grasp's joint values.
+Everything is drawn in the **object frame**. The PNG draws the same hand as the 3D viewer: its URDF
+**visual** meshes with their colours (:mod:`reach_icr.viz.hand_visuals`), posed by Pinocchio
+forward kinematics at the initial grasp's joint values; :func:`hand_meshes` gives the collision
+geometry (what the planner checks) for scripts that want that instead.
 """
 
 from __future__ import annotations
@@ -14,12 +16,11 @@ import numpy as np
 
 from ..errors import InvalidParameterError, MissingDependencyError
 from ..hand.geometry import posed_meshes
-from .scene3d import FINGER_COLOURS
+from .hand_visuals import FINGER_COLOURS, hand_visual_meshes
 
 __all__ = ["FINGER_COLOURS", "hand_meshes", "plan_scene", "plot_plan_png", "write_plan_html"]
 
 _OBJECT_GREY = (0.78, 0.78, 0.76)
-_HAND_COLOUR = (0.55, 0.58, 0.62)
 
 
 def hand_meshes(hand, finger_q: dict | None, palm_in_object) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -54,8 +55,9 @@ def plan_scene(result, obj, hand, rank: int = 1) -> dict:
         rank: which result (1 = best).
 
     Returns:
-        ``{"points", "faces" (or None for a contour), "colours" (N, 3), "contacts" (n, 3),
-        "hand": [(vertices, faces)], "title"}``.
+        ``{"points", "faces" (or None for a contour or sampled surface), "colours" (N, 3),
+        "contacts" (n, 3), "regions" (index arrays), "hand": [(vertices, faces)] (visual meshes), "hand_colours" (one
+        (r, g, b) in [0, 1] per hand mesh), "title"}``.
 
     Raises:
         InvalidParameterError: empty result or no such rank.
@@ -71,13 +73,15 @@ def plan_scene(result, obj, hand, rank: int = 1) -> dict:
     colours = np.tile(np.asarray(_OBJECT_GREY), (len(pts), 1))
     for i, reg in enumerate(r.regions):
         colours[np.asarray(reg, dtype=np.int64)] = FINGER_COLOURS[i % len(FINGER_COLOURS)]
-    meshes = hand_meshes(hand, r.initial_configurations(), r.palm_in_object)
+    visuals = [m for _, m in hand_visual_meshes(hand, r.initial_configurations(), r.palm_in_object, alpha=1.0)]
     return {
         "points": pts,
         "faces": None if obj.faces is None else np.asarray(obj.faces, dtype=np.int64),
         "colours": colours,
         "contacts": pts[np.asarray(r.grasp, dtype=np.int64)],
-        "hand": meshes,
+        "regions": [np.asarray(reg, dtype=np.int64) for reg in r.regions],
+        "hand": [(np.asarray(m.vertices), np.asarray(m.faces)) for m in visuals],
+        "hand_colours": [tuple(float(c) / 255.0 for c in m.visual.material.baseColorFactor[:3]) for m in visuals],
         "title": (f"{result.object_name} / {result.hand_name}: rank {r.rank}, sizes {list(r.sizes)}, "
                   f"Q0 {r.quality:.3g}"),
     }
@@ -100,6 +104,7 @@ def plot_plan_png(result, obj, hand, path, rank: int = 1, dpi: int = 110) -> Pat
     sc = plan_scene(result, obj, hand, rank)
     fig = plt.figure(figsize=(6.4, 6.4))
     ax = fig.add_subplot(projection="3d")
+    ax.computed_zorder = False  # drawn in order: object, hand, then the regions and contacts on top
     pts, faces = sc["points"], sc["faces"]
     if faces is not None:
         fc = sc["colours"][faces].mean(axis=1)
@@ -108,9 +113,12 @@ def plot_plan_png(result, obj, hand, path, rank: int = 1, dpi: int = 110) -> Pat
         if obj.dim == 2:
             ax.plot(*np.vstack([pts, pts[:1]]).T, color="0.5")
         ax.scatter(*pts.T, c=sc["colours"], s=8 if obj.dim == 2 else 2, depthshade=False)
-    for v, f in sc["hand"]:
-        ax.add_collection3d(Poly3DCollection(v[f], facecolors=_HAND_COLOUR, edgecolors="none", alpha=0.35))
-    ax.scatter(*sc["contacts"].T, color="k", s=30, depthshade=False)
+    for (v, f), colour in zip(sc["hand"], sc["hand_colours"], strict=True):
+        ax.add_collection3d(Poly3DCollection(v[f], facecolors=colour, edgecolors="none", alpha=0.35))
+    for i, reg in enumerate(sc["regions"]):  # region points on top, large enough to see
+        ax.scatter(*pts[reg].T, color=FINGER_COLOURS[i % len(FINGER_COLOURS)], s=28, depthshade=False,
+                   edgecolors="k", linewidths=0.3, zorder=3)
+    ax.scatter(*sc["contacts"].T, color="k", s=30, depthshade=False, zorder=4)
     allv = np.vstack([pts] + [v for v, _ in sc["hand"]])
     lo, hi = allv.min(axis=0), allv.max(axis=0)
     c, half = (lo + hi) / 2, float((hi - lo).max()) / 2
@@ -136,8 +144,8 @@ def plot_plan_png(result, obj, hand, path, rank: int = 1, dpi: int = 110) -> Pat
 def write_plan_html(result, obj, hand, path, rank: int = 1) -> Path:
     """Self-contained offline HTML 3D viewer of one plan result (three.js inline, no network).
 
-    See :func:`reach_icr.viz.scene3d.write_plan_html` (the hand's visual meshes, WebGL).
+    See :func:`reach_icr.viz.viewer.write_plan_html` (the hand's visual meshes, WebGL).
     """
-    from .scene3d import write_plan_html as write
+    from .viewer import write_plan_html as write
 
     return write(result, obj, hand, path, rank)
