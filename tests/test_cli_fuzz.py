@@ -226,8 +226,6 @@ def test_warnings_are_one_line_on_stderr(tmp_path):
     assert p.stderr.startswith("reach-icr: warning: object 'sphere' is") and p.stderr.count("\n") == 1
 
 
-@pytest.mark.xfail(strict=True, reason="open: since mesh repair moved to geometry/repair.py, a 50 nm mesh gets zero "
-                   "normals again (trimesh's absolute tolerances); the unit-size fix in _mesh_model no longer applies")
 def test_nanometre_mesh_keeps_its_normals(tmp_path, capsys):
     import trimesh
 

@@ -112,11 +112,16 @@ def load_object(args, warn: bool = True, tip_radius: float | None = None):
     from ..geometry.objects import get_object
 
     spacing = getattr(args, "spacing", None)
-    obj = get_object(args.object, surface=getattr(args, "surface", None),
-                     spacing=None if spacing is None else spacing / 1000.0,
-                     seed=getattr(args, "surface_seed", defaults.SEED), tip_radius=tip_radius,
-                     scale=getattr(args, "object_scale", 1.0))
-    if warn:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        obj = get_object(args.object, surface=getattr(args, "surface", None),
+                         spacing=None if spacing is None else spacing / 1000.0,
+                         seed=getattr(args, "surface_seed", defaults.SEED), tip_radius=tip_radius,
+                         scale=getattr(args, "object_scale", 1.0))
+    for w in caught:  # re-issue the loader's warnings where the caller's filters decide
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    said_scale = any("--object-scale" in str(w.message) for w in caught)
+    if warn and not said_scale:  # a mesh file's repair already named the scale: say it once
         warn_implausible_size(obj)
     return obj
 

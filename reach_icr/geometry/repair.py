@@ -122,10 +122,21 @@ def _face_labels(f: np.ndarray, n: int) -> np.ndarray:
     return lab.reshape(-1)
 
 
+def unit_size(v: np.ndarray) -> np.ndarray:
+    """``v`` moved to its centroid and scaled to a largest extent of 1.
+
+    trimesh's repairs and normals use absolute tolerances (about 1e-8), which a nanometre-sized mesh
+    falls under entirely; winding and normals are invariant to a uniform scale, so compute them here.
+    """
+    extent = float(np.ptp(v, axis=0).max()) if len(v) else 1.0
+    return (v - v.mean(axis=0)) / (extent if extent > 0 else 1.0)
+
+
 def outward_faces(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, bool]:
     """Faces wound consistently and outward, body by body; and whether the mesh is closed."""
     import trimesh
 
+    v = unit_size(v)
     mesh = trimesh.Trimesh(v, f, process=False, validate=False)
     watertight = bool(mesh.is_watertight)
     trimesh.repair.fix_normals(mesh, multibody=False)
@@ -238,8 +249,15 @@ def _check_scale(v: np.ndarray, name: str) -> None:
     warnings.warn(
         f"mesh '{name}' is {1000 * ext:.4g} mm across, outside the {1000 * defaults.SCALE_MIN:.0f} mm to "
         f"{defaults.SCALE_MAX:.0f} m of a graspable object: if the file is not in metres, pass --object-scale "
-        "(object_scale=...) with its unit in metres, e.g. 0.001 for a file in millimetres",
+        f"(object_scale=...) with its unit in metres, {_scale_hint(ext)}",
         ReachICRWarning, stacklevel=4)
+
+
+def _scale_hint(extent: float) -> str:
+    """The likely ``--object-scale`` for a mesh ``extent`` [file units] across, as advice."""
+    if extent > defaults.SCALE_MAX and extent < 2000 * defaults.SCALE_MAX:
+        return "e.g. 0.001 for a file in millimetres"
+    return f"e.g. {0.1 / extent:.2g} makes it 10 cm across" if extent > 0 else "e.g. 1"
 
 
 def clean_mesh(vertices, faces, name: str = "mesh", scale: float = 1.0) -> CleanMesh:

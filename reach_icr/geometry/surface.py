@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import defaults
 from ..errors import DegenerateMeshError, InvalidParameterError, NotWatertightError, ReachICRWarning
-from .repair import CleanMesh
+from .repair import CleanMesh, unit_size
 from .sampling import auto_spacing, sample_surface
 
 __all__ = ["build_surface", "check_surface", "mesh_center", "vertex_areas"]
@@ -103,7 +103,7 @@ def _vertex_surface(cm: CleanMesh, name: str):
                 remap = -np.ones(len(v), np.int64)
                 remap[np.flatnonzero(used)] = np.arange(int(used.sum()))
                 v, src, f = v[used], src[used], remap[f]
-    mesh = trimesh.Trimesh(v, f, process=False, validate=False)
+    mesh = trimesh.Trimesh(unit_size(v), f, process=False, validate=False)  # normals are scale-invariant
     normals = np.array(mesh.vertex_normals, dtype=float)
     bad = ~np.isfinite(normals).all(axis=1) | (np.linalg.norm(normals, axis=1) < 0.5)
     if bad.any():  # faces around the vertex cancel out (a fin): take its largest face's normal
