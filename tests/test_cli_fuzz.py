@@ -92,6 +92,9 @@ CASES = [
     # hangs and sizes
     (["icr", "sphere", "--random-grasp", "--edges", "1000"], "memory budget"),
     (["plan", "sphere", "--hand", "allegro", "--edges", "1000", "--json", "{o}/p.json"], "memory budget"),
+    # checked once the workspace (which sets the default stand-offs) is built, so quiet its progress line
+    (["plan", "sphere", "--hand", "allegro", "--directions", "1000000000", "--quiet", "--json", "{o}/p.json"],
+     "memory budget"),
     (["object", "sphere", "--wrenches", "--edges", "100000000", "--json", "{o}/o.json"], "memory budget"),
     # accepted where they should be refused
     (["icr", "ellipse", "--grasp", "0,30", "--audit", "-5"], "--audit"),

@@ -25,7 +25,13 @@ from scipy.spatial import ConvexHull, QhullError
 from .. import defaults
 from ..errors import InvalidParameterError, ObjectTooLargeError
 from ..frames import inverse, rotation_a_to_d, rotvec
+from ..limits import check_memory
 from ..settings import PoseSearch
+
+#: Bytes held per palm pose (the record and its 4x4 transform) [B].
+POSE_BYTES = 1024
+#: Bytes per surface point and finger of a pose's candidate filter (distance, masks) [B].
+MASK_BYTES_PER_POINT = 10
 
 __all__ = [
     "PalmPose",
@@ -102,13 +108,25 @@ def _rolls(rolls, planar: bool) -> np.ndarray:
     return np.asarray(rolls, dtype=float).reshape(-1)
 
 
+def _check_pose_count(search, planar: bool, n_standoffs: int, n_points: int, n_fingers: int) -> None:
+    """Refuse a pose grid whose poses and per-pose candidate masks would exceed the memory budget."""
+    n_dirs = search.directions if isinstance(search.directions, int | np.integer) else len(search.directions)
+    n_rolls = 1 if planar else (search.rolls if isinstance(search.rolls, int | np.integer) else len(search.rolls))
+    n = float(n_dirs) * float(n_rolls) * float(n_standoffs)
+    per_pose = POSE_BYTES + n_points * n_fingers * MASK_BYTES_PER_POINT
+    check_memory(n * per_pose, f"the palm-pose grid ({n_dirs} directions x {n_rolls} rolls x {n_standoffs} "
+                 f"stand-offs = {n:.3g} poses, with candidate masks over {n_points} points)",
+                 "--directions, --rolls or --standoffs")
+
+
 def palm_poses(hand, workspace, obj, search) -> list[PalmPose]:
     """Candidate palm poses (module docstring) for the :class:`~reach_icr.settings.PoseSearch` ``search``."""
     planar = bool(hand.planar) or obj.dim == 2
-    dirs = _directions(search.directions, planar)
-    roll_arr = _rolls(search.rolls, planar)
     stand = default_standoffs(hand, workspace, search.standoff_fractions) if search.standoffs is None \
         else search.standoffs
+    _check_pose_count(search, planar, len(stand), len(obj.points), len(hand.fingers))
+    dirs = _directions(search.directions, planar)
+    roll_arr = _rolls(search.rolls, planar)
     a = np.asarray(hand.approach_direction, dtype=float)
     c_ws = np.asarray(workspace.center_in_palm, dtype=float)
     c_lat = c_ws - (c_ws @ a) * a
