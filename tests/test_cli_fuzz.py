@@ -92,6 +92,9 @@ CASES = [
     # hangs and sizes
     (["icr", "sphere", "--random-grasp", "--edges", "1000"], "memory budget"),
     (["plan", "sphere", "--hand", "allegro", "--edges", "1000", "--json", "{o}/p.json"], "memory budget"),
+    # checked once the workspace (which sets the default stand-offs) is built, so quiet its progress line
+    (["plan", "sphere", "--hand", "allegro", "--directions", "1000000000", "--quiet", "--json", "{o}/p.json"],
+     "memory budget"),
     (["object", "sphere", "--wrenches", "--edges", "100000000", "--json", "{o}/o.json"], "memory budget"),
     # accepted where they should be refused
     (["icr", "ellipse", "--grasp", "0,30", "--audit", "-5"], "--audit"),
@@ -226,8 +229,6 @@ def test_warnings_are_one_line_on_stderr(tmp_path):
     assert p.stderr.startswith("reach-icr: warning: object 'sphere' is") and p.stderr.count("\n") == 1
 
 
-@pytest.mark.xfail(strict=True, reason="open: since mesh repair moved to geometry/repair.py, a 50 nm mesh gets zero "
-                   "normals again (trimesh's absolute tolerances); the unit-size fix in _mesh_model no longer applies")
 def test_nanometre_mesh_keeps_its_normals(tmp_path, capsys):
     import trimesh
 
