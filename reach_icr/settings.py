@@ -14,18 +14,29 @@ fill in; :meth:`PlanSettings.from_dict` reads it back, so a plan re-runs exactly
 
 Adding a setting: add a :func:`setting` field to the group it belongs to (a new group is a frozen
 dataclass with such fields, added as a field of :class:`PlanSettings`). Nothing else needs listing.
+The checks, :func:`setting` and the flat view are defined in :mod:`reach_icr.setting_fields`.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import MISSING, dataclass, field, fields, is_dataclass, replace
-
-import numpy as np
+from dataclasses import dataclass, field
 
 from . import defaults
-from .errors import InvalidParameterError
 from .geometry.contact import check_contact_model
+from .setting_fields import (
+    FlatSettings,
+    SettingsGroup,
+    count_or_values,
+    finger_names,
+    flag,
+    integer,
+    one_of,
+    optional,
+    positive,
+    real,
+    setting,
+    values,
+)
 
 __all__ = [
     "CollisionSettings",
@@ -43,157 +54,8 @@ __all__ = [
 ]
 
 
-# ---------------------------------------------------------------------------------------------
-# checks: each takes (key, value) and returns the normalized value or raises InvalidParameterError
-def _is_int(v) -> bool:
-    return not isinstance(v, bool) and isinstance(v, int | np.integer)
-
-
-def integer(lo: int | None = None):
-    """An integer ``>= lo``."""
-
-    def check(key, v):
-        if not _is_int(v) or (lo is not None and v < lo):
-            bound = f" >= {lo}" if lo is not None else ""
-            raise InvalidParameterError(f"{key} must be an integer{bound}, got {v!r}")
-        return int(v)
-
-    return check
-
-
-def real(lo: float | None = None, hi: float | None = None, lo_open: bool = False):
-    """A finite number in ``[lo, hi]`` (``(lo, hi]`` when ``lo_open``)."""
-
-    def check(key, v):
-        ok = not isinstance(v, bool) and isinstance(v, int | float | np.integer | np.floating)
-        x = float(v) if ok else math.nan
-        if ok and math.isfinite(x):
-            ok = (lo is None or (x > lo if lo_open else x >= lo)) and (hi is None or x <= hi)
-        else:
-            ok = False
-        if not ok:
-            left = "(" if lo_open else "["
-            span = f" in {left}{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
-            raise InvalidParameterError(f"{key} must be a finite number{span}, got {v!r}")
-        return x
-
-    return check
-
-
-def positive(key, v):
-    """A finite number ``> 0``."""
-    return real(0.0, lo_open=True)(key, v)
-
-
-def flag(key, v):
-    """``True`` or ``False``."""
-    if not isinstance(v, bool | np.bool_):
-        raise InvalidParameterError(f"{key} must be true or false, got {v!r}")
-    return bool(v)
-
-
-def one_of(choices: tuple, what: str):
-    """One of ``choices`` (``what`` names the kind of thing in the message)."""
-
-    def check(key, v):
-        if v not in choices:
-            raise InvalidParameterError(f"unknown {what} '{v}': use one of {', '.join(map(str, choices))}")
-        return v
-
-    return check
-
-
-def optional(inner):
-    """``None`` or what ``inner`` accepts."""
-
-    def check(key, v):
-        if v is None:
-            return None
-        try:
-            return inner(key, v)
-        except InvalidParameterError as exc:
-            raise InvalidParameterError(f"{exc} (or leave it out)") from None
-
-    return check
-
-
-def count_or_values(width: int | None, what: str):
-    """A count ``>= 1``, or a non-empty list of finite values (rows of ``width`` when given)."""
-
-    def check(key, v):
-        if _is_int(v):
-            return integer(1)(key, v)
-        try:
-            a = np.asarray(v, dtype=float)
-        except (TypeError, ValueError):
-            a = np.zeros(0)
-        a = a.reshape(-1, width) if width and a.size % width == 0 else a.reshape(-1)
-        bad = a.size == 0 or not np.all(np.isfinite(a)) or (width and a.ndim != 2)
-        if width and not bad:
-            bad = bool(np.any(np.linalg.norm(a, axis=1) < 1e-12))  # rows are directions: non-zero
-        if bad:
-            raise InvalidParameterError(f"{key} must be a count >= 1 or a non-empty list of {what}, got {v!r}")
-        return tuple(tuple(float(x) for x in r) for r in a) if width else tuple(float(x) for x in a)
-
-    return check
-
-
-def finger_names(key, v):
-    """``None`` (all fingers), ``"a,b,c"`` or a list of names; kept as a tuple."""
-    if v is None:
-        return None
-    names = [s.strip() for s in v.split(",") if s.strip()] if isinstance(v, str) else list(v)
-    if not names or not all(isinstance(n, str) and n for n in names):
-        raise InvalidParameterError(f"{key} must be finger names (a list or 'a,b,c'), got {v!r}")
-    return tuple(names)
-
-
-def values(lo: float | None = None, what: str = "numbers"):
-    """A non-empty list of finite numbers (``>= lo`` when given); kept as a tuple."""
-
-    def check(key, v):
-        try:
-            a = np.atleast_1d(np.asarray(v, dtype=float)).reshape(-1)
-        except (TypeError, ValueError):
-            a = np.zeros(0)
-        if a.size == 0 or not np.all(np.isfinite(a)) or (lo is not None and np.any(a < lo)):
-            raise InvalidParameterError(f"{key} must be a non-empty list of finite {what}, got {v!r}")
-        return tuple(float(x) for x in a)
-
-    return check
-
-
-# ---------------------------------------------------------------------------------------------
-def setting(default, unit: str, doc: str, check, key: str | None = None):
-    """Declare one setting: a dataclass field with its default, unit, description, check and flat key.
-
-    Args:
-        default: the default value (JSON-representable: numbers, strings, ``None``, tuples).
-        unit: ``"m"``, ``"rad"``, ``"deg"``, ``"s"``, ``"-"`` (dimensionless) or ``"count"``.
-        doc: one line.
-        check: ``check(key, value) -> normalized value``; raises
-            :class:`~reach_icr.errors.InvalidParameterError`.
-        key: flat key (defaults to the field name).
-    """
-    return field(default=default, metadata={"unit": unit, "doc": doc, "check": check, "key": key})
-
-
-def _validate(obj) -> None:
-    for f in fields(obj):
-        check = f.metadata.get("check")
-        if check is not None:
-            object.__setattr__(obj, f.name, check(f.metadata.get("key") or f.name, getattr(obj, f.name)))
-
-
-class _Group:
-    """Base of a settings group: validates its fields on construction."""
-
-    def __post_init__(self):
-        _validate(self)
-
-
 @dataclass(frozen=True)
-class ContactModel(_Group):
+class ContactModel(SettingsGroup):
     """The contact model: point or soft-finger contacts with Coulomb friction, linearized
     (:func:`~reach_icr.geometry.wrenches.primitive_wrenches`, ``docs/contact-models.md``)."""
 
@@ -207,7 +69,7 @@ class ContactModel(_Group):
                                        optional(real(0.0)), "mu_torsion")
 
     def __post_init__(self):
-        _validate(self)
+        super().__post_init__()
         check_contact_model(self.kind, self.mu_torsion)  # the pair: a torsion only for soft contacts
 
     @property
@@ -217,7 +79,7 @@ class ContactModel(_Group):
 
 
 @dataclass(frozen=True)
-class ICRSettings(_Group):
+class ICRSettings(SettingsGroup):
     """The regions' guarantee: growth test, quality fraction, optional extension and its promise."""
 
     alpha: float = setting(defaults.ALPHA, "-", "regions keep Q >= alpha * Q0", real(0.0, 1.0, lo_open=True))
@@ -229,7 +91,7 @@ class ICRSettings(_Group):
 
 
 @dataclass(frozen=True)
-class ExtensionTuning(_Group):
+class ExtensionTuning(SettingsGroup):
     """Tuning of :func:`~reach_icr.icr.extension.extend_icr` (used when ``extend`` is set)."""
 
     rounds: int = setting(defaults.EXT_ROUNDS, "count", "certified: passes over the fingers", integer(1),
@@ -251,7 +113,7 @@ class ExtensionTuning(_Group):
 
 
 @dataclass(frozen=True)
-class WorkspaceSettings(_Group):
+class WorkspaceSettings(SettingsGroup):
     """Fingertip workspaces (:func:`~reach_icr.hand.workspace.build_workspace`)."""
 
     samples: int = setting(defaults.WORKSPACE_SAMPLES, "count", "joint-space samples per finger", integer(1),
@@ -262,7 +124,7 @@ class WorkspaceSettings(_Group):
 
 
 @dataclass(frozen=True)
-class ReachSettings(_Group):
+class ReachSettings(SettingsGroup):
     """The reachability filter (:func:`~reach_icr.hand.reach.candidate_mask`)."""
 
     tolerance: float | None = setting(None, "m", "tip target to workspace sample distance (none: the hand's)",
@@ -272,7 +134,7 @@ class ReachSettings(_Group):
 
 
 @dataclass(frozen=True)
-class IKSettings(_Group):
+class IKSettings(SettingsGroup):
     """Damped-least-squares IK of the fingertips (:func:`~reach_icr.hand.ik.solve_tip_ik`)."""
 
     seeds: int = setting(defaults.PLAN_IK_SEEDS, "count", "workspace seeds per region point", integer(1),
@@ -288,7 +150,7 @@ class IKSettings(_Group):
 
 
 @dataclass(frozen=True)
-class CollisionSettings(_Group):
+class CollisionSettings(SettingsGroup):
     """FCL collision checks (:class:`~reach_icr.hand.collision.HandCollisionModel`)."""
 
     link_penetration: float | None = setting(None, "m", "allowed depth of links other than the touching tip "
@@ -309,7 +171,7 @@ class CollisionSettings(_Group):
 
 
 @dataclass(frozen=True)
-class PoseSearch(_Group):
+class PoseSearch(SettingsGroup):
     """Candidate palm poses and their ranking (:mod:`reach_icr.planning.poses`)."""
 
     directions: int | tuple = setting(defaults.PLAN_DIRECTIONS, "count or -", "approach directions: a count "
@@ -336,7 +198,7 @@ class PoseSearch(_Group):
 
 
 @dataclass(frozen=True)
-class GraspSearch(_Group):
+class GraspSearch(SettingsGroup):
     """The initial-grasp search (:func:`~reach_icr.planning.grasps.search_grasps`)."""
 
     restarts: int = setting(defaults.PLAN_RESTARTS, "count", "local-search starts per pose", integer(1),
@@ -355,7 +217,7 @@ class GraspSearch(_Group):
 
 
 @dataclass(frozen=True)
-class PlanSettings(_Group):
+class PlanSettings(FlatSettings):
     """Everything :func:`~reach_icr.planning.planner.plan` takes that shapes its result.
 
     Execution options that do not change the result (``progress``, ``use_cache``, ``cache_dir``)
@@ -390,95 +252,12 @@ class PlanSettings(_Group):
     thickness_sources: int = setting(defaults.PLAN_THICKNESS_SOURCES, "count",
                                      "size check: surface points estimating the thinnest part", integer(1))
 
-    def __post_init__(self):
-        for f in fields(self):
-            if f.metadata.get("check") is None and not isinstance(getattr(self, f.name), f.default_factory):
-                raise InvalidParameterError(f"PlanSettings.{f.name} must be a {f.default_factory.__name__}")
-        _validate(self)
-
-    # -- the flat view ---------------------------------------------------------------------------
-    def to_dict(self) -> dict:
-        """Flat, JSON-ready dict of every setting by its flat key (tuples become lists)."""
-        return {key: _jsonable(getattr(owner, name)) for key, (owner, name) in _flat_items(self).items()}
-
-    @classmethod
-    def from_dict(cls, d: dict | None = None, **keywords) -> PlanSettings:
-        """Settings from a flat dict (:meth:`to_dict`, a plan JSON's ``parameters``) and/or flat keywords;
-        settings left out take their defaults.
-
-        Keys a plan records that are not settings (:data:`RECORDED_KEYS`) are ignored.
-
-        Raises:
-            InvalidParameterError: an unknown key, or a value its check refuses.
-        """
-        return cls().replace(**{**dict(d or {}), **keywords})
-
-    def replace(self, **keywords) -> PlanSettings:
-        """A copy with the given flat keys changed (validated)."""
-        flat = setting_info()
-        values_ = {k: v for k, v in keywords.items() if k not in RECORDED_KEYS}
-        unknown = sorted(set(values_) - set(flat))
-        if unknown:
-            raise InvalidParameterError(
-                f"unknown planner setting(s): {', '.join(unknown)}; known: {', '.join(sorted(flat))}"
-            )
-        groups: dict[str | None, dict] = {}
-        for key, v in values_.items():
-            group, name = flat[key]["path"]
-            groups.setdefault(group, {})[name] = v
-        top = groups.pop(None, {})
-        for group, changes in groups.items():
-            top[group] = replace(getattr(self, group), **changes)
-        return replace(self, **top)
-
-    def __getitem__(self, key: str):
-        """The value of a flat key (``settings["ik_tolerance"]``)."""
-        group, name = setting_info()[key]["path"] if key in setting_info() else (None, None)
-        if name is None:
-            raise KeyError(key)
-        return getattr(getattr(self, group) if group else self, name)
-
 
 #: Keys a plan's ``parameters`` record besides the settings (derived counts), ignored on reading.
 RECORDED_KEYS: tuple[str, ...] = ("poses",)
-
-
-def _jsonable(v):
-    if isinstance(v, tuple | list):
-        return [_jsonable(x) for x in v]
-    return v
-
-
-def _flat_items(s: PlanSettings) -> dict:
-    out = {}
-    for f in fields(s):
-        v = getattr(s, f.name)
-        if is_dataclass(v):
-            for g in fields(v):
-                out[g.metadata.get("key") or g.name] = (v, g.name)
-        else:
-            out[f.metadata.get("key") or f.name] = (s, f.name)
-    return out
-
-
-_INFO: dict | None = None
+PlanSettings._ignored_keys = RECORDED_KEYS
 
 
 def setting_info() -> dict:
     """``{flat key: {"path": (group or None, field), "default", "unit", "doc"}}`` for every setting."""
-    global _INFO
-    if _INFO is None:
-        info = {}
-        for f in fields(PlanSettings):
-            if f.metadata.get("check") is None:
-                for g in fields(f.default_factory):
-                    info[g.metadata.get("key") or g.name] = _entry((f.name, g.name), g)
-            else:
-                info[f.metadata.get("key") or f.name] = _entry((None, f.name), f)
-        _INFO = info
-    return _INFO
-
-
-def _entry(path, f) -> dict:
-    default = f.default if f.default is not MISSING else None
-    return {"path": path, "default": _jsonable(default), "unit": f.metadata["unit"], "doc": f.metadata["doc"]}
+    return PlanSettings.flat_info()
