@@ -55,6 +55,7 @@ from scipy.spatial import cKDTree
 
 from .. import defaults
 from ..errors import InvalidParameterError
+from .surface_model import csr_from_edges
 
 __all__ = ["SurfaceSample", "auto_spacing", "face_components", "sample_surface", "smooth_normals", "surface_graph"]
 
@@ -270,8 +271,6 @@ def surface_graph(points: np.ndarray, normals: np.ndarray, comp: np.ndarray, spa
         pool_index: ``(N,)`` each sample's pool point; with them, pairs that are not plainly
             neighbours are kept only when the surface joins them by a short path.
     """
-    from .objects import _csr_from_edges
-
     n = len(points)
     pairs = cKDTree(points).query_pairs(defaults.SURFACE_GRAPH_RADIUS * spacing, output_type="ndarray")
     pairs = pairs.reshape(-1, 2).astype(np.int64)
@@ -282,7 +281,7 @@ def surface_graph(points: np.ndarray, normals: np.ndarray, comp: np.ndarray, spa
         ok[check] = _short_on_surface(pairs[check], length, pool, pool_graph, np.asarray(pool_index))
     edges = pairs[ok]
     spare = pairs[~ok & (comp[pairs[:, 0]] == comp[pairs[:, 1]])]
-    indptr, indices = _csr_from_edges(n, edges)
+    indptr, indices = csr_from_edges(n, edges)
     if not len(edges):
         n_cc, lab = n, np.arange(n)
     else:
@@ -290,7 +289,7 @@ def surface_graph(points: np.ndarray, normals: np.ndarray, comp: np.ndarray, spa
         n_cc, lab = connected_components(adj, directed=False)
     if n_cc > len(np.unique(comp)) and len(spare):
         edges = np.vstack([edges, _spanning_joins(lab, spare, points)])
-        indptr, indices = _csr_from_edges(n, edges)
+        indptr, indices = csr_from_edges(n, edges)
     return indptr, indices
 
 

@@ -1,7 +1,7 @@
 """Surface models from repaired meshes: the ``sampled`` surface and the file's ``vertices``.
 
 Two ways to turn a :class:`~reach_icr.geometry.repair.CleanMesh` into a
-:class:`~reach_icr.geometry.objects.SurfaceModel`:
+:class:`~reach_icr.geometry.surface_model.SurfaceModel`:
 
 ``sampled``
     a blue-noise sample of the outer surface (:mod:`reach_icr.geometry.sampling`): independent
@@ -28,6 +28,7 @@ from .. import defaults
 from ..errors import DegenerateMeshError, InvalidParameterError, NotWatertightError, ReachICRWarning
 from .repair import CleanMesh
 from .sampling import auto_spacing, sample_surface
+from .surface_model import SurfaceModel, csr_from_edges, frozen_array, tangents_3d
 
 __all__ = ["build_surface", "check_surface", "mesh_center", "vertex_areas"]
 
@@ -124,7 +125,7 @@ def _vertex_surface(cm: CleanMesh, name: str):
 def build_surface(cm: CleanMesh, name: str, surface: str = "vertices", spacing: float | None = None,
                   seed: int = defaults.SEED, tip_radius: float | None = None, strict: bool = False,
                   source_sha256: str | None = None):
-    """A :class:`~reach_icr.geometry.objects.SurfaceModel` from a repaired mesh.
+    """A :class:`~reach_icr.geometry.surface_model.SurfaceModel` from a repaired mesh.
 
     Args:
         cm: the repaired mesh (:func:`~reach_icr.geometry.repair.clean_mesh`).
@@ -139,26 +140,24 @@ def build_surface(cm: CleanMesh, name: str, surface: str = "vertices", spacing: 
     Raises:
         InvalidParameterError: unknown surface or bad spacing. NotWatertightError: open and strict.
     """
-    from .objects import SurfaceModel, _csr_from_edges, _frozen, _tangents_3d
-
     check_surface(surface)
     watertight_warning(name, cm.watertight, strict, stacklevel=5)
     center = mesh_center(cm.outer_vertices, cm.outer_faces, cm.watertight)
     outer = {}
     if cm.n_parts > 1:
-        outer = {"mesh_vertices": _frozen(cm.outer_vertices), "mesh_faces": _frozen(cm.outer_faces)}
+        outer = {"mesh_vertices": frozen_array(cm.outer_vertices), "mesh_faces": frozen_array(cm.outer_faces)}
     if surface == "vertices":
         if spacing is not None:
             raise InvalidParameterError("spacing applies to the sampled surface only; drop it or use surface='sampled'")
         pts, nrm, fc, src, area = _vertex_surface(cm, name)
         import trimesh
 
-        indptr, indices = _csr_from_edges(len(pts), trimesh.Trimesh(pts, fc, process=False).edges_unique)
+        indptr, indices = csr_from_edges(len(pts), trimesh.Trimesh(pts, fc, process=False).edges_unique)
         return SurfaceModel(
-            name=name, points=_frozen(pts), normals=_frozen(nrm), tangents=_frozen(_tangents_3d(nrm)),
-            neighbor_indptr=indptr, neighbor_indices=indices, center=_frozen(center),
-            rho=float(np.max(np.linalg.norm(pts - center, axis=1))), faces=_frozen(fc), watertight=cm.watertight,
-            source_index=_frozen(src), point_area=_frozen(area), surface="vertices",
+            name=name, points=frozen_array(pts), normals=frozen_array(nrm), tangents=frozen_array(tangents_3d(nrm)),
+            neighbor_indptr=indptr, neighbor_indices=indices, center=frozen_array(center),
+            rho=float(np.max(np.linalg.norm(pts - center, axis=1))), faces=frozen_array(fc), watertight=cm.watertight,
+            source_index=frozen_array(src), point_area=frozen_array(area), surface="vertices",
             source_sha256=source_sha256, **outer,
         )
     r = auto_spacing(cm.area, tip_radius) if spacing is None else float(spacing)
@@ -167,10 +166,10 @@ def build_surface(cm: CleanMesh, name: str, surface: str = "vertices", spacing: 
         raise DegenerateMeshError(f"mesh '{name}' gives only {s.n_points} samples at a {1000 * r:.3g} mm spacing; "
                                   "use a smaller spacing")
     return SurfaceModel(
-        name=name, points=s.points, normals=s.normals, tangents=_frozen(_tangents_3d(s.normals)),
-        neighbor_indptr=s.neighbor_indptr, neighbor_indices=s.neighbor_indices, center=_frozen(center),
+        name=name, points=s.points, normals=s.normals, tangents=frozen_array(tangents_3d(s.normals)),
+        neighbor_indptr=s.neighbor_indptr, neighbor_indices=s.neighbor_indices, center=frozen_array(center),
         rho=float(np.max(np.linalg.norm(cm.outer_vertices - center, axis=1))), faces=None,
         watertight=cm.watertight, source_index=None, point_area=s.point_area, surface="sampled",
         spacing=s.spacing, sample_seed=s.seed, face_index=s.face_index, source_sha256=source_sha256,
-        mesh_vertices=_frozen(cm.outer_vertices), mesh_faces=_frozen(cm.outer_faces),
+        mesh_vertices=frozen_array(cm.outer_vertices), mesh_faces=frozen_array(cm.outer_faces),
     )

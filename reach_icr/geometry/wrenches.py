@@ -22,7 +22,7 @@ from .. import defaults
 from ..errors import InvalidParameterError
 from ..limits import check_memory
 from .contact import check_contact_model, torsion_primitives
-from .objects import SurfaceModel
+from .surface_model import SurfaceModel
 
 __all__ = ["WrenchSet", "check_cone_parameters", "primitive_forces", "primitive_wrenches"]
 
