@@ -89,3 +89,41 @@ def test_cli_hand_prints_json_and_png(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "reach_icr", "hand", "no_such_hand"], capture_output=True,
                          text=True, timeout=120)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "unknown hand" in bad.stderr
+
+
+def test_dex3_report_names_the_flat_fingers_ik_tolerance():
+    """The Unitree Dex3 right hand (example-robot-data's G1): its index and middle fingers have two
+    parallel joints. The on-plane counts are checked against the plane of the finger's joint axis
+    (Pinocchio), not the workspace samples' plane the report fits."""
+    from pathlib import Path
+
+    import pinocchio as pin
+
+    from reach_icr.errors import ReachICRError
+
+    try:
+        hand = load_hand(str(Path(__file__).resolve().parents[1] / "examples" / "hands" / "dex3_right.toml"))
+    except ReachICRError as exc:  # the G1 is not among the hands shipped in robots/
+        pytest.skip(f"example-robot-data with the G1 is not installed: {exc}")
+    obj = get_object("sphere")
+    tight = diagnose_hand(hand, obj, directions=4, rolls=2, run_plan=False)
+    loose = diagnose_hand(hand, obj, directions=4, rolls=2, run_plan=False, ik_tolerance=1e-3)
+    flat = {f.name for f in tight.fingers if f.flat}
+    assert flat == {"index", "middle"}
+    for a, b in zip(tight.fingers, loose.fingers):
+        if a.name in flat:
+            assert a.on_plane is not None and a.on_plane <= b.on_plane <= a.points["pad cone"]
+        else:
+            assert a.on_plane is None
+    text = tight.format()
+    if any(f.probe["ik"] == 0 for f in tight.fingers if f.name in flat):
+        assert "IK tolerance" in text and "--ik-tolerance" in text
+    # the plane of the index finger: through its tip samples, normal to its (parallel) joint axes
+    f = hand.finger("index")
+    data = hand.model.createData()
+    pin.forwardKinematics(hand.model, data, hand.rest_configuration)
+    jid = hand.model.getJointId(f.joint_names[0])
+    axis_world = data.oMi[jid].rotation @ np.array([0.0, 0.0, 1.0])  # the URDF's <axis xyz="0 0 1">
+    axis = np.linalg.inv(hand.palm_in_world)[:3, :3] @ axis_world
+    ws = build_workspace(hand).of(f)
+    assert np.max(np.abs((ws.tip_in_palm - ws.tip_in_palm.mean(axis=0)) @ axis)) < 1e-6

@@ -30,6 +30,8 @@ def add_parser(subparsers) -> None:
                    help=f"poses given the planner's grasp search (default {defaults.PLAN_POSE_BUDGET})")
     p.add_argument("--mu", type=float, default=defaults.MU, help=f"friction coefficient (default {defaults.MU})")
     p.add_argument("--seed", type=int, default=defaults.SEED, help="seed of the planner's search")
+    p.add_argument("--ik-tolerance", type=float, default=defaults.IK_TOLERANCE,
+                   help=f"accepted tip position error [m] (default {defaults.IK_TOLERANCE})")
     p.add_argument("--no-plan", action="store_true", help="skip the planner's stages (searched, grasped, confirmed)")
     p.add_argument("--png", metavar="PATH", help="picture of the fingertip workspaces (at the best pose)")
     p.add_argument("--json", metavar="PATH", help="write the report as JSON ('-' for stdout)")
@@ -56,7 +58,7 @@ def run(args) -> int:
     report = diagnose_hand(hand, obj, directions=args.directions, rolls=args.rolls,
                            standoffs=list(args.standoffs) if args.standoffs else None,
                            run_plan=not args.no_plan, mu=args.mu,
-                           seed=args.seed, pose_budget=args.pose_budget)
+                           seed=args.seed, pose_budget=args.pose_budget, ik_tolerance=args.ik_tolerance)
     print(report.format())
     if args.json:
         write_json(args.json, report.to_dict())

@@ -69,6 +69,17 @@ class FingerSummary:
     probe: dict = field(default_factory=dict)
     """IK probe at the most promising poses: ``{"sampled", "ik", "ik and clear"}``, candidates
     sampled, confirmed by IK (tip on target, pad in its cone), and also clear of the object."""
+    on_plane: int | None = None
+    """Flat fingers only (``None`` otherwise): of the pad-cone candidates over the palm-clear
+    poses, how many have their tip target within the IK tolerance of the finger's plane, the only
+    ones IK can reach exactly."""
+    ik_tolerance: float = defaults.IK_TOLERANCE
+    """The IK tolerance the report used [m]."""
+
+    @property
+    def flat(self) -> bool:
+        """Whether the tip moves in a plane (thickness under 2% of the largest extent)."""
+        return self.workspace_thickness < 0.02 * max(self.workspace_extent)
 
     @property
     def workspace_extent(self) -> tuple:
@@ -101,6 +112,8 @@ class HandReport:
     pose with the most candidates for its worst finger."""
     best_pose_source: str = ""
     """``"plan"`` or ``"candidates"``."""
+    reach_tolerance: float = defaults.REACH_TOLERANCE
+    """The reach filter's tolerance [m]."""
 
     def worst_pose_stage(self) -> tuple[str, int, int] | None:
         """``(stage, before, after)`` of the pose stage that removes the most poses."""
@@ -125,7 +138,7 @@ class HandReport:
                  "workspace": {"lo": list(f.workspace_lo), "hi": list(f.workspace_hi),
                                "extent": list(f.workspace_extent), "thickness": f.workspace_thickness,
                                "samples": f.n_samples},
-                 "points": dict(f.points), "probe": dict(f.probe),
+                 "points": dict(f.points), "probe": dict(f.probe), "flat": f.flat, "on_plane": f.on_plane,
                  "worst_point_stage": _stage_dict(self.worst_point_stage(f.name)) if f.points else None}
                 for f in self.fingers
             ],
@@ -133,6 +146,7 @@ class HandReport:
             "poses": dict(self.poses),
             "worst_pose_stage": _stage_dict(self.worst_pose_stage()),
             "plan_reason": self.plan_reason,
+            "findings": list(self.findings()),
             "best_pose": None if self.best_pose is None else np.asarray(self.best_pose).tolist(),
             "best_pose_source": self.best_pose_source,
         }
@@ -145,8 +159,7 @@ class HandReport:
         for f in self.fingers:
             pad = ", ".join(f"{x:.3g}" for x in f.pad_direction)
             ext = " x ".join(f"{x:.4g}" for x in f.workspace_extent)
-            flat = (" - flat: the tip moves in a plane, so it touches a surface only along a curve"
-                    if f.workspace_thickness < 0.02 * max(f.workspace_extent) else "")
+            flat = " - flat: the tip moves in a plane, so it touches a surface only along a curve" if f.flat else ""
             out.append(f"  {f.name}: tip frame {f.tip_frame}, tip radius {f.tip_radius:.4g} m, pad ({pad}) "
                        f"in the tip frame, cone {f.pad_half_angle_deg:.4g} deg; workspace {ext} m "
                        f"({f.n_samples} samples){flat}")
@@ -170,9 +183,34 @@ class HandReport:
                 pr = f.probe
                 out.append(f"      IK probe at the {pr['poses']} most promising poses: of {pr['sampled']} sampled "
                            f"candidates, {pr['ik']} reached by IK, {pr['ik and clear']} also clear of the object")
+            if f.on_plane is not None:
+                out.append(f"      flat finger: {f.on_plane} of its {f.points.get('pad cone', 0)} pad-cone candidates "
+                           f"lie within the IK tolerance ({1e3 * f.ik_tolerance:.3g} mm) of its plane")
         if self.plan_reason:
             out.append(f"  planner: {' '.join(self.plan_reason.split())}")
+        out.extend(f"  finding: {x}" for x in self.findings())
         return "\n".join(out)
+
+    def findings(self) -> tuple[str, ...]:
+        """The causes the counts point to, each with what to try (empty when nothing stands out)."""
+        out = []
+        dead = [f for f in self.fingers if f.probe and f.probe.get("sampled", 0) and not f.probe.get("ik", 0)]
+        flat_dead = [f for f in dead if f.on_plane is not None]
+        if flat_dead:
+            names = ", ".join(f.name for f in flat_dead)
+            hits = ", ".join(f"{f.on_plane} of {f.points.get('pad cone', 0)}" for f in flat_dead)
+            out.append(
+                f"IK reaches none of the probed candidates of {names}: flat fingers (two parallel joints) reach a "
+                f"surface point only when its tip target lies within the IK tolerance "
+                f"({1e3 * flat_dead[0].ik_tolerance:.3g} mm) of the finger's plane ({hits} candidates do), while "
+                f"the reach filter keeps points within {1e3 * self.reach_tolerance:.3g} mm; a looser IK tolerance "
+                "(--ik-tolerance 0.001: the tip may then sit up to 1 mm off the planned point) gives them points "
+                "to reach")
+        other = [f for f in dead if f.on_plane is None]
+        if other:
+            out.append(f"IK reaches none of the probed candidates of {', '.join(f.name for f in other)}: check the "
+                       "tip frame, tip_offset and pad_direction (reach-icr hand --png shows the workspace)")
+        return tuple(out)
 
 
 _HINTS = {
@@ -235,6 +273,14 @@ def _point_stages(w, f, targets, normals, tol):
     return in_box, reach, cone
 
 
+def _on_plane(w, targets, cone, tol: float) -> int:
+    """Pad-cone candidates whose tip target lies within ``tol`` of a flat finger's plane."""
+    tips = w.tip_in_palm
+    c = tips.mean(axis=0)
+    normal = np.linalg.svd(tips - c, full_matrices=False)[2][-1]
+    return int((np.abs((targets[cone] - c) @ normal) <= tol).sum())
+
+
 def diagnose_hand(hand, obj=None, *, directions: int = defaults.PLAN_DIRECTIONS, rolls: int = defaults.PLAN_ROLLS,
                   standoffs=None, run_plan: bool = True, use_cache: bool = True, probe_poses: int = 4,
                   probe_points: int = 12, **plan_options) -> HandReport:
@@ -270,6 +316,8 @@ def diagnose_hand(hand, obj=None, *, directions: int = defaults.PLAN_DIRECTIONS,
     checker = CollisionChecker(hand, obj)
     counts = {s: 0 for s in POINT_STAGES}
     finger_counts = [dict(counts) for _ in hand.fingers]
+    ik_tol = float(plan_options.get("ik_tolerance", defaults.IK_TOLERANCE))
+    plane_hits = [0 if s.flat else None for s in summaries]
     n_clear = n_reach = n_cone = 0
     best_score, best_T = -1, None
     ranked = []  # (worst finger's candidates, pose index, T, candidate masks)
@@ -280,8 +328,10 @@ def diagnose_hand(hand, obj=None, *, directions: int = defaults.PLAN_DIRECTIONS,
         n_clear += 1
         pts, nrm = surface_in_palm(obj, object_to_palm)
         per = []
-        for f, fc in zip(hand.fingers, finger_counts):
+        for fi, (f, fc) in enumerate(zip(hand.fingers, finger_counts)):
             box, reach, cone = _point_stages(ws.of(f), f, pts + f.tip_radius * nrm, nrm, hand.reach_tolerance)
+            if plane_hits[fi] is not None:
+                plane_hits[fi] += _on_plane(ws.of(f), pts + f.tip_radius * nrm, cone, ik_tol)
             fc["surface points"] += len(pts)
             fc["in workspace box"] += int(box.sum())
             fc["within reach"] += int(reach.sum())
@@ -294,7 +344,8 @@ def diagnose_hand(hand, obj=None, *, directions: int = defaults.PLAN_DIRECTIONS,
         if score > best_score:
             best_score, best_T = score, T
     pose_counts = {"generated": len(poses), "palm clear": n_clear, "within reach": n_reach, "pad cone": n_cone}
-    probes = _ik_probe(hand, ws, obj, checker, sorted(ranked, key=lambda t: (-t[0], t[1]))[:probe_poses])
+    probes = _ik_probe(hand, ws, obj, checker, sorted(ranked, key=lambda t: (-t[0], t[1]))[:probe_poses],
+                       ik_tolerance=ik_tol)
     reason, best_source = "", "candidates" if best_T is not None else ""
     if run_plan:
         try:
@@ -310,17 +361,21 @@ def diagnose_hand(hand, obj=None, *, directions: int = defaults.PLAN_DIRECTIONS,
             reason = res.reason
             if not res.empty:
                 best_T, best_source = np.asarray(res.best.palm_in_object), "plan"
-    fingers = tuple(FingerSummary(**{**s.__dict__, "points": fc, "probe": pr})
-                    for s, fc, pr in zip(summaries, finger_counts, probes))
+    fingers = tuple(FingerSummary(**{**s.__dict__, "points": fc, "probe": pr, "on_plane": hits, "ik_tolerance": ik_tol})
+                    for s, fc, pr, hits in zip(summaries, finger_counts, probes, plane_hits))
     return HandReport(fingers=fingers, object_name=obj.name, poses=pose_counts, plan_reason=reason,
-                      best_pose=best_T, best_pose_source=best_source, **report)
+                      best_pose=best_T, best_pose_source=best_source, reach_tolerance=float(hand.reach_tolerance),
+                      **report)
 
 
-def _ik_probe(hand, ws, obj, checker, top, probe_points: int = 12) -> list[dict]:
+def _ik_probe(hand, ws, obj, checker, top, probe_points: int = 12,
+              ik_tolerance: float = defaults.IK_TOLERANCE) -> list[dict]:
     """Per finger: sampled candidates, IK-confirmed, and IK-confirmed and clear, over ``top`` poses."""
+    from ..settings import IKSettings
     from .ik import confirm_points
     from .reach import candidate_mask
 
+    ik = IKSettings(seeds=defaults.IK_SEEDS, tolerance=ik_tolerance)
     out = [{"poses": len(top), "sampled": 0, "ik": 0, "ik and clear": 0} for _ in hand.fingers]
     for _score, _i, T in top:
         object_to_palm = np.linalg.inv(T)
@@ -330,8 +385,8 @@ def _ik_probe(hand, ws, obj, checker, top, probe_points: int = 12) -> list[dict]
             if not len(idx):
                 continue
             idx = np.unique(idx[np.linspace(0, len(idx) - 1, min(len(idx), probe_points)).round().astype(int)])
-            free = confirm_points(hand, ws, obj, object_to_palm, f, idx, candidates=cm)
-            clear = confirm_points(hand, ws, obj, object_to_palm, f, idx, candidates=cm, checker=checker)
+            free = confirm_points(hand, ws, obj, object_to_palm, f, idx, candidates=cm, ik=ik)
+            clear = confirm_points(hand, ws, obj, object_to_palm, f, idx, candidates=cm, checker=checker, ik=ik)
             out[fi]["sampled"] += len(idx)
             out[fi]["ik"] += int(free.success.sum())
             out[fi]["ik and clear"] += int(clear.success.sum())
