@@ -204,8 +204,8 @@ class HandReport:
                 f"surface point only when its tip target lies within the IK tolerance "
                 f"({1e3 * flat_dead[0].ik_tolerance:.3g} mm) of the finger's plane ({hits} candidates do), while "
                 f"the reach filter keeps points within {1e3 * self.reach_tolerance:.3g} mm; a looser IK tolerance "
-                "(--ik-tolerance 0.001: the tip may then sit up to 1 mm off the planned point) gives them points "
-                "to reach")
+                "(hand --ik-tolerance 0.001, plan --setting ik_tolerance=0.001: the tip may then sit up to 1 mm off "
+                "the planned point) gives them points to reach")
         other = [f for f in dead if f.on_plane is None]
         if other:
             out.append(f"IK reaches none of the probed candidates of {', '.join(f.name for f in other)}: check the "
