@@ -25,7 +25,6 @@ __all__ = ["HandCollisionModel", "LinkGeometry", "eroded_geometry"]
 
 
 @dataclass(frozen=True, eq=False)
-@dataclass(frozen=True, eq=False)
 class LinkGeometry:
     """One collision element of a hand link, eroded by its penetration tolerance."""
 
