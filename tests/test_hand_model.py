@@ -13,7 +13,9 @@ from reach_icr.hand import geometry as hand_geometry_module
 from reach_icr.hand.collision import CollisionChecker, HandCollisionModel
 from reach_icr.hand.description import read_description
 from reach_icr.hand.geometry import hand_geometry, posed_meshes
-from reach_icr.hand.model import load_hand
+from reach_icr.hand.model import load_hand, robots_dir
+
+ROBOTS = robots_dir()
 
 
 def test_description_is_read_without_the_urdf_model():
@@ -28,7 +30,7 @@ def test_select_shares_the_model_and_matches_loading_a_subset():
     hand = load_hand("allegro")
     sub = hand.select("middle,thumb")
     assert sub.finger_names == ("middle", "thumb")
-    assert sub.model is hand.model and sub.derived is hand.derived and sub.key == hand.key
+    assert sub.model is hand.model and sub.key == hand.key
     fresh = load_hand("allegro", fingers=["middle", "thumb"])
     assert fresh.finger_names == sub.finger_names
     np.testing.assert_array_equal(fresh.rest_configuration, sub.rest_configuration)
@@ -61,6 +63,39 @@ def test_collision_model_is_built_once_per_hand_files(monkeypatch):
     # counters stay per checker
     a.fingers_free({"thumb": again.finger("thumb").rest})
     assert a.counts.finger_pair_checks == 1 and b.counts.finger_pair_checks == 0
+
+
+_SRDF = """<?xml version="1.0"?>
+<robot name="panda">{pairs}
+</robot>
+"""
+
+
+def test_changing_the_srdf_file_gives_another_collision_model(tmp_path):
+    """The SRDF's content keys the cached collision model: the same TOML and URDF with an edited SRDF
+    must not reuse the model built from the old SRDF (its skipped pairs came from that file)."""
+    toml = (ROBOTS / "panda_hand.toml").read_text()
+    toml = toml.replace('palm_frame = "panda_hand"\n', 'palm_frame = "panda_hand"\nsrdf = "hand.srdf"\n', 1)
+    desc = tmp_path / "panda_srdf.toml"
+    desc.write_text(toml)
+    srdf = tmp_path / "hand.srdf"
+    srdf.write_text(_SRDF.format(pairs=""))
+    hand = load_hand(desc)
+    assert hand.disabled_collision_pairs == ()
+    before = HandCollisionModel.of(hand)
+    assert HandCollisionModel.of(load_hand(desc)) is before  # same files: the cached model
+    pair = ("panda_leftfinger", "panda_rightfinger")
+    srdf.write_text(_SRDF.format(pairs=f'\n  <disable_collisions link1="{pair[1]}" link2="{pair[0]}" reason="test"/>'))
+    edited = load_hand(desc)
+    assert edited.description.sha256 == hand.description.sha256 and edited.urdf_sha256 == hand.urdf_sha256
+    assert edited.disabled_collision_pairs == (pair,) and edited.key != hand.key
+    after = HandCollisionModel.of(edited)
+    assert after is not before
+    links = [g.link for g in after.geometries]
+    expected = {(a, b) for a in range(len(links)) for b in range(a + 1, len(links))
+                if tuple(sorted((links[a], links[b]))) == pair}
+    assert expected and expected <= after.skip_pairs  # the new SRDF's pair is skipped
+    assert after.skip_pairs - before.skip_pairs == expected - before.skip_pairs
 
 
 def test_viewer_meshes_come_from_the_same_geometry():

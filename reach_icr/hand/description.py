@@ -180,6 +180,8 @@ class HandDescription:
     """The fingers, in the file's order."""
     disabled_collision_pairs: tuple = ()
     """``((link_a, link_b), ...)`` sorted: an SRDF's ``disable_collisions`` pairs (key ``srdf``)."""
+    srdf_sha256: str | None = None
+    """SHA-256 of the SRDF file's bytes, ``None`` without an SRDF (keys the hand's collision model)."""
 
 
 def _read_toml(path: Path) -> dict:
@@ -389,9 +391,11 @@ def description_from_doc(doc: dict, desc_path, srdf=None) -> HandDescription:
     if not isinstance(raw_fingers, list) or not raw_fingers:
         raise HandDescriptionError(f"{where}: needs at least one [[fingers]] table")
     srdf_spec = srdf if srdf is not None else doc.get("srdf")
-    disabled = () if srdf_spec is None else read_srdf_disabled_pairs(_resolve_urdf(str(srdf_spec), desc_path.parent))
+    srdf_path = None if srdf_spec is None else _resolve_urdf(str(srdf_spec), desc_path.parent)
+    disabled = () if srdf_path is None else read_srdf_disabled_pairs(srdf_path)
+    srdf_sha = None if srdf_path is None else hashlib.sha256(srdf_path.read_bytes()).hexdigest()
     seen: set = set()
     specs = tuple(_finger_spec(fd, i, where, seen) for i, fd in enumerate(raw_fingers))
     desc_sha = hashlib.sha256(desc_path.read_bytes()).hexdigest()
     return HandDescription(desc_path, name, urdf, sha, desc_sha, palm_frame, pkg_dirs, reach_tol, link_tol, tip_tol,
-                           approach / np.linalg.norm(approach), planar, specs, disabled)
+                           approach / np.linalg.norm(approach), planar, specs, disabled, srdf_sha)

@@ -123,9 +123,6 @@ class Hand:
     ``disable_collisions``), each pair sorted."""
     description: HandDescription = field(repr=False)
     """The checked TOML description the hand was built from."""
-    derived: dict = field(default_factory=dict, repr=False)
-    """What is built from the hand once and shared by its finger subsets (collision geometry...),
-    by name; see :meth:`derive`."""
 
     @classmethod
     def from_urdf(cls, path_or_model, palm: str, fingers: dict, tip_radius: float | None = None, **options):
@@ -178,9 +175,11 @@ class Hand:
 
     @property
     def key(self) -> str:
-        """Identity of the hand's files: ``"<description sha256>:<urdf sha256>"`` (keys what is
-        derived from the hand and shared between loads of the same files)."""
-        return f"{self.description.sha256}:{self.urdf_sha256}"
+        """Identity of the hand's files: ``"<description sha256>:<urdf sha256>"``, and
+        ``":<srdf sha256>"`` when the hand has an SRDF (keys what is derived from the hand and shared
+        between loads of the same files)."""
+        srdf = self.description.srdf_sha256
+        return f"{self.description.sha256}:{self.urdf_sha256}" + (f":{srdf}" if srdf else "")
 
     def select(self, fingers=None) -> Hand:
         """The same hand with a finger subset selected (no re-reading: the model is shared).
@@ -193,12 +192,6 @@ class Hand:
             UnknownFingerError: a name the hand does not have, none given, or a repeat.
         """
         return replace(self, fingers=selected_fingers(self.name, self.all_fingers, fingers))
-
-    def derive(self, key, build):
-        """``build()`` once per hand and key, shared with the hand's finger subsets."""
-        if key not in self.derived:
-            self.derived[key] = build()
-        return self.derived[key]
 
     def frames_in_palm(self, q_full: np.ndarray, frame_ids, data=None) -> list[np.ndarray]:
         """``(4, 4)`` poses in the palm frame of Pinocchio frames ``frame_ids`` at configuration
