@@ -252,8 +252,8 @@ class FlatSettings(SettingsGroup):
 
     @classmethod
     def flat_info(cls) -> dict:
-        """``{flat key: {"path": (group or None, field), "default", "unit", "doc"}}`` for every setting
-        (built once per class)."""
+        """``{flat key: {"path": (group or None, field), "default", "unit", "doc", "check"}}`` for every
+        setting (built once per class)."""
         info = _INFO.get(cls)
         if info is None:
             info = {}
@@ -290,4 +290,5 @@ def _flat_items(s: FlatSettings) -> dict:
 
 def _entry(path, f) -> dict:
     default = f.default if f.default is not MISSING else None
-    return {"path": path, "default": _jsonable(default), "unit": f.metadata["unit"], "doc": f.metadata["doc"]}
+    return {"path": path, "default": _jsonable(default), "unit": f.metadata["unit"], "doc": f.metadata["doc"],
+            "check": f.metadata["check"]}

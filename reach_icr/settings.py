@@ -259,5 +259,5 @@ PlanSettings._ignored_keys = RECORDED_KEYS
 
 
 def setting_info() -> dict:
-    """``{flat key: {"path": (group or None, field), "default", "unit", "doc"}}`` for every setting."""
+    """``{flat key: {"path": (group or None, field), "default", "unit", "doc", "check"}}`` for every setting."""
     return PlanSettings.flat_info()

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from reach_icr import defaults
+from reach_icr.cli.args import POSE_SEARCH_KEYS
 from reach_icr.cli.main import build_parser
 from reach_icr.cli.plan import SETTING_FLAGS, settings_from_args
 from reach_icr.database.store import plan_parameters
@@ -90,10 +91,41 @@ def test_score_registry_is_the_settings_choice_list():
         assert PlanSettings.from_dict({"score": name}).score == name
 
 
-def _plan_parser():
+def _verb_parser(verb):
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command" or getattr(a, "choices", None))
-    return sub.choices["plan"]
+    return sub.choices[verb]
+
+
+def _plan_parser():
+    return _verb_parser("plan")
+
+
+def test_plan_and_hand_take_the_same_pose_search_flags_as_the_settings():
+    """plan and hand: the same pose-search flags, defaults equal to PlanSettings', values checked by
+    the settings (what one verb accepts or refuses, the other does too, and PlanSettings agrees)."""
+    verbs = {v: _verb_parser(v) for v in ("plan", "hand")}
+    defaults_ = PlanSettings().to_dict()
+    for key in POSE_SEARCH_KEYS:
+        actions = {v: next(a for a in p._actions if a.dest == key) for v, p in verbs.items()}
+        assert actions["plan"].option_strings == actions["hand"].option_strings == ["--" + key.replace("_", "-")]
+        assert actions["plan"].default == actions["hand"].default == defaults_[key], key
+        assert actions["plan"].help == actions["hand"].help
+    fixed = {"plan": ["bottle", "--hand", "allegro", "--json", "-"], "hand": ["allegro"]}
+    good = {"directions": ("5", 5), "rolls": ("3", 3), "standoffs": ("0.01,0.02", (0.01, 0.02)),
+            "pose_budget": ("2", 2)}
+    for key, (text, value) in good.items():
+        for v, p in verbs.items():
+            got = getattr(p.parse_args([*fixed[v], "--" + key.replace("_", "-"), text]), key)
+            assert got == value == PlanSettings.from_dict({key: value})[key], (v, key)
+    # a list of approach directions, as the setting takes it
+    got = verbs["hand"].parse_args(["allegro", "--directions", "1,0,0,0,0,-1"]).directions
+    assert got == ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0)) == PlanSettings.from_dict({"directions": got})["directions"]
+    for key, text in (("directions", "0"), ("rolls", "-2"), ("standoffs", "-1"), ("pose_budget", "0"),
+                      ("pose_budget", "x")):
+        for v, p in verbs.items():
+            with pytest.raises(SystemExit):
+                p.parse_args([*fixed[v], "--" + key.replace("_", "-"), text])
 
 
 def test_plan_cli_flags_agree_with_the_settings():

@@ -20,6 +20,8 @@ import tempfile
 from pathlib import Path
 
 from .. import defaults
+from ..errors import InvalidParameterError
+from ..settings import setting_info
 
 EXIT_INPUT = 2
 EXIT_NOT_FOUND = 3
@@ -289,3 +291,66 @@ def add_output_args(p: argparse.ArgumentParser, markdown: bool = False) -> None:
 def add_trials_arg(p: argparse.ArgumentParser, default: int, what: str = "random grasps per case") -> None:
     """``--trials N`` (N >= 1) of a benchmark."""
     p.add_argument("--trials", type=positive_int, default=default, help=f"{what} (default {default}, >= 1)")
+
+
+# ---------------------------------------------------------------------------------------------
+# flags generated from the settings (reach_icr.settings)
+#: The palm-pose search's flags, shared by ``plan`` and ``hand`` (flat setting keys).
+POSE_SEARCH_KEYS: tuple[str, ...] = ("directions", "rolls", "standoffs", "pose_budget")
+
+
+def setting_flag(key: str) -> str:
+    """The flag of a setting: ``pose_budget`` -> ``--pose-budget``."""
+    return "--" + key.replace("_", "-")
+
+
+def _setting_text(text: str, default):
+    """A flag's text as the kind of value of its setting: comma-separated numbers (a list), an
+    integer where the default is one, else a number."""
+    text = str(text).strip()
+    if "," in text:
+        return [_number(x, float, "comma-separated numbers") for x in text.split(",") if x.strip()]
+    if isinstance(default, int) and not isinstance(default, bool):
+        return _number(text, int, "an integer")
+    return _number(text, float, "a number")
+
+
+def setting_converter(key: str, parse=None):
+    """Converter of a setting's flag: the text read as the setting's kind of value (or by ``parse``),
+    then checked by the setting's own check (:mod:`reach_icr.settings`)."""
+    entry = setting_info()[key]
+
+    def convert(text):
+        v = parse(text) if parse is not None else _setting_text(text, entry["default"])
+        try:
+            return entry["check"](key, v)
+        except InvalidParameterError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    convert.__name__ = key
+    return convert
+
+
+def add_setting_flags(p: argparse.ArgumentParser, keys, parse: dict | None = None) -> None:
+    """One flag per setting key, its default, unit, description and check from the settings.
+
+    Args:
+        p: the parser.
+        keys: flat setting keys (:func:`reach_icr.settings.setting_info`).
+        parse: ``{key: converter}`` reading a flag's text before the setting's check (default: a
+            number, an integer where the default is one, or comma-separated numbers).
+    """
+    info = setting_info()
+    for key in keys:
+        e = info[key]
+        default = "none: " + e["doc"].split("(none: ", 1)[1].rstrip(")") if "(none: " in e["doc"] else e["default"]
+        doc = e["doc"].split(" (none: ", 1)[0]
+        unit = "" if e["unit"] == "-" else f" [{e['unit']}]"
+        p.add_argument(setting_flag(key), dest=key, type=setting_converter(key, (parse or {}).get(key)),
+                       default=e["default"], metavar=key.split("_")[-1].upper(),
+                       help=f"{doc}{unit} (default {default})")
+
+
+def add_pose_search_flags(p: argparse.ArgumentParser) -> None:
+    """The palm-pose search's flags (:data:`POSE_SEARCH_KEYS`), as ``plan`` and ``hand`` take them."""
+    add_setting_flags(p, POSE_SEARCH_KEYS, parse={"standoffs": positive_float_list})

@@ -10,7 +10,7 @@ against the object at the best pose.
 from __future__ import annotations
 
 from .. import defaults
-from .args import positive_float_list
+from .args import add_pose_search_flags
 
 
 def add_parser(subparsers) -> None:
@@ -20,14 +20,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--fingers", help="finger subset, e.g. thumb,index,middle (default: all)")
     p.add_argument("--object", help="built-in object name or mesh file: count what survives each stage")
     p.add_argument("--object-scale", type=float, default=1.0, help="uniform object scale (default 1)")
-    p.add_argument("--directions", type=int, default=defaults.PLAN_DIRECTIONS,
-                   help=f"approach directions (default {defaults.PLAN_DIRECTIONS})")
-    p.add_argument("--rolls", type=int, default=defaults.PLAN_ROLLS,
-                   help=f"roll angles (default {defaults.PLAN_ROLLS})")
-    p.add_argument("--standoffs", type=positive_float_list,
-                   help="comma-separated stand-offs [m] (default: scaled to the hand)")
-    p.add_argument("--pose-budget", type=int, default=defaults.PLAN_POSE_BUDGET,
-                   help=f"poses given the planner's grasp search (default {defaults.PLAN_POSE_BUDGET})")
+    add_pose_search_flags(p)
     p.add_argument("--mu", type=float, default=defaults.MU, help=f"friction coefficient (default {defaults.MU})")
     p.add_argument("--seed", type=int, default=defaults.SEED, help="seed of the planner's search")
     p.add_argument("--no-plan", action="store_true", help="skip the planner's stages (searched, grasped, confirmed)")

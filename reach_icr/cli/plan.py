@@ -22,11 +22,11 @@ from .args import (
     EXIT_NOT_FOUND,
     add_contact_args,
     add_object_args,
+    add_pose_search_flags,
     fraction,
     json_output,
     nonneg_int,
     output_path,
-    positive_float_list,
     positive_int,
 )
 from .common import atomic_output, load_object, summary_stream, write_json
@@ -48,14 +48,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--seed", type=nonneg_int, default=defaults.SEED, help="seed (the plan is deterministic given it)")
     p.add_argument("--score", choices=defaults.PLAN_SCORES, default=defaults.PLAN_SCORE,
                    help="pose score: volume (default), min_region or quality (Q0)")
-    p.add_argument("--directions", type=positive_int, default=defaults.PLAN_DIRECTIONS,
-                   help=f"approach directions (default {defaults.PLAN_DIRECTIONS})")
-    p.add_argument("--rolls", type=positive_int, default=defaults.PLAN_ROLLS,
-                   help=f"roll angles (default {defaults.PLAN_ROLLS})")
-    p.add_argument("--standoffs", type=positive_float_list,
-                   help="comma-separated stand-offs [m] (default: scaled to the hand)")
-    p.add_argument("--pose-budget", type=positive_int, default=defaults.PLAN_POSE_BUDGET,
-                   help=f"poses given the grasp search (default {defaults.PLAN_POSE_BUDGET})")
+    add_pose_search_flags(p)
     p.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE",
                    help="any other planner setting (reach_icr.settings; VALUE read as JSON), e.g. ik_tolerance=1e-5")
     p.add_argument("--no-cache", action="store_true", help="rebuild the fingertip workspaces, ignore the cache")
