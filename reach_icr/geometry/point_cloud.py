@@ -45,6 +45,7 @@ from scipy.spatial import cKDTree
 
 from .. import defaults
 from ..errors import DegenerateMeshError, InvalidParameterError, NonFiniteInputError, ReachICRWarning
+from .surface_model import SurfaceModel, csr_from_edges, frozen_array, tangents_3d
 
 __all__ = ["CloudSurface", "from_point_cloud", "knn_graph", "reconstruct_surface"]
 
@@ -93,8 +94,6 @@ def knn_graph(points: np.ndarray, normals: np.ndarray, k: int = defaults.CLOUD_N
 
     Edges joining normals more than ``defaults.SURFACE_MAX_NORMAL_ANGLE_DEG`` apart are dropped.
     """
-    from .objects import _csr_from_edges
-
     k = min(int(k), len(points) - 1)
     _, nn = cKDTree(points).query(points, k=k + 1)
     rows = np.repeat(np.arange(len(points)), k)
@@ -103,7 +102,7 @@ def knn_graph(points: np.ndarray, normals: np.ndarray, k: int = defaults.CLOUD_N
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]
     cos_max = math.cos(math.radians(defaults.SURFACE_MAX_NORMAL_ANGLE_DEG))
     keep = np.einsum("ij,ij->i", normals[pairs[:, 0]], normals[pairs[:, 1]]) >= cos_max
-    return _csr_from_edges(len(points), pairs[keep])
+    return csr_from_edges(len(points), pairs[keep])
 
 
 def _auto_edge(points: np.ndarray, tree: cKDTree) -> float:
@@ -222,8 +221,6 @@ def from_point_cloud(points, normals, name: str = "cloud", k: int = defaults.CLO
         InvalidParameterError, NonFiniteInputError: a malformed cloud (message says which).
         DegenerateMeshError: no volume can be reconstructed.
     """
-    from .objects import SurfaceModel, _frozen, _tangents_3d
-
     p, n = _check_cloud(points, normals)
     _inward_check(p, n)
     if int(k) < 3:
@@ -243,9 +240,9 @@ def from_point_cloud(points, normals, name: str = "cloud", k: int = defaults.CLO
             "estimated (docs/point-clouds.md)", ReachICRWarning, stacklevel=3)
     indptr, indices = knn_graph(p, n, k)
     return SurfaceModel(
-        name=str(name), points=_frozen(p), normals=_frozen(n), tangents=_frozen(_tangents_3d(n)),
-        neighbor_indptr=indptr, neighbor_indices=indices, center=_frozen(center),
+        name=str(name), points=frozen_array(p), normals=frozen_array(n), tangents=frozen_array(tangents_3d(n)),
+        neighbor_indptr=indptr, neighbor_indices=indices, center=frozen_array(center),
         rho=float(np.max(np.linalg.norm(p - center, axis=1))), faces=None, watertight=bool(closed),
-        source_index=None, point_area=_frozen(area), surface="cloud", spacing=None,
-        mesh_vertices=_frozen(rec.vertices), mesh_faces=_frozen(rec.faces),
+        source_index=None, point_area=frozen_array(area), surface="cloud", spacing=None,
+        mesh_vertices=frozen_array(rec.vertices), mesh_faces=frozen_array(rec.faces),
     )
