@@ -45,8 +45,7 @@ from scipy.spatial import cKDTree
 
 from .. import defaults
 from ..errors import DegenerateMeshError, InvalidParameterError, NonFiniteInputError, ReachICRWarning
-from .surface_model import SurfaceModel, csr_from_edges, tangents_3d
-from .surface_model import frozen_array as _frozen
+from .surface_model import SurfaceModel, csr_from_edges, frozen_array, tangents_3d
 
 __all__ = ["CloudSurface", "from_point_cloud", "knn_graph", "reconstruct_surface"]
 
@@ -241,9 +240,9 @@ def from_point_cloud(points, normals, name: str = "cloud", k: int = defaults.CLO
             "estimated (docs/point-clouds.md)", ReachICRWarning, stacklevel=3)
     indptr, indices = knn_graph(p, n, k)
     return SurfaceModel(
-        name=str(name), points=_frozen(p), normals=_frozen(n), tangents=_frozen(tangents_3d(n)),
-        neighbor_indptr=indptr, neighbor_indices=indices, center=_frozen(center),
+        name=str(name), points=frozen_array(p), normals=frozen_array(n), tangents=frozen_array(tangents_3d(n)),
+        neighbor_indptr=indptr, neighbor_indices=indices, center=frozen_array(center),
         rho=float(np.max(np.linalg.norm(p - center, axis=1))), faces=None, watertight=bool(closed),
-        source_index=None, point_area=_frozen(area), surface="cloud", spacing=None,
-        mesh_vertices=_frozen(rec.vertices), mesh_faces=_frozen(rec.faces),
+        source_index=None, point_area=frozen_array(area), surface="cloud", spacing=None,
+        mesh_vertices=frozen_array(rec.vertices), mesh_faces=frozen_array(rec.faces),
     )
