@@ -127,27 +127,25 @@ def _fmt_tol(xs) -> str:
     return "/".join(f"{x:.1f}" for x in xs)
 
 
-def _print_rows(rows) -> None:
-    print("| object | contact | rank | volume before -> after | tolerance_mm before -> after (per finger) | "
+HEADER = ("| object | contact | rank | volume before -> after | tolerance_mm before -> after (per finger) | "
           "colliding pairs before -> after | pairs: region bounds / link bounds / exact (FCL calls) | "
-          "check [s] (us per FCL call) |")
-    print("|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        if not r.get("found"):
-            print(f"| {r['object']} | {r['contact']} | - | not found: {r.get('reason')} | | | | |")
-            continue
-        for g in r["grasps"]:
-            print(f"| {r['object']} | {r['contact']} | {g['rank']} | {g['volume_before']} -> {g['volume_after']} | "
-                  f"{_fmt_tol(g['tolerance_mm_before'])} -> {_fmt_tol(g['tolerance_mm_after'])} | "
-                  f"{g['colliding_before']} -> {g['colliding_after']} | {g['by_region_bounds']} / "
-                  f"{g['by_link_bounds']} / {g['tested_exactly']} ({g['exact_calls']}) | "
-                  f"{g['check_s']:.3f} ({g['per_call_us']:.0f}) |")
-    print("\n| object | contact | plan wall / CPU [s] | clearance stage wall / CPU [s] (calls) |")
-    print("|---|---|---|---|")
-    for r in rows:
-        if r.get("found"):
-            print(f"| {r['object']} | {r['contact']} | {r['plan_wall_s']:.1f} / {r['plan_cpu_s']:.1f} | "
-                  f"{r['clearance_wall_s']:.2f} / {r['clearance_cpu_s']:.2f} ({r['clearance_calls']}) |")
+          "check [s] (us per FCL call) | plan wall / CPU [s] | clearance stage wall / CPU [s] (calls) |\n"
+          "|---|---|---|---|---|---|---|---|---|---|")
+
+
+def _print_row(r) -> None:
+    """The table lines of one plan, printed as soon as it is done."""
+    if not r.get("found"):
+        print(f"| {r['object']} | {r['contact']} | - | not found: {r.get('reason')} | | | | | | |", flush=True)
+        return
+    for g in r["grasps"]:
+        times = (f"{r['plan_wall_s']:.1f} / {r['plan_cpu_s']:.1f} | {r['clearance_wall_s']:.2f} / "
+                 f"{r['clearance_cpu_s']:.2f} ({r['clearance_calls']})") if g["rank"] == 1 else " | "
+        print(f"| {r['object']} | {r['contact']} | {g['rank']} | {g['volume_before']} -> {g['volume_after']} | "
+              f"{_fmt_tol(g['tolerance_mm_before'])} -> {_fmt_tol(g['tolerance_mm_after'])} | "
+              f"{g['colliding_before']} -> {g['colliding_after']} | {g['by_region_bounds']} / "
+              f"{g['by_link_bounds']} / {g['tested_exactly']} ({g['exact_calls']}) | "
+              f"{g['check_s']:.3f} ({g['per_call_us']:.0f}) | {times} |", flush=True)
 
 
 def _print_ratio(rows, kinds) -> None:
@@ -171,10 +169,14 @@ def run(args) -> int:
     kinds = [k.strip() for k in args.contact.split(",") if k.strip()]
     load0 = os.getloadavg()
     hand = load_hand(args.hand)
-    rows = [_plan_row(o, hand, k, args.top) for o in _objects(args.objects) for k in kinds]
-    print(f"{args.hand}, default settings, top {args.top}; load average at start {load0[0]:.2f}, "
-          f"now {os.getloadavg()[0]:.2f}")
-    _print_rows(rows)
+    print(f"{args.hand}, default settings, top {args.top}; load average at start {load0[0]:.2f}")
+    print(HEADER, flush=True)
+    rows = []
+    for k in kinds:  # every object with the first model, then the next
+        for o in _objects(args.objects):
+            rows.append(_plan_row(o, hand, k, args.top))
+            _print_row(rows[-1])
+    print(f"load average at the end {os.getloadavg()[0]:.2f}")
     if len(kinds) == 2:
         _print_ratio(rows, kinds)
     if args.json:
