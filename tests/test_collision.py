@@ -8,7 +8,7 @@ import trimesh
 
 from reach_icr.geometry.objects import get_object
 from reach_icr.hand.collision import CollisionChecker
-from reach_icr.hand.ik import confirm_points
+from reach_icr.hand.ik import ConfirmRequest, confirm_points
 from reach_icr.hand.model import load_hand
 from reach_icr.hand.reach import candidate_mask
 from reach_icr.hand.workspace import build_workspace
@@ -118,7 +118,7 @@ def test_finger_links_match_independent_check(allegro, tmp_path):
     cm = candidate_mask(allegro, ws, obj, T)
     f = allegro.finger("index")
     idx = np.flatnonzero(cm.mask[1])[::15][:12]
-    batch = confirm_points(allegro, ws, obj, T, f, idx, candidates=cm)
+    batch = confirm_points(allegro, ws, obj, T, ConfirmRequest(f, idx, cm))
     rng = np.random.default_rng(0)
     qs = list(batch.configurations) + [rng.uniform(f.lower, f.upper) for _ in range(8)]
     model, data = allegro.model, allegro.model.createData()

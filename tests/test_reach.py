@@ -7,7 +7,7 @@ import pytest
 
 from reach_icr.errors import InvalidParameterError
 from reach_icr.geometry.objects import get_object
-from reach_icr.hand.ik import confirm_points, solve_tip_ik
+from reach_icr.hand.ik import ConfirmRequest, confirm_points, solve_tip_ik
 from reach_icr.hand.model import load_hand
 from reach_icr.hand.reach import (
     as_transform,
@@ -103,7 +103,7 @@ def test_ik_confirmations_recheck(setup):
     rng = np.random.default_rng(11)
     for row, f in enumerate(hand.fingers):
         idx = rng.choice(np.flatnonzero(cm.mask[row]), 25, replace=False)
-        batch = confirm_points(hand, ws, obj, T, f, idx, candidates=cm)
+        batch = confirm_points(hand, ws, obj, T, ConfirmRequest(f, idx, cm))
         assert batch.n_ik_calls >= len(idx)
         assert batch.success.mean() > 0.5  # the filter is a good predictor
         for i, q, ok in zip(batch.indices, batch.configurations, batch.success, strict=True):
@@ -131,7 +131,7 @@ def test_planar_hand_on_a_2d_contour(tmp_path):
     assert np.all(cm.n_candidates > 0)
     row = 1
     idx = np.flatnonzero(cm.mask[row])[:10]
-    batch = confirm_points(hand, ws, obj, T, "middle", idx, candidates=cm)
+    batch = confirm_points(hand, ws, obj, T, ConfirmRequest("middle", idx, cm))
     pts, nrm = surface_in_palm(obj, T)
     for i, q, ok in zip(batch.indices, batch.configurations, batch.success, strict=True):
         if ok:

@@ -23,6 +23,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -57,7 +58,7 @@ __all__ = [
 
 def from_trimesh(mesh, name: str = "mesh", strict: bool = False, surface: str = "vertices",
                  spacing: float | None = None, seed: int = defaults.SEED, tip_radius: float | None = None,
-                 scale: float = 1.0, source_sha256: str | None = None) -> SurfaceModel:
+                 scale: float = 1.0) -> SurfaceModel:
     """Build a model from a ``trimesh.Trimesh``, repaired as described in :mod:`reach_icr.geometry.repair`.
 
     Args:
@@ -72,7 +73,6 @@ def from_trimesh(mesh, name: str = "mesh", strict: bool = False, surface: str = 
         seed: seed of the sample.
         tip_radius: smallest fingertip radius of the hand [m], if known.
         scale: uniform factor applied to the file's coordinates first (0.001 for millimetres).
-        source_sha256: SHA-256 of the source file, recorded in the model.
     """
     check_surface(surface)
     scale = _check_scale(scale)
@@ -80,7 +80,7 @@ def from_trimesh(mesh, name: str = "mesh", strict: bool = False, surface: str = 
     if len(cm.vertices) < 4:
         raise DegenerateMeshError(f"mesh '{name}' has only {len(cm.vertices)} usable vertices")
     return build_surface(cm, name, surface=surface, spacing=spacing, seed=seed, tip_radius=tip_radius,
-                         strict=strict, source_sha256=source_sha256)
+                         strict=strict)
 
 
 def _check_scale(scale) -> float:
@@ -124,7 +124,8 @@ def load_mesh(path, name: str | None = None, strict: bool = False, **options) ->
         raise MeshLoadError(f"cannot read mesh file '{path}': {exc}") from None
     if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
         raise MeshLoadError(f"file '{path}' holds no triangle mesh")
-    return from_trimesh(mesh, name=label, strict=strict, source_sha256=hashlib.sha256(data).hexdigest(), **options)
+    obj = from_trimesh(mesh, name=label, strict=strict, **options)
+    return replace(obj, source_sha256=hashlib.sha256(data).hexdigest())
 
 
 # ---------------------------------------------------------------------------------------------

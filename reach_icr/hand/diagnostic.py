@@ -318,7 +318,7 @@ def diagnose_hand(hand, obj=None, *, directions: int = defaults.PLAN_DIRECTIONS,
 
 def _ik_probe(hand, ws, obj, checker, top, probe_points: int = 12) -> list[dict]:
     """Per finger: sampled candidates, IK-confirmed, and IK-confirmed and clear, over ``top`` poses."""
-    from .ik import confirm_points
+    from .ik import ConfirmRequest, confirm_points
     from .reach import candidate_mask
 
     out = [{"poses": len(top), "sampled": 0, "ik": 0, "ik and clear": 0} for _ in hand.fingers]
@@ -330,8 +330,8 @@ def _ik_probe(hand, ws, obj, checker, top, probe_points: int = 12) -> list[dict]
             if not len(idx):
                 continue
             idx = np.unique(idx[np.linspace(0, len(idx) - 1, min(len(idx), probe_points)).round().astype(int)])
-            free = confirm_points(hand, ws, obj, object_to_palm, f, idx, candidates=cm)
-            clear = confirm_points(hand, ws, obj, object_to_palm, f, idx, candidates=cm, checker=checker)
+            free = confirm_points(hand, ws, obj, object_to_palm, ConfirmRequest(f, idx, cm))
+            clear = confirm_points(hand, ws, obj, object_to_palm, ConfirmRequest(f, idx, cm), checker=checker)
             out[fi]["sampled"] += len(idx)
             out[fi]["ik"] += int(free.success.sum())
             out[fi]["ik and clear"] += int(clear.success.sum())

@@ -27,7 +27,7 @@ from .model import Finger, Hand
 from .reach import CandidateMask, _finger_query, as_transform, surface_in_palm
 from .workspace import FingerWorkspace, HandWorkspace
 
-__all__ = ["IKBatch", "IKSolution", "confirm_points", "solve_tip_ik"]
+__all__ = ["ConfirmRequest", "IKBatch", "IKSolution", "confirm_points", "solve_tip_ik"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -261,13 +261,13 @@ def _seeds_per_point(ws: FingerWorkspace, pad_seeds: np.ndarray, near: np.ndarra
     return out
 
 
-def _first_clear_solution(hand, f, target, normal, seeds_i, ik, data, checker, T):
-    """One seed at a time: the first IK solution clear of the object (a colliding solution moves
-    on to the next seed). Returns ``(solution, ok, calls, rejected)``; the solution is the first
-    seed's when none is clear."""
+def _first_clear_solution(solve, seeds_i, checker, f, T):
+    """One seed at a time (``solve(seeds) -> IKSolution``): the first IK solution clear of the object
+    (a colliding solution moves on to the next seed). Returns ``(solution, ok, calls, rejected)``;
+    the solution is the first seed's when none is clear."""
     first, calls, rejected = None, 0, 0
     for s in seeds_i:
-        sol = solve_tip_ik(hand, f, target, s[None, :], normal, ik, True, data)
+        sol = solve(s[None, :])
         calls += sol.n_calls
         first = sol if first is None else first
         if sol.success:
@@ -277,26 +277,37 @@ def _first_clear_solution(hand, f, target, normal, seeds_i, ik, data, checker, T
     return first, False, calls, rejected
 
 
+@dataclass(frozen=True, eq=False)
+class ConfirmRequest:
+    """What :func:`confirm_points` confirms: surface points of one finger at one palm pose."""
+
+    finger: Finger | str
+    """The finger (or its name); must be a selected finger."""
+    indices: np.ndarray
+    """``(n,)`` int: surface point indices."""
+    candidates: CandidateMask | None = None
+    """The filter result for the same pose, to reuse its seeds (optional; without it the seeds come
+    from the filter's test with the hand's ``reach_tolerance``)."""
+    extra_seeds: np.ndarray | None = None
+    """Optional ``(n, S2, k)`` float [rad or m]: configurations tried first for each point (e.g. a
+    confirmed neighbour's solution); NaN rows are ignored."""
+
+
 def confirm_points(
     hand: Hand,
     workspace: HandWorkspace,
     surface,
     transform_object_to_palm,
-    finger: Finger | str,
-    indices,
-    candidates: CandidateMask | None = None,
+    request: ConfirmRequest,
     ik: IKSettings | None = None,
     checker=None,
-    extra_seeds=None,
 ) -> IKBatch:
     """Confirm surface points for one finger with IK, seeded from its workspace samples.
 
     Args:
         hand, workspace, surface, transform_object_to_palm: as for :func:`candidate_mask`.
-        finger: the finger (or its name); must be a selected finger.
-        indices: ``(n,)`` surface point indices.
-        candidates: the filter result for the same pose, to reuse its seeds (optional; without
-            it the seeds come from the filter's test with the hand's ``reach_tolerance``).
+        request: the finger, its points, and optionally the filter result and extra seeds
+            (:class:`ConfirmRequest`).
         ik: :class:`~reach_icr.settings.IKSettings` (:func:`solve_tip_ik`); its ``seeds`` are tried
             per point (nearest samples passing the pad test first, then the nearest samples by
             tip position). ``None``: the defaults with ``IK_SEEDS`` seeds.
@@ -304,8 +315,6 @@ def confirm_points(
             (optional). With it, a point is confirmed only by an IK solution whose finger is
             clear of the object (:meth:`~reach_icr.hand.collision.CollisionChecker.finger_free`); an
             IK solution that collides moves on to the next seed.
-        extra_seeds: optional ``(n, S2, k)`` configurations tried first for each point (e.g. a
-            confirmed neighbour's solution); NaN rows are ignored.
 
     Returns:
         A frozen :class:`IKBatch`.
@@ -313,9 +322,10 @@ def confirm_points(
     t0 = time.perf_counter()
     ik = IKSettings(seeds=defaults.IK_SEEDS) if ik is None else ik
     n_seeds = ik.seeds
+    finger, candidates, extra_seeds = request.finger, request.candidates, request.extra_seeds
     f = hand.finger(finger) if isinstance(finger, str) else finger
     ws = workspace.of(f)
-    idx = np.array(indices, dtype=np.int64).reshape(-1)
+    idx = np.array(request.indices, dtype=np.int64).reshape(-1)
     pts, nrm = surface_in_palm(surface, transform_object_to_palm)
     if idx.size and (idx.min() < 0 or idx.max() >= len(pts)):
         raise InvalidParameterError(f"point indices must lie in 0..{len(pts) - 1}")
@@ -341,11 +351,14 @@ def confirm_points(
     extra = None if extra_seeds is None else np.asarray(extra_seeds, dtype=float).reshape(n, -1, f.n_joints)
     T = as_transform(transform_object_to_palm) if checker is not None else None
     for i, seeds_i in enumerate(_seeds_per_point(ws, pad_seeds, near, n_seeds, extra)):
+        def solve(seeds, i=i):
+            return solve_tip_ik(hand, f, targets[i], seeds, normals[i], ik, True, data)
+
         if checker is None:
-            sol = solve_tip_ik(hand, f, targets[i], seeds_i, normals[i], ik, True, data)
+            sol = solve(seeds_i)
             ok[i], c, r = sol.success, sol.n_calls, 0
         else:
-            sol, ok[i], c, r = _first_clear_solution(hand, f, targets[i], normals[i], seeds_i, ik, data, checker, T)
+            sol, ok[i], c, r = _first_clear_solution(solve, seeds_i, checker, f, T)
         q_out[i], err[i], ang[i] = sol.q, sol.position_error, sol.pad_angle
         calls += c
         rejected += r

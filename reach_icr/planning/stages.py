@@ -36,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..hand.clearance import check_clearance, clearance_model, ik_alternatives, resolve_conflicts
-from ..hand.ik import IKBatch, confirm_points
+from ..hand.ik import ConfirmRequest, IKBatch, confirm_points
 from ..hand.reach import candidate_mask
 from ..icr.extension import extend_icr
 from ..icr.regions import compute_icr
@@ -82,9 +82,8 @@ class PlanRun:
         """IK + object collision for points of one finger; time split into ``ik`` and ``collision``."""
         sc = self.scene
         c0 = self.timer.collision_clock()
-        b = confirm_points(sc.hand, sc.workspace, sc.obj, T, finger, indices, candidates=cm,
-                           ik=sc.settings.ik, checker=sc.collision,
-                           extra_seeds=extra_seeds)
+        b = confirm_points(sc.hand, sc.workspace, sc.obj, T, ConfirmRequest(finger, indices, cm, extra_seeds),
+                           ik=sc.settings.ik, checker=sc.collision)
         dc = self.timer.collision_clock() - c0
         self.timer.add("collision", dc)
         self.timer.add("ik", b.time_s - dc)
