@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -74,9 +75,42 @@ def _median(x) -> float:
     return float(np.median(x)) if len(x) else float("nan")
 
 
-def bench_icr(trials=50, seed=0, alpha=0.5, edges=6, layers=1, normal_ray=True, tests=defaults.TESTS,
-              cells=None, reference=True, audit=0, progress=sys.stderr) -> list[dict]:
-    """Run the benchmark; returns one row per (cell, test)."""
+@dataclass(frozen=True)
+class ICRBench:
+    """Options of :func:`bench_icr`."""
+
+    trials: int = 50
+    """Random grasps per cell."""
+    seed: int = 0
+    """Seed of the first grasp (grasp ``k`` uses ``seed + k``)."""
+    alpha: float = 0.5
+    """Quality fraction of the regions."""
+    edges: int = 6
+    """Friction-cone edges."""
+    layers: int = 1
+    """Friction-cone layers."""
+    normal_ray: bool = True
+    """Add the normal force as a primitive wrench (the peer's convention)."""
+    tests: tuple = defaults.TESTS
+    """Inclusion tests."""
+    cells: tuple | None = None
+    """Cell labels of :data:`CELLS` (``None``: all)."""
+    reference: bool = True
+    """Also time the numpy reference."""
+    audit: int = 0
+    """Placements sampled per audit (0: no audit)."""
+
+
+def bench_icr(options: ICRBench | None = None, progress=sys.stderr, **keywords) -> list[dict]:
+    """Run the benchmark; returns one row per (cell, test).
+
+    Args:
+        options: the benchmark's options (:class:`ICRBench`); ``keywords`` change single fields.
+        progress: stream for progress lines (``None``: silent).
+    """
+    o = replace(options or ICRBench(), **keywords)
+    trials, seed, alpha, edges, layers, normal_ray = o.trials, o.seed, o.alpha, o.edges, o.layers, o.normal_ray
+    tests, cells, reference, audit = o.tests, o.cells, o.reference, o.audit
     from .. import jit
     from ..geometry.objects import get_object
     from ..geometry.wrenches import primitive_wrenches
@@ -205,8 +239,8 @@ def run(args) -> int:
     cells = tuple(args.cells)
     load0 = os.getloadavg()
     t0 = time.perf_counter()
-    rows = bench_icr(args.trials, args.seed, args.alpha, args.edges, args.layers, args.normal_ray, tests, cells,
-                     not args.no_reference, args.audit)
+    rows = bench_icr(ICRBench(args.trials, args.seed, args.alpha, args.edges, args.layers, args.normal_ray, tests,
+                              cells, not args.no_reference, args.audit))
     load1 = os.getloadavg()
     print(f"ICR time per grasp (medians of {args.trials} grasps), alpha = {args.alpha}, {args.edges} edges x "
           f"{args.layers} layers{' + normal ray' if args.normal_ray else ''}; load average {load0[0]:.2f} -> "

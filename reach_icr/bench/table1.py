@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -61,20 +62,98 @@ def _summary(vols, times, fc, qf, extra=None) -> dict:
     return out
 
 
-def run_table1(trials: int = 400, seed: int = 0, fingers=(2, 3, 4), objects=("ellipse", "polar"),
-               alpha: float = defaults.TABLE1_ALPHA, criterion: str = "quality",
-               audit_samples: int = 200, optimal: bool = True, progress=sys.stderr):
+@dataclass(frozen=True)
+class Table1Options:
+    """Options of :func:`run_table1`."""
+
+    trials: int = 400
+    """Random initial grasps per object and finger count."""
+    seed: int = 0
+    """Base seed; grasp ``k`` with ``p`` fingers uses seed ``seed + 10007 * p + k``."""
+    fingers: tuple = (2, 3, 4)
+    """Finger counts (2 to 4)."""
+    objects: tuple = ("ellipse", "polar")
+    """Built-in 2D objects."""
+    alpha: float = defaults.TABLE1_ALPHA
+    """Quality fraction of every mode's promise."""
+    criterion: str = "quality"
+    """Validity criterion of the optimal ICRs (``quality`` or ``fc``)."""
+    audit_samples: int = 200
+    """Placements sampled per audit (all when fewer exist); 0 skips audits."""
+    optimal: bool = True
+    """Also compute the optimal ICRs."""
+
+
+class _Modes:
+    """Per-mode accumulators of one (object, finger count) cell: volumes, times and audits."""
+
+    def __init__(self):
+        self.acc: dict = {}
+        self.cells: list = []
+
+    def add(self, mode, vol, t, audit):
+        d = self.acc.setdefault(mode, {"v": [], "t": [], "fc": [], "qf": []})
+        d["v"].append(vol)
+        d["t"].append(t)
+        if audit is not None:
+            d["fc"].append(audit.fc_fraction)
+            d["qf"].append(audit.quality_fraction)
+
+    def summaries(self, methods) -> dict:
+        """Each mode's summary, with its percentage of the optimal volume."""
+        modes = {}
+        for mode, d in self.acc.items():
+            extra = None
+            if mode == "optimal":
+                extra = {"median_cells_evaluated": float(np.median(self.cells))}
+            modes[mode] = _summary(d["v"], d["t"], d["fc"], d["qf"], extra)
+        for m in methods:
+            modes.setdefault(f"extended:{m}", _summary([], [], [], []))
+        if not methods:
+            modes["extended"] = _summary([], [], [], [])
+        ov = modes.get("optimal", {}).get("mean_volume")
+        for mode in modes.values():
+            v = mode["mean_volume"]
+            mode["percent_of_optimal"] = 100.0 * v / ov if (ov and v is not None) else None
+        return modes
+
+
+def _table1_grasp(ws, g, k: int, o: Table1Options, extension, modes: _Modes) -> None:
+    """Every mode on one initial grasp ``g`` (the ``k``-th), added to ``modes``."""
+    from ..icr.grasp_space import optimal_icr
+    from ..icr.regions import audit_regions, compute_icr
+
+    extend_icr, methods = extension
+    audit_samples = o.audit_samples
+    base = None
+    for test in defaults.TESTS:
+        res = compute_icr(ws, g, alpha=o.alpha, test=test)
+        au = res.audit(samples=audit_samples, seed=k) if audit_samples else None
+        modes.add(f"initial:{test}", res.volume, res.timing_s["icr"], au)
+        if test == defaults.TEST:
+            base = res
+    for m in methods:
+        try:
+            ext = extend_icr(base, method=m)
+        except Exception as exc:  # an extension bug must not sink the table
+            print(f"table1: extension {m} failed on {g.tolist()}: {exc}",
+                  file=sys.stderr)
+            continue
+        au = ext.audit(samples=audit_samples, seed=k) if audit_samples else None
+        modes.add(f"extended:{m}", ext.volume, ext.timing_s.get("extension", np.nan), au)
+    if o.optimal:
+        opt = optimal_icr(ws, g, alpha=o.alpha, criterion=o.criterion)
+        au = (audit_regions(ws, opt.regions, opt.threshold, audit_samples, seed=k)
+              if audit_samples else None)
+        modes.add("optimal", opt.volume, opt.timing_s["optimal"], au)
+        modes.cells.append(opt.cells_evaluated)
+
+
+def run_table1(options: Table1Options | None = None, progress=sys.stderr, **keywords):
     """Run the Table I reproduction.
 
     Args:
-        trials: random initial grasps per object and finger count.
-        seed: base seed; grasp ``k`` with ``p`` fingers uses seed ``seed + 10007 * p + k``.
-        fingers: finger counts (2 to 4).
-        objects: built-in 2D objects.
-        alpha: quality fraction of every mode's promise.
-        criterion: validity criterion of the optimal ICRs (``quality`` or ``fc``).
-        audit_samples: placements sampled per audit (all when fewer exist); 0 skips audits.
-        optimal: also compute the optimal ICRs.
+        options: the table's options (:class:`Table1Options`); ``keywords`` change single fields.
         progress: stream for progress lines (``None`` for silence).
 
     Returns:
@@ -83,83 +162,39 @@ def run_table1(trials: int = 400, seed: int = 0, fingers=(2, 3, 4), objects=("el
     from ..geometry.objects import get_object
     from ..geometry.wrenches import primitive_wrenches
     from ..icr.grasp_space import optimal_icr
-    from ..icr.regions import audit_regions, check_alpha, compute_icr, random_grasp
+    from ..icr.regions import check_alpha, random_grasp
 
-    a = check_alpha(alpha)
+    o = replace(options or Table1Options(), **keywords)
+    o = replace(o, alpha=check_alpha(o.alpha))
+    trials, seed, criterion = o.trials, o.seed, o.criterion
     if int(trials) < 1:
         raise InvalidParameterError(f"trials must be >= 1, got {trials}")
-    extend_icr, methods = _extension()
+    extension = _extension()
     rows = []
     t_start = time.perf_counter()
-    for name in objects:
+    for name in o.objects:
         obj = get_object(name)
         if obj.dim != 2:
             raise InvalidParameterError(f"Table I is for 2D objects; '{name}' is 3D")
         ws = primitive_wrenches(obj, mu=defaults.TABLE1_MU, n_edges=defaults.TABLE1_EDGES)
-        for p in fingers:
-            acc = {}
-
-            def add(mode, vol, t, audit, _acc=acc):
-                d = _acc.setdefault(mode, {"v": [], "t": [], "fc": [], "qf": []})
-                d["v"].append(vol)
-                d["t"].append(t)
-                if audit is not None:
-                    d["fc"].append(audit.fc_fraction)
-                    d["qf"].append(audit.quality_fraction)
-
-            cells = []
-            if optimal:  # warm-up (caches, first-call costs), not timed
-                optimal_icr(ws, random_grasp(ws, p, seed=seed + 10007 * p), alpha=a,
+        for p in o.fingers:
+            modes = _Modes()
+            if o.optimal:  # warm-up (caches, first-call costs), not timed
+                optimal_icr(ws, random_grasp(ws, p, seed=seed + 10007 * p), alpha=o.alpha,
                             criterion=criterion)
             for k in range(int(trials)):
-                g = random_grasp(ws, p, seed=seed + 10007 * p + k)
-                base = None
-                for test in defaults.TESTS:
-                    res = compute_icr(ws, g, alpha=a, test=test)
-                    au = res.audit(samples=audit_samples, seed=k) if audit_samples else None
-                    add(f"initial:{test}", res.volume, res.timing_s["icr"], au)
-                    if test == defaults.TEST:
-                        base = res
-                for m in methods:
-                    try:
-                        ext = extend_icr(base, method=m)
-                    except Exception as exc:  # an extension bug must not sink the table
-                        print(f"table1: extension {m} failed on {g.tolist()}: {exc}",
-                              file=sys.stderr)
-                        continue
-                    au = ext.audit(samples=audit_samples, seed=k) if audit_samples else None
-                    add(f"extended:{m}", ext.volume, ext.timing_s.get("extension", np.nan), au)
-                if optimal:
-                    opt = optimal_icr(ws, g, alpha=a, criterion=criterion)
-                    au = (audit_regions(ws, opt.regions, opt.threshold, audit_samples, seed=k)
-                          if audit_samples else None)
-                    add("optimal", opt.volume, opt.timing_s["optimal"], au)
-                    cells.append(opt.cells_evaluated)
+                _table1_grasp(ws, random_grasp(ws, p, seed=seed + 10007 * p + k), k, o, extension, modes)
                 step = max(1, int(trials) // 10)
                 if progress is not None and ((k + 1) % step == 0 or k + 1 == trials):
                     print(f"table1: {name} {p} fingers: {k + 1}/{trials} grasps "
                           f"({time.perf_counter() - t_start:.0f} s)", file=progress, flush=True)
-            modes = {}
-            for mode, d in acc.items():
-                extra = None
-                if mode == "optimal":
-                    extra = {"median_cells_evaluated": float(np.median(cells))}
-                modes[mode] = _summary(d["v"], d["t"], d["fc"], d["qf"], extra)
-            for m in methods:
-                modes.setdefault(f"extended:{m}", _summary([], [], [], []))
-            if not methods:
-                modes["extended"] = _summary([], [], [], [])
-            ov = modes.get("optimal", {}).get("mean_volume")
-            for mode in modes.values():
-                v = mode["mean_volume"]
-                mode["percent_of_optimal"] = 100.0 * v / ov if (ov and v is not None) else None
             paper = PAPER_TABLE1.get((name, p))
             paper_d = {k: (list(v) if v else None) for k, v in (paper or {}).items()}
-            rows.append({"object": name, "n_points": obj.n_points, "fingers": p, "modes": modes,
+            rows.append({"object": name, "n_points": obj.n_points, "fingers": p, "modes": modes.summaries(extension[1]),
                          "paper": paper_d})
     result = {
         "benchmark": "table1",
-        "alpha": a,
+        "alpha": o.alpha,
         "alpha_reason": "the paper gives no alpha; 0.5 is the library default and every mode "
                         "(initial, extended, optimal) then promises the same Q >= alpha*Q0",
         "mu": defaults.TABLE1_MU,

@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -40,37 +41,46 @@ def _ext_key(method: str, start: str) -> str:
     return f"extended/{method} (from {start})"
 
 
-def run_table2(
-    trials: int = 400,
-    seed: int = 0,
-    objects=(("parallelepiped", 0.2), ("bottle", 0.6)),
-    fingers=(3, 4),
-    edges: int = 6,
-    layers: int = 3,
-    alpha: float = defaults.ALPHA,
-    tests=defaults.TESTS,
-    methods=defaults.EXTENSION_METHODS,
-    audit_samples: int = 100,
-    progress=sys.stderr,
-) -> tuple[dict, str]:
+@dataclass(frozen=True)
+class Table2Options:
+    """Options of :func:`run_table2`."""
+
+    trials: int = 400
+    """Random initial grasps per cell."""
+    seed: int = 0
+    """Seed of the first grasp (grasp ``k`` uses ``seed + k``)."""
+    objects: tuple = (("parallelepiped", 0.2), ("bottle", 0.6))
+    """``(name, mu)`` pairs."""
+    fingers: tuple = (3, 4)
+    """Finger counts."""
+    edges: int = 6
+    """Friction-cone edges."""
+    layers: int = 3
+    """Friction-cone layers."""
+    alpha: float = defaults.ALPHA
+    """Quality fraction of the regions."""
+    tests: tuple = defaults.TESTS
+    """Initial inclusion tests."""
+    methods: tuple = defaults.EXTENSION_METHODS
+    """Extension methods."""
+    audit_samples: int = 100
+    """Placements sampled per audit (0: no audit); every placement is checked when there are at
+    most that many. A 6D hull costs ~5-10 ms."""
+
+
+def run_table2(options: Table2Options | None = None, progress=sys.stderr, **keywords) -> tuple[dict, str]:
     """Run the Table II reproduction.
 
     Args:
-        trials: random initial grasps per cell.
-        seed: seed of the first grasp (grasp ``k`` uses ``seed + k``).
-        objects: ``(name, mu)`` pairs.
-        fingers: finger counts.
-        edges, layers: friction-cone linearization.
-        alpha: quality fraction of the regions.
-        tests: initial inclusion tests.
-        methods: extension methods.
-        audit_samples: placements sampled per audit (0: no audit); every placement is checked
-            when there are at most that many. A 6D hull costs ~5-10 ms.
+        options: the table's options (:class:`Table2Options`); ``keywords`` change single fields.
         progress: stream for progress lines (None: silent).
 
     Returns:
         ``(result dict (JSON-ready), markdown table)``.
     """
+    o = replace(options or Table2Options(), **keywords)
+    trials, seed, objects, fingers, edges, layers = o.trials, o.seed, o.objects, o.fingers, o.edges, o.layers
+    alpha, tests, methods, audit_samples = o.alpha, o.tests, o.methods, o.audit_samples
     from ..geometry.objects import get_object
     from ..geometry.wrenches import primitive_wrenches
     from ..icr.extension import extend_icr
