@@ -29,15 +29,15 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
+import pinocchio as pin
 
 from ..errors import URDFLoadError
+from .workspace import cache_root
 
 __all__ = ["mjcf_to_urdf"]
 
 
 def _origin(M: np.ndarray) -> str:
-    import pinocchio as pin
-
     R = M[:3, :3]
     rpy = pin.rpy.matrixToRpy(R)
     xyz = " ".join(f"{x:.9g}" for x in M[:3, 3])
@@ -125,6 +125,83 @@ def _body_joints(src: Path) -> dict:
     return {b.get("name", ""): [j.get("name", "") for j in b.findall("joint")] for b in root.iter("body")}
 
 
+class _Converter:
+    """The URDF links and joints of a Pinocchio model read from MJCF, built body by body."""
+
+    def __init__(self, model, body_joints: dict):
+        self.model, self.body_joints = model, body_joints
+        self.frames = frames = model.frames
+        self.placement = [np.asarray(f.placement.homogeneous) for f in frames]
+        self.link_frames = [i for i, f in enumerate(frames) if f.type in (pin.BODY, pin.OP_FRAME) and i > 0]
+        self.names = {i: frames[i].name for i in self.link_frames}
+        self.links: list[str] = []
+        self.joints: list[str] = []
+        self.geo_xml: dict[int, list[str]] = {i: [] for i in self.link_frames}
+
+    def owner(self, i: int) -> int | None:
+        """The nearest link frame at or above frame ``i``."""
+        while i > 0 and i not in self.names:
+            i = int(self.frames[i].parentFrame)
+        return i if i in self.names else None
+
+    def geometry(self, geoms: dict, out: Path) -> None:
+        """The collision and visual elements of every link (mesh files written under ``out``)."""
+        for kind, tag in ((pin.GeometryType.COLLISION, "collision"), (pin.GeometryType.VISUAL, "visual")):
+            for k, obj in enumerate(geoms[kind].geometryObjects):
+                link = self.owner(int(obj.parentFrame))
+                if link is None:
+                    continue
+                shape = _shape_xml(obj, out, f"{tag}_{k}")
+                if shape is None:
+                    continue
+                M = np.linalg.inv(self.placement[link]) @ np.asarray(obj.placement.homogeneous)
+                self.geo_xml[link].append(f"<{tag}>{_origin(M)}<geometry>{shape}</geometry></{tag}>")
+
+    def body(self, i: int) -> None:
+        """The link of frame ``i`` and the joints that attach it."""
+        frames, names = self.frames, self.names
+        self.links.append(f"<link name={quoteattr(names[i])}>{''.join(self.geo_xml[i])}</link>")
+        f = frames[i]
+        parent_frame = int(f.parentFrame)
+        pf = frames[parent_frame]
+        if pf.type == pin.JOINT and int(pf.parentJoint) == int(f.parentJoint):
+            self._moving(i, int(f.parentJoint), parent_frame)
+        else:  # a joint-less body or a site: fixed to the link above it (same Pinocchio joint)
+            parent_link = self.owner(parent_frame)
+            if parent_link is None or parent_link == i:
+                return
+            origin = np.linalg.inv(self.placement[parent_link]) @ self.placement[i]
+            self.joints.append(f'<joint name={quoteattr(names[i] + "__fixed")} type="fixed"><parent link='
+                               f"{quoteattr(names[parent_link])}/><child link={quoteattr(names[i])}/>"
+                               f"{_origin(origin)}</joint>")
+
+    def _moving(self, i: int, j: int, parent_frame: int) -> None:
+        """A moving body: the URDF joint at the Pinocchio joint ``j``; the body offset by a fixed
+        joint if needed."""
+        names, placement, links, joints = self.names, self.placement, self.links, self.joints
+        parent_link = self.owner(int(self.frames[parent_frame].parentFrame))
+        if parent_link is None:
+            return
+        parent_joint_pose = placement[parent_link]  # parent link in the parent's joint frame
+        origin = np.linalg.inv(parent_joint_pose) @ np.asarray(self.model.jointPlacements[j].homogeneous)
+        child = names[i]
+        if not np.allclose(placement[i], np.eye(4), atol=1e-12):
+            child = f"{names[i]}__joint"
+            links.append(f"<link name={quoteattr(child)}/>")
+            joints.append(f'<joint name={quoteattr(names[i] + "__offset")} type="fixed">'
+                          f"<parent link={quoteattr(child)}/><child link={quoteattr(names[i])}/>"
+                          f"{_origin(placement[i])}</joint>")
+        parts = _joint_parts(self.model, j, self.body_joints)
+        parent = names[parent_link]
+        for k, (jname, kind, inner, M) in enumerate(parts):
+            link = child if k == len(parts) - 1 else f"{names[i]}__{jname}"
+            if link != child:
+                links.append(f"<link name={quoteattr(link)}/>")
+            joints.append(f"<joint name={quoteattr(jname)} type=\"{kind}\"><parent link={quoteattr(parent)}/>"
+                          f"<child link={quoteattr(link)}/>{_origin(origin @ M if k == 0 else M)}{inner}</joint>")
+            parent = link
+
+
 def mjcf_to_urdf(path, out_dir=None) -> Path:
     """Convert an MJCF file to an equivalent URDF (module docstring) and return its path.
 
@@ -135,10 +212,6 @@ def mjcf_to_urdf(path, out_dir=None) -> Path:
     Raises:
         URDFLoadError: Pinocchio cannot parse the file.
     """
-    import pinocchio as pin
-
-    from .workspace import cache_root
-
     src = Path(path).resolve()
     try:
         data = src.read_bytes()
@@ -153,69 +226,11 @@ def mjcf_to_urdf(path, out_dir=None) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     target = out / f"{src.stem}.urdf"
 
-    frames = model.frames
-    placement = [np.asarray(f.placement.homogeneous) for f in frames]
-    links, joints = [], []
-    link_frames = [i for i, f in enumerate(frames) if f.type in (pin.BODY, pin.OP_FRAME) and i > 0]
-    names = {i: frames[i].name for i in link_frames}
-    body_of = {}  # frame id -> the link frame it belongs to (itself for links)
-
-    def owner(i: int) -> int | None:
-        """The nearest link frame at or above frame ``i``."""
-        while i > 0 and i not in names:
-            i = int(frames[i].parentFrame)
-        return i if i in names else None
-
-    for i in link_frames:
-        body_of[i] = i
-    geo_xml: dict[int, list[str]] = {i: [] for i in link_frames}
-    for kind, tag in ((pin.GeometryType.COLLISION, "collision"), (pin.GeometryType.VISUAL, "visual")):
-        for k, obj in enumerate(geoms[kind].geometryObjects):
-            link = owner(int(obj.parentFrame))
-            if link is None:
-                continue
-            shape = _shape_xml(obj, out, f"{tag}_{k}")
-            if shape is None:
-                continue
-            M = np.linalg.inv(placement[link]) @ np.asarray(obj.placement.homogeneous)
-            geo_xml[link].append(f"<{tag}>{_origin(M)}<geometry>{shape}</geometry></{tag}>")
-    for i in link_frames:
-        links.append(f"<link name={quoteattr(names[i])}>{''.join(geo_xml[i])}</link>")
-        f = frames[i]
-        parent_frame = int(f.parentFrame)
-        pf = frames[parent_frame]
-        if pf.type == pin.JOINT and int(pf.parentJoint) == int(f.parentJoint):
-            # a moving body: the URDF joint at the Pinocchio joint; the body offset by a fixed joint if needed
-            j = int(f.parentJoint)
-            parent_link = owner(int(frames[parent_frame].parentFrame))
-            if parent_link is None:
-                continue
-            parent_joint_pose = placement[parent_link]  # parent link in the parent's joint frame
-            origin = np.linalg.inv(parent_joint_pose) @ np.asarray(model.jointPlacements[j].homogeneous)
-            child = names[i]
-            if not np.allclose(placement[i], np.eye(4), atol=1e-12):
-                child = f"{names[i]}__joint"
-                links.append(f"<link name={quoteattr(child)}/>")
-                joints.append(f'<joint name={quoteattr(names[i] + "__offset")} type="fixed">'
-                              f"<parent link={quoteattr(child)}/><child link={quoteattr(names[i])}/>"
-                              f"{_origin(placement[i])}</joint>")
-            parts = _joint_parts(model, j, body_joints)
-            parent = names[parent_link]
-            for k, (jname, kind, inner, M) in enumerate(parts):
-                link = child if k == len(parts) - 1 else f"{names[i]}__{jname}"
-                if link != child:
-                    links.append(f"<link name={quoteattr(link)}/>")
-                joints.append(f"<joint name={quoteattr(jname)} type=\"{kind}\"><parent link={quoteattr(parent)}/>"
-                              f"<child link={quoteattr(link)}/>{_origin(origin @ M if k == 0 else M)}{inner}</joint>")
-                parent = link
-        else:  # a joint-less body or a site: fixed to the link above it (same Pinocchio joint)
-            parent_link = owner(parent_frame)
-            if parent_link is None or parent_link == i:
-                continue
-            origin = np.linalg.inv(placement[parent_link]) @ placement[i]
-            joints.append(f'<joint name={quoteattr(names[i] + "__fixed")} type="fixed"><parent link='
-                          f"{quoteattr(names[parent_link])}/><child link={quoteattr(names[i])}/>"
-                          f"{_origin(origin)}</joint>")
+    conv = _Converter(model, body_joints)
+    conv.geometry(geoms, out)
+    for i in conv.link_frames:
+        conv.body(i)
+    links, joints = conv.links, conv.joints
     text = (f'<?xml version="1.0"?>\n<!-- generated by reach-icr from {src.name} (sha256 {sha}) -->\n'
             f"<robot name={quoteattr(model.name or src.stem)}>\n" + "\n".join(links + joints) + "\n</robot>\n")
     if not target.is_file() or target.read_text() != text:
