@@ -20,6 +20,7 @@ from ..errors import (
 from ..limits import check_grasp_size
 from .codec import _dumps, _sha256_file, _sha256_text, _software_version, _Writer
 from .executors import _dask_client, _iter_dask, _iter_local, check_scheduler_address
+from .hygiene import StopSignals
 from .inputs import _hand_info, collect_mesh_paths, plan_parameters
 from .records import BuildReport
 from .schema import _check_build_target, _connect, _init_schema
@@ -236,7 +237,6 @@ def build(
 def _build_locked(out, wait, scheduler, address, hands, hand_infos, paths, params, params_json, param_hash,  # noqa: PLR0913 (build()'s locals, split off to keep it short)
                   retry, workers, progress, t_start) -> BuildReport:
     """The part of :func:`build` that holds the lock and writes."""
-    from .hygiene import StopSignals
 
     with StopSignals() as signals, _BuildLock(out, wait, progress):
         stop = signals.event

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import __version__
+
 
 def _sha256_file(path: Path) -> str:
     h = hashlib.sha256()
@@ -79,7 +81,6 @@ def _unpack(blob, dtype, shape) -> np.ndarray | None:
 
 
 def _software_version() -> str:
-    from .. import __version__
 
     return __version__
 

@@ -14,9 +14,11 @@ from pathlib import Path
 from ..errors import (
     DatabaseError,
     InvalidParameterError,
+    MissingDependencyError,
     ReachICRError,
 )
 from .codec import _jsonable
+from .hygiene import die_with_parent
 
 _HANDS: dict = {}
 
@@ -134,8 +136,6 @@ def _worker_init(build_pid: int | None = None) -> None:
     their parent (the forkserver, which dies with the build)."""
     import signal
 
-    from .hygiene import die_with_parent
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     die_with_parent()
@@ -223,7 +223,6 @@ def _dask_client(address: str):
     try:
         from distributed import Client
     except ImportError:
-        from ..errors import MissingDependencyError
 
         raise MissingDependencyError(
             "--scheduler needs Dask distributed: pip install 'reach-icr[dask]'"

@@ -6,10 +6,13 @@ import hashlib
 from collections.abc import Iterable
 from pathlib import Path
 
+from .. import defaults
 from ..errors import (
     InvalidParameterError,
     MeshLoadError,
 )
+from ..icr.regions import check_alpha
+from ..settings import PlanSettings, setting_info
 from .codec import _dumps, _jsonable, _sha256_text
 
 #: File suffixes taken as meshes when a folder is searched (case-insensitive).
@@ -93,7 +96,6 @@ def plan_parameters(**options) -> dict:
     Raises:
         InvalidParameterError: an option that is not a planner setting, or a bad value.
     """
-    from ..settings import PlanSettings, setting_info
 
     known = setting_info()
     unknown = sorted(set(options) - set(known))
@@ -114,8 +116,6 @@ def plan_parameters(**options) -> dict:
 
 def _check_parameters(params: dict) -> None:
     """Reject, before any run starts, the settings every run would fail on."""
-    from .. import defaults
-    from ..icr.regions import check_alpha
 
     def one_of(key, allowed):
         if key in params and params[key] not in allowed:

@@ -30,6 +30,7 @@ import numpy as np
 
 from .. import defaults
 from ..errors import DegenerateMeshError, InvalidParameterError, MeshLoadError, UnknownObjectError
+from .point_cloud import from_point_cloud
 from .repair import clean_mesh
 from .shapes import bottle, circle, contour, cylinder, ellipse, mesh_model, parallelepiped, polar, sphere
 from .surface import build_surface, check_surface
@@ -222,7 +223,6 @@ def get_object(name_or_path, strict: bool = False, surface: str | None = None, s
     """
     scale = _check_scale(scale)
     if isinstance(name_or_path, tuple):  # an oriented point cloud (points, normals)
-        from .point_cloud import from_point_cloud
 
         obj = from_point_cloud(*_cloud_pair(name_or_path))
         return obj if scale == 1.0 else obj.moved(scale=scale)

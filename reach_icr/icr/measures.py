@@ -24,6 +24,8 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from ..geometry.surface import vertex_areas
+
 __all__ = ["geodesic_distances", "point_areas", "region_area", "region_tolerance"]
 
 
@@ -32,7 +34,6 @@ def point_areas(obj) -> np.ndarray:
     if obj.point_area is not None:
         return np.asarray(obj.point_area, float)
     if obj.faces is not None:
-        from ..geometry.surface import vertex_areas
 
         return vertex_areas(obj.points, obj.faces)
     if obj.dim == 2:

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import HandDescriptionError
+from ..hand.description import _read_toml
 
 __all__ = ["Closing", "JawGeometry", "close_jaws", "jaw_geometry", "perturbations"]
 
@@ -103,8 +104,6 @@ def _mimic(urdf_path, leader: str, follower: str):
 
 
 def _pad_size(hand) -> np.ndarray | None:
-    from ..hand.model import _read_toml
-
     pj = _read_toml(hand.description_path).get("parallel_jaw")
     if pj is None:
         return None

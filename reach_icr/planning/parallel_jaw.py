@@ -28,7 +28,15 @@ import numpy as np
 
 from .. import defaults
 from ..errors import ObjectTooLargeError
-from .jaw_model import close_jaws, inverse_transforms, perturbations, perturbed_palms
+from ..frames import rotation_a_to_d as _rotation_a_to_d
+from ..frames import rotvec as _rotvec
+from ..geometry.closure import grasp_quality
+from ..hand.collision import CollisionChecker
+from ..icr.extension import extend_icr
+from ..icr.regions import compute_icr
+from .jaw_model import close_jaws, inverse_transforms, jaw_geometry, perturbations, perturbed_palms
+from .poses import fibonacci_sphere, object_thickness
+from .results import FingerResult, PlannedGrasp, PlanResult, _ro
 
 __all__ = ["plan_parallel_jaw"]
 
@@ -61,9 +69,6 @@ JAW_TOL_CHUNK = 16
 
 
 def _candidate_palms(obj, hand, jaw, directions, rolls, depths):
-    from ..frames import rotation_a_to_d as _rotation_a_to_d
-    from ..frames import rotvec as _rotvec
-    from .poses import fibonacci_sphere
 
     dirs = fibonacci_sphere(directions) if np.ndim(directions) == 0 else np.asarray(directions, float)
     pts = obj.points
@@ -194,7 +199,6 @@ def _local_points(jaw, obj, palm, margin, grasp):
 def _coarse_ranking(obj, jaw, wset, palms, meta):
     """The ``JAW_EXACT_POSES`` most promising poses, by the soft quality of the contacts made by
     closing on every ``k``-th point (about ``JAW_COARSE_POINTS`` of them)."""
-    from ..geometry.closure import grasp_quality
 
     stride = max(1, obj.n_points // JAW_COARSE_POINTS)
     if stride == 1 or len(palms) <= JAW_EXACT_POSES:
@@ -212,7 +216,6 @@ def _coarse_ranking(obj, jaw, wset, palms, meta):
 
 
 def _check_size(obj, hand, jaw):
-    from .poses import object_thickness
 
     thick = object_thickness(obj)
     if math.isfinite(thick) and thick > jaw.max_opening:
@@ -231,10 +234,6 @@ def plan_parallel_jaw(obj, hand, jaw, wset, *, alpha, test, extend, top, seed, s
         A :class:`~reach_icr.planning.planner.PlanResult`; each result's ``parallel_jaw`` entry
         holds the jaw opening, the joint values and the palm-pose tolerance.
     """
-    from ..geometry.closure import grasp_quality
-    from ..hand.collision import CollisionChecker
-    from ..icr.regions import compute_icr
-    from .results import PlanResult
 
     timing = {k: 0.0 for k in ("filter", "initial_grasp", "icr", "tolerance", "collision", "extension")}
     counts = {"poses": 0, "poses_valid": 0, "poses_searched": 0, "poses_confirmed": 0}
@@ -317,7 +316,6 @@ def _confirm_pose(obj, hand, jaw, wset, checker, palm0, meta, cl, b, alpha, test
     regions = icr.regions
     timing["icr"] += time.perf_counter() - t0
     if extend is not None:
-        from ..icr.extension import extend_icr
 
         t0 = time.perf_counter()
         regions = extend_icr(icr, method=extend, candidate_mask=mask).regions
@@ -364,14 +362,12 @@ def _score(kind: str, sizes, quality: float) -> float:
 
 
 def _ranked(results, score, hand):
-    from .results import FingerResult, PlannedGrasp, _ro
 
     out = []
     for r in results:
         sizes = [len(x) for x in r["regions"]]
         r["score"] = _score(score, sizes, r["quality"])
     results.sort(key=lambda r: -r["score"])
-    from .jaw_model import jaw_geometry
 
     jaw = jaw_geometry(hand)
     for rank, r in enumerate(results, start=1):

@@ -29,6 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..icr.measures import region_tolerance
+from .grasp_msgs import _pose_dict, pre_grasp
+
 __all__ = ["SCHEMA_PATH", "SCHEMA_VERSION", "UNITS", "load_schema", "plan_document"]
 
 SCHEMA_VERSION = "1.0"
@@ -57,7 +60,6 @@ def _lift(a: np.ndarray) -> np.ndarray:
 
 
 def _pose(T: np.ndarray) -> dict:
-    from .grasp_msgs import _pose_dict
 
     return _pose_dict(T)
 
@@ -72,7 +74,6 @@ def _tip_frame_in_object(hand, finger, q, palm_in_object) -> np.ndarray:
 
 
 def _finger_extras(grasp, fr, hand, obj, pts, nrm) -> dict:
-    from ..icr.measures import region_tolerance
 
     finger = hand.finger(fr.name)
     region = np.asarray(fr.region, dtype=np.int64)
@@ -100,7 +101,6 @@ def plan_document(result, hand, obj, object_frame: str | None = None) -> dict:
     Returns:
         A JSON-ready dict.
     """
-    from .grasp_msgs import pre_grasp
 
     doc = result.to_dict()
     pts, nrm = _lift(obj.points), _lift(obj.normals)

@@ -38,8 +38,13 @@ from dataclasses import replace
 import numpy as np
 
 from .. import defaults
+from ..geometry.objects import get_object
+from ..geometry.wrenches import primitive_wrenches
 from ..hand.joint_state import HandJoints
+from ..hand.model import Hand, load_hand
 from ..settings import PlanSettings
+from .jaw_model import jaw_geometry
+from .parallel_jaw import JAW_DIRECTIONS, JAW_ROLLS, plan_parallel_jaw
 from .poses import candidate_palm_poses, hand_span, object_thickness, palm_poses
 from .records import ClearedRegions, InitialGrasp
 from .results import FingerResult, PlannedGrasp, PlanResult, _ro
@@ -176,11 +181,6 @@ def _search(run: PlanRun, poses) -> tuple[list[PlannedGrasp], str]:
 def _plan_jaw(object, hand, s, settings, keywords, say, t_start):
     """A parallel-jaw gripper's plan (:mod:`~reach_icr.planning.parallel_jaw`), or ``None`` for
     other hands. Soft contacts are its default (unless settings or keywords name a contact)."""
-    from ..geometry.objects import get_object
-    from ..geometry.wrenches import primitive_wrenches
-    from ..hand.model import Hand, load_hand
-    from .jaw_model import jaw_geometry
-    from .parallel_jaw import JAW_DIRECTIONS, JAW_ROLLS, plan_parallel_jaw
 
     h = hand if isinstance(hand, Hand) else load_hand(hand)
     jaw = jaw_geometry(h)

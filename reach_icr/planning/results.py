@@ -14,6 +14,8 @@ from ..errors import InvalidParameterError
 from ..frames import inverse, quat_to_matrix, quat_xyzw
 from ..hand.joint_state import HandJoints
 from ..settings import PlanSettings
+from .audit import audit_plan
+from .grasp_msgs import moveit_grasp  # grasp_msgs builds on this module
 
 __all__ = ["FingerResult", "PlanResult", "PlannedGrasp"]
 
@@ -194,7 +196,6 @@ class PlannedGrasp:
     def to_moveit_grasp(self, hand, frame_id: str, **options) -> dict:
         """A plain dict shaped like ``moveit_msgs/Grasp`` (no ROS needed): see
         :func:`reach_icr.planning.grasp_msgs.moveit_grasp` (``hand``: the hand planned with)."""
-        from .grasp_msgs import moveit_grasp  # grasp_msgs builds on this module
 
         return moveit_grasp(self, hand, frame_id, **options)
 
@@ -307,7 +308,6 @@ class PlanResult:
         Returns:
             A frozen :class:`~reach_icr.planning.audit.PlanAudit`.
         """
-        from .audit import audit_plan
 
         return audit_plan(self, samples=samples, object=object, hand=hand, seed=seed)
 
