@@ -130,7 +130,7 @@ def warm_up() -> float:
     t0 = time.perf_counter()
     _state["ready"] = True  # the calls below must take the compiled path
     try:
-        from .geometry.closure import grasp_hull, grasp_quality
+        from .geometry.closure import grasp_hull, grasp_quality  # lazy: these modules import jit (cycle)
         from .geometry.objects import get_object
         from .geometry.wrenches import primitive_wrenches
         from .icr.regions import compute_icr, random_grasp

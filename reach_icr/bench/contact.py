@@ -14,6 +14,8 @@ median time <= 10 s.
 
 from __future__ import annotations
 
+# Handlers import the library where they run (lazy imports, kept on purpose): `reach-icr --help` and the
+# other verbs never load pinocchio, fcl, numba, trimesh or matplotlib.
 import statistics
 import time
 from pathlib import Path
@@ -123,7 +125,7 @@ def run(args) -> int:
                   f"{p['time_s']:.1f} / {s['time_s']:.1f} |")
         out["multi"] = multi
     if args.json:
-        from ..cli.main import write_json
+        from ..cli.common import write_json
 
         write_json(args.json, out)
     return 0

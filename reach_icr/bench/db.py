@@ -12,6 +12,8 @@ offered at the time: on a shared machine the scaling ratio can be no better than
 
 from __future__ import annotations
 
+# Handlers import the library where they run (lazy imports, kept on purpose): `reach-icr --help` and the
+# other verbs never load pinocchio, fcl, numba, trimesh or matplotlib.
 import sys
 import tempfile
 import time

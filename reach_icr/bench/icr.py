@@ -18,6 +18,8 @@ process with and without numba's on-disk cache.
 
 from __future__ import annotations
 
+# Handlers import the library where they run (lazy imports, kept on purpose): `reach-icr --help` and the
+# other verbs never load pinocchio, fcl, numba, trimesh or matplotlib.
 import argparse
 import os
 import subprocess

@@ -18,6 +18,8 @@ smallest finger. Nothing is asserted: this is a script that prints a table.
 
 from __future__ import annotations
 
+# Handlers import the library where they run (lazy imports, kept on purpose): `reach-icr --help` and the
+# other verbs never load pinocchio, fcl, numba, trimesh or matplotlib.
 import statistics
 import tempfile
 import time
@@ -152,7 +154,7 @@ def run(args) -> int:
         Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
         Path(args.markdown).write_text(table + "\n")
     if args.json:
-        from ..cli.main import write_json
+        from ..cli.common import write_json
 
         write_json(args.json, {"hand": args.hand, "rows": rows, "summary": summ})
     return 0

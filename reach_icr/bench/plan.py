@@ -9,6 +9,8 @@ initial_grasp, icr, ik, collision, extension) come from its JSON. Targets: warm
 
 from __future__ import annotations
 
+# Handlers import the library where they run (lazy imports, kept on purpose): `reach-icr --help` and the
+# other verbs never load pinocchio, fcl, numba, trimesh or matplotlib.
 import json
 import os
 import subprocess

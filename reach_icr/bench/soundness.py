@@ -9,6 +9,8 @@ whose regions were fully sound, and the worst ``Q / Q0``.
 
 from __future__ import annotations
 
+# Handlers import the library where they run (lazy imports, kept on purpose): `reach-icr --help` and the
+# other verbs never load pinocchio, fcl, numba, trimesh or matplotlib.
 import sys
 
 import numpy as np

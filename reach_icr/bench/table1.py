@@ -16,6 +16,8 @@ ICRs are force-closure boxes; pass ``criterion="fc"`` (``--criterion fc``) for t
 
 from __future__ import annotations
 
+# Handlers import the library where they run (lazy imports, kept on purpose): `reach-icr --help` and the
+# other verbs never load pinocchio, fcl, numba, trimesh or matplotlib.
 import sys
 import time
 from dataclasses import dataclass, replace

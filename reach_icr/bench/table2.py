@@ -14,6 +14,8 @@ of the paper extension's (the issue's 90% goal). Progress goes to stderr.
 
 from __future__ import annotations
 
+# Handlers import the library where they run (lazy imports, kept on purpose): `reach-icr --help` and the
+# other verbs never load pinocchio, fcl, numba, trimesh or matplotlib.
 import json
 import sys
 import time

@@ -7,6 +7,8 @@ or HTML (and an existing file is kept as it was).
 
 from __future__ import annotations
 
+# Handlers import the library where they run (lazy imports, kept on purpose): `reach-icr --help` and the
+# other verbs never load pinocchio, fcl, numba, trimesh or matplotlib.
 import contextlib
 import json
 import os

@@ -14,6 +14,8 @@ string).
 
 from __future__ import annotations
 
+# Handlers import the library where they run (lazy imports, kept on purpose): `reach-icr --help` and the
+# other verbs never load pinocchio, fcl, numba, trimesh or matplotlib.
 import json
 
 from .. import defaults

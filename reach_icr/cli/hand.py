@@ -9,6 +9,8 @@ against the object at the best pose.
 
 from __future__ import annotations
 
+# Handlers import the library where they run (lazy imports, kept on purpose): `reach-icr --help` and the
+# other verbs never load pinocchio, fcl, numba, trimesh or matplotlib.
 from .. import defaults
 from .args import add_pose_search_flags
 

@@ -10,13 +10,21 @@ exception is a bug: one line saying so and where to report it; ``--debug`` (or
 
 from __future__ import annotations
 
+# Handlers import the library where they run (lazy imports, kept on purpose): `reach-icr --help` and the
+# other verbs never load pinocchio, fcl, numba, trimesh or matplotlib.
+import importlib
 import os
 import sys
 import time
 import warnings
 
-from .. import defaults
+from .. import __version__, defaults
+from ..bench import add_bench_parsers
 from ..errors import ReachICRError
+from . import db as cli_db
+from . import hand as cli_hand
+from . import optimal as cli_optimal
+from . import plan as cli_plan
 from .args import (
     EXIT_INPUT,
     Parser,
@@ -126,7 +134,6 @@ def _audit_line(label, a) -> str:
 
 
 def cmd_bench(args) -> int:
-    import importlib
 
     return int(importlib.import_module(f"..bench.{args.bench}", __package__).run(args) or 0)
 
@@ -134,12 +141,6 @@ def cmd_bench(args) -> int:
 # ---------------------------------------------------------------------------------------------
 def build_parser() -> Parser:
     """The ``reach-icr`` argument parser."""
-    from .. import __version__
-    from ..bench import add_bench_parsers
-    from . import db as cli_db
-    from . import hand as cli_hand
-    from . import optimal as cli_optimal
-    from . import plan as cli_plan
 
     parser = Parser(prog="reach-icr", description="Independent contact regions for grasp planning.",
                     epilog="--debug (anywhere) or REACH_ICR_DEBUG=1: show the traceback of an internal error.")

@@ -10,6 +10,8 @@ fingers the contour picture at PATH.
 
 from __future__ import annotations
 
+# Handlers import the library where they run (lazy imports, kept on purpose): `reach-icr --help` and the
+# other verbs never load pinocchio, fcl, numba, trimesh or matplotlib.
 from pathlib import Path
 
 from .. import defaults

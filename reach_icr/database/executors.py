@@ -26,7 +26,7 @@ _HANDS: dict = {}
 def _worker_hand(spec: str, fingers):
     key = (spec, tuple(fingers) if fingers else None)
     if key not in _HANDS:
-        from ..hand.model import load_hand
+        from ..hand.model import load_hand  # lazy: pinocchio loads in the worker that needs it
 
         _HANDS[key] = load_hand(spec, fingers=fingers)
     return _HANDS[key]
@@ -57,8 +57,8 @@ def run_job(job: dict) -> dict:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            from ..geometry.objects import load_mesh
-            from ..planning.planner import plan
+            from ..geometry.objects import load_mesh  # lazy: trimesh and the planner load in the worker
+            from ..planning.planner import plan  # lazy: pinocchio and fcl load in the worker
 
             with tempfile.TemporaryDirectory(prefix="reach-icr-db-") as tmp:
                 path = Path(tmp) / f"mesh{job['suffix']}"

@@ -160,7 +160,7 @@ def _check_parameters(params: dict) -> None:
 
 def _hand_info(spec: str, fingers) -> tuple:
     """(hand name, hand row) of a hand spec, loaded in this process (checks it up front)."""
-    from ..hand.model import load_hand
+    from ..hand.model import load_hand  # lazy: pinocchio loads only when a hand is checked
 
     hand = load_hand(spec, fingers=fingers)
     if hand.n_fingers < 2:

@@ -95,7 +95,7 @@ class StoredPlan:
 
     def to_plan_result(self):
         """The run as a :class:`reach_icr.planning.planner.PlanResult` (via ``PlanResult.from_dict``)."""
-        from ..planning.planner import PlanResult
+        from ..planning.planner import PlanResult  # lazy: the planner (pinocchio, fcl) only when a run is rebuilt
 
         return PlanResult.from_dict(self.data)
 

@@ -65,7 +65,7 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
 def _unmerged_is_hull(pts, simplices, neighbors, equations, margin) -> bool:
     """The check of :func:`convex_hull` on an unmerged build (compiled when numba is there)."""
     if numba_enabled():
-        from . import hull_kernel
+        from . import hull_kernel  # lazy: numba loads only when the compiled kernels run
 
         return bool(hull_kernel.verify_unmerged(frozen(pts, float), frozen(simplices, np.int64),
                                                 frozen(neighbors, np.int64), frozen(equations, float), float(margin)))
@@ -245,7 +245,7 @@ def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> G
     inc_tol = facet_tol * max(scale, 1.0)
     key_scale = max(facet_tol, 1e-12)
     if numba_enabled():
-        from . import hull_kernel
+        from . import hull_kernel  # lazy: numba loads only when the compiled kernels run
 
         keep, incidence, vertices = hull_kernel.facets(
             frozen(wr, float), frozen(simplices, np.int64), frozen(eq, float), float(key_scale), float(inc_tol),

@@ -158,7 +158,7 @@ def smooth_normals(faces: np.ndarray, tri: np.ndarray, face_normals: np.ndarray,
     Returns:
         ``(P, 3)`` unit normals.
     """
-    from ..icr.regions import gather_neighbors
+    from ..icr.regions import gather_neighbors  # lazy: icr builds on geometry (cycle)
 
     corners = faces.ravel()
     order = np.argsort(corners, kind="stable")  # corner ids grouped by vertex
