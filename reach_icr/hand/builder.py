@@ -30,12 +30,17 @@ and used by ``reach-icr plan --hand FILE.toml`` and database builds.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
+import yourdfpy
 
 from .. import defaults
 from ..errors import HandDescriptionError
+from .mjcf import mjcf_to_urdf
+from .model import _chain, _frame_id, _resolve_urdf, example_robot_data_dir, hand_from_description
 
 __all__ = ["derive_fingers", "description_toml", "hand_from_urdf"]
 
@@ -46,8 +51,6 @@ _FLAT_PAD_CONE_DEG = 30.0
 
 def _link_of_frame(model, name: str) -> tuple[str, np.ndarray]:
     """The body (link) owning frame ``name`` and the frame's pose in that link ``(4, 4)``."""
-    import pinocchio as pin
-
     fid = int(model.getFrameId(name))
     fr = model.frames[fid]
     if fr.type == pin.BODY:
@@ -63,7 +66,7 @@ def _link_of_frame(model, name: str) -> tuple[str, np.ndarray]:
 
 def _link_vertices(robot, link: str, hand_like) -> np.ndarray:
     """Vertices ``(V, 3)`` of a URDF link's collision (else visual) geometry, link frame [m]."""
-    from ..viz.hand_visuals import _geometry_mesh
+    from ..viz.hand_visuals import _geometry_mesh  # lazy: the viewer's mesh reader (trimesh)
 
     lk = robot.link_map.get(link)
     if lk is None:
@@ -127,11 +130,6 @@ def derive_fingers(urdf_path, palm: str, fingers: dict, package_dirs=()) -> dict
         ``{name: {"tip_frame", "tip_offset" (3,), "tip_radius", "pad_direction" (3,),
         "pad_half_angle_deg", "fit": "sphere" | "flat" | "none"}}``, tip-frame quantities [m].
     """
-    import pinocchio as pin
-    import yourdfpy
-
-    from .model import _chain, _frame_id, example_robot_data_dir
-
     urdf_path = Path(urdf_path)
     model = pin.buildModelFromUrdf(str(urdf_path))
     robot = yourdfpy.URDF.load(str(urdf_path), build_scene_graph=False, load_meshes=False,
@@ -252,10 +250,40 @@ def description_toml(doc: dict) -> str:
 _FINGER_KEYS = ("tip_frame", "tip_radius", "tip_offset", "pad_direction", "pad_half_angle_deg", "rest")
 
 
-def hand_from_urdf(path_or_model, palm: str, fingers: dict, tip_radius: float | None = None, *,
-                   name: str | None = None, approach_direction=None, srdf=None, package_dirs=(),
-                   planar: bool = False, tolerances: dict | None = None, select=None,
-                   return_description: bool = False):
+@dataclass(frozen=True)
+class URDFHandOptions:
+    """The optional keywords of :func:`hand_from_urdf` (``Hand.from_urdf``)."""
+
+    name: str | None = None
+    """Hand name (default: the file stem)."""
+    approach_direction: object = None
+    """``(3,)`` [-], palm frame (default: from the palm towards the mean tip point with the joints at
+    mid-range)."""
+    srdf: object = None
+    """SRDF file whose ``disable_collisions`` pairs the finger-finger check skips."""
+    package_dirs: tuple = ()
+    """Extra roots for ``package://`` mesh URIs."""
+    planar: bool = False
+    """The hand works in the palm's ``z = 0`` plane."""
+    tolerances: dict | None = None
+    """``{"reach", "link_penetration", "tip_penetration"}`` overrides [m]."""
+    select: object = None
+    """Finger subset to use (as ``load_hand``'s ``fingers``)."""
+    return_description: bool = False
+    """Also return the description dict (:func:`description_toml` writes it)."""
+
+
+def _options(options: dict) -> URDFHandOptions:
+    known = tuple(f.name for f in fields(URDFHandOptions))
+    unknown = sorted(set(options) - set(known))
+    if unknown:
+        raise HandDescriptionError(
+            f"unknown option(s) {', '.join(unknown)} of Hand.from_urdf; known: {', '.join(known)}"
+        )
+    return URDFHandOptions(**options)
+
+
+def hand_from_urdf(path_or_model, palm: str, fingers: dict, tip_radius: float | None = None, **options):
     """A :class:`~reach_icr.hand.model.Hand` from a URDF (or MJCF) file and its frame names.
 
     Args:
@@ -266,15 +294,8 @@ def hand_from_urdf(path_or_model, palm: str, fingers: dict, tip_radius: float | 
             of the TOML description>}}``, in finger order.
         tip_radius: tip radius for every finger that does not give one [m]; derived from the
             geometry when ``None``.
-        name: hand name (default: the file stem).
-        approach_direction: ``(3,)`` palm frame (default: from the palm towards the mean tip point
-            with the joints at mid-range).
-        srdf: SRDF file whose ``disable_collisions`` pairs the finger-finger check skips.
-        package_dirs: extra roots for ``package://`` mesh URIs.
-        planar: the hand works in the palm's ``z = 0`` plane.
-        tolerances: ``{"reach", "link_penetration", "tip_penetration"}`` overrides [m].
-        select: finger subset to use (as ``load_hand``'s ``fingers``).
-        return_description: also return the description dict (:func:`description_toml` writes it).
+        **options: ``name``, ``approach_direction``, ``srdf``, ``package_dirs``, ``planar``,
+            ``tolerances``, ``select``, ``return_description`` (:class:`URDFHandOptions`).
 
     Returns:
         The hand, or ``(hand, description)`` with ``return_description``.
@@ -283,8 +304,9 @@ def hand_from_urdf(path_or_model, palm: str, fingers: dict, tip_radius: float | 
         HandDescriptionError: bad arguments; and everything :func:`~reach_icr.hand.model.load_hand`
             raises (unknown frames list the available ones).
     """
-    from .model import _resolve_urdf, hand_from_description
-
+    o = _options(options)
+    name, approach_direction, srdf, package_dirs = o.name, o.approach_direction, o.srdf, o.package_dirs
+    planar, tolerances, select, return_description = o.planar, o.tolerances, o.select, o.return_description
     if not isinstance(path_or_model, str | Path):
         raise HandDescriptionError(
             "Hand.from_urdf needs the URDF or MJCF file (a path): a pinocchio.Model alone carries no "
@@ -295,8 +317,6 @@ def hand_from_urdf(path_or_model, palm: str, fingers: dict, tip_radius: float | 
     src = _resolve_urdf(str(path_or_model), Path.cwd())
     urdf = src
     if src.suffix.lower() in (".xml", ".mjcf"):  # derive from the equivalent URDF
-        from .mjcf import mjcf_to_urdf
-
         urdf = mjcf_to_urdf(src)
     given = {}
     for fname, spec in fingers.items():
@@ -339,8 +359,6 @@ def hand_from_urdf(path_or_model, palm: str, fingers: dict, tip_radius: float | 
 
 def _default_approach(urdf: Path, palm: str, given: dict) -> np.ndarray:
     """From the palm origin towards the mean tip point (joints at mid-range), palm frame."""
-    import pinocchio as pin
-
     model = pin.buildModelFromUrdf(str(urdf))
     data = model.createData()
     q = pin.neutral(model)

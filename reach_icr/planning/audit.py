@@ -123,7 +123,7 @@ def _rows(sizes, samples, rng) -> tuple[np.ndarray, bool]:
     return np.column_stack([rng.integers(0, s, size=samples) for s in sizes]), False
 
 
-def _audit_grasp(grasp, hand, wset, checker, recheck, alpha, samples, rng, margin) -> GraspAudit:
+def _audit_grasp(grasp, wset, checker, recheck, alpha, samples, rng, margin) -> GraspAudit:
     rows, exhaustive = _rows(grasp.sizes, samples, rng)
     contacts = np.column_stack([f.region[rows[:, i]] for i, f in enumerate(grasp.fingers)])
     ws = wset.wrenches[contacts].reshape(len(contacts), -1, wset.wrench_dim)
@@ -195,7 +195,7 @@ def audit_plan(result, samples: int = 200, object=None, hand=None, seed: int = d
     rng = np.random.default_rng(seed)
     alpha = s.icr.alpha
     grasps = tuple(
-        _audit_grasp(g, hand, wset, checker, recheck, alpha, int(samples), rng, margin) for g in result.results
+        _audit_grasp(g, wset, checker, recheck, alpha, int(samples), rng, margin) for g in result.results
     )
     return PlanAudit(grasps=grasps, samples=int(samples), margin=float(margin), seed=int(seed),
                      time_s=time.perf_counter() - t0)
