@@ -10,7 +10,7 @@ against the object at the best pose.
 from __future__ import annotations
 
 from .. import defaults
-from .args import add_pose_search_flags
+from .args import add_pose_search_flags, add_setting_flags
 
 
 def add_parser(subparsers) -> None:
@@ -23,8 +23,7 @@ def add_parser(subparsers) -> None:
     add_pose_search_flags(p)
     p.add_argument("--mu", type=float, default=defaults.MU, help=f"friction coefficient (default {defaults.MU})")
     p.add_argument("--seed", type=int, default=defaults.SEED, help="seed of the planner's search")
-    p.add_argument("--ik-tolerance", type=float, default=defaults.IK_TOLERANCE,
-                   help=f"accepted tip position error [m] (default {defaults.IK_TOLERANCE})")
+    add_setting_flags(p, ["ik_tolerance"])  # flat fingers need a looser one (docs/hands.md)
     p.add_argument("--no-plan", action="store_true", help="skip the planner's stages (searched, grasped, confirmed)")
     p.add_argument("--png", metavar="PATH", help="picture of the fingertip workspaces (at the best pose)")
     p.add_argument("--json", metavar="PATH", help="write the report as JSON ('-' for stdout)")
