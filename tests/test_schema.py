@@ -90,3 +90,31 @@ def test_database_commands_json_validates(tmp_path):
     v = _validator("db_export_record")
     for line in (tmp_path / "export.jsonl").read_text().splitlines():
         v.validate(json.loads(line))
+
+
+#: Every command whose JSON the tests above validate, with its schema definition. Benchmarks
+#: (``bench ...``) write tables of measurements, not a machine contract, and are left out.
+VALIDATED = {"plan": "plan", "object": "object", "icr": "icr", "optimal": "optimal", "hand": "hand",
+             "db build": "db_build", "db query": "db_query", "db stats": "db_stats"}
+
+
+def _json_commands(parser, prefix=()):
+    import argparse
+
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _json_commands(sub, (*prefix, name))
+    if any("--json" in a.option_strings for a in parser._actions):
+        yield " ".join(prefix)
+
+
+def test_every_command_with_json_output_is_validated():
+    from reach_icr.cli.main import build_parser
+
+    commands = {c for c in _json_commands(build_parser()) if not c.startswith("bench")}
+    assert commands == set(VALIDATED), commands ^ set(VALIDATED)
+    defs = load_schema()["$defs"]
+    assert all(d in defs for d in VALIDATED.values())
+    # and db export's records (it writes JSON Lines with --out, not --json) have theirs
+    assert "db_export_record" in defs
