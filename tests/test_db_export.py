@@ -16,14 +16,19 @@ SMALL = {"top": 2, "pose_budget": 3, "directions": 8, "rolls": 2, "grasp_tries":
 
 
 @pytest.fixture(scope="module")
-def db(tmp_path_factory):
+def meshes(tmp_path_factory):
     import trimesh
 
     folder = tmp_path_factory.mktemp("meshes")
     trimesh.creation.cylinder(radius=0.025, height=0.08, sections=24).export(folder / "cyl.stl")
     (folder / "bad.stl").write_bytes(b"garbage, not a mesh")
+    return folder
+
+
+@pytest.fixture(scope="module")
+def db(meshes, tmp_path_factory):
     out = tmp_path_factory.mktemp("db") / "grasps.db"
-    build([folder], "allegro", out, workers=1, **SMALL)
+    build([meshes], "allegro", out, workers=1, **SMALL)
     return out
 
 
@@ -84,3 +89,36 @@ def test_bad_input_is_one_clear_error(db, tmp_path):
     p = subprocess.run([sys.executable, "-m", "reach_icr", "db", "export", str(db), "--format", "jsonl",
                         "--out", str(tmp_path / "cli.jsonl")], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0 and "records" in p.stdout, p.stderr
+
+
+def test_per_finger_tolerance_and_area_are_stored_and_exported(db, meshes, tmp_path):
+    """tolerance_mm and area_mm2 reach the JSON Lines, the .npz and the SQL view, equal to a
+    recomputation from the object (reloaded here) and the stored regions."""
+    from reach_icr.geometry.objects import load_mesh
+    from reach_icr.icr.measures import region_area, region_tolerance
+
+    with open_database(db) as g:
+        plan_doc = next(p for p in g.iter_plans(status="done") if p.run.object.name == "cyl")
+    recs = [r for r in iter_records(db) if r["object"] == "cyl" and r["rank"] is not None]
+    assert recs
+    obj = load_mesh(meshes / "cyl.stl", name="cyl")  # as the build's worker loads it
+    for rec, res in zip(recs, plan_doc.results, strict=True):
+        for f, sf in zip(rec["fingers"], res["fingers"]):
+            np.testing.assert_allclose(sf["contact_points"], obj.points[f["region"]])  # the same surface
+            assert f["tolerance_mm"] == pytest.approx(1e3 * region_tolerance(obj, f["region"], sf["initial_contact"]))
+            assert f["area_mm2"] == pytest.approx(1e6 * region_area(obj, f["region"]))
+    export_database(db, "npz", tmp_path / "g.npz")
+    z = np.load(tmp_path / "g.npz", allow_pickle=False)
+    lines = list(iter_records(db))
+    for i, r in enumerate(lines):
+        for k, f in enumerate(r["fingers"]):
+            assert z["tolerance_mm"][i, k] == pytest.approx(f["tolerance_mm"])
+            assert z["area_mm2"][i, k] == pytest.approx(f["area_mm2"])
+    export_database(db, "sql", tmp_path / "view.sql")
+    con = sqlite3.connect(db)
+    rows = con.execute(f"SELECT rank, finger, tolerance_mm, area_mm2 FROM {VIEW_NAME} WHERE object = 'cyl' "
+                       "AND rank IS NOT NULL ORDER BY rank, finger").fetchall()
+    con.close()
+    expected = [(r["rank"], k, f["tolerance_mm"], f["area_mm2"]) for r in recs for k, f in enumerate(r["fingers"])]
+    assert len(rows) == len(expected) and all(x is not None for row in rows for x in row)
+    np.testing.assert_allclose(np.array(rows, float), np.array(expected, float))

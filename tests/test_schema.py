@@ -118,3 +118,35 @@ def test_every_command_with_json_output_is_validated():
     assert all(d in defs for d in VALIDATED.values())
     # and db export's records (it writes JSON Lines with --out, not --json) have theirs
     assert "db_export_record" in defs
+
+
+def test_plan_result_to_dict_carries_the_robot_fields_of_the_plan_json():
+    """``PlanResult.to_dict()`` is the plan JSON (one builder: plan_json.robot_fields), with the
+    tolerance and area recomputed here from the object, and it survives a JSON round trip."""
+    from reach_icr.geometry.objects import get_object
+    from reach_icr.hand.model import load_hand
+    from reach_icr.icr.measures import region_area, region_tolerance
+    from reach_icr.planning.plan_json import plan_document
+    from reach_icr.planning.planner import PlanResult, plan
+
+    res = plan("circle", "planar3", directions=12, pose_budget=6, top=2, seed=0)
+    assert not res.empty, res.reason
+    doc = res.to_dict()
+    _validator("plan").validate(doc)
+    obj, hand = get_object("circle"), load_hand("planar3")
+    assert json.dumps(plan_document(res, hand, obj), sort_keys=True) == json.dumps(doc, sort_keys=True)
+    for g, r in zip(res.results, doc["results"]):
+        assert r["joint_state"] == g.initial_joint_state()
+        for f, fd in zip(g.fingers, r["fingers"]):
+            assert fd["tolerance_mm"] == pytest.approx(1e3 * region_tolerance(obj, f.region, f.initial_contact))
+            assert fd["area_mm2"] == pytest.approx(1e3 * region_area(obj, f.region))  # 2D: a length [mm]
+    back = PlanResult.from_dict(json.loads(json.dumps(doc)))
+    assert _rounded(back.to_dict()) == _rounded(doc)  # the tip pose goes through a quaternion
+
+
+def _rounded(x):
+    if isinstance(x, dict):
+        return {k: _rounded(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_rounded(v) for v in x]
+    return round(x, 9) + 0.0 if isinstance(x, float) else x

@@ -10,20 +10,22 @@ failed run, or a run without results, one record with ``rank`` null (jsonl) / -1
   (point indices per finger), ``q0``, ``volume``;
 - per finger (``fingers``, in the hand's finger order): ``name``, ``tip_frame``, ``tip_radius``
   [m], ``joint_names``, ``region`` (point indices), ``region_size``, ``initial_configuration``
-  [rad or m], ``tolerance_mm`` (the region's tolerance when the planner recorded one, else null).
+  [rad or m], ``tolerance_mm`` (radius of the largest geodesic disc around the initial contact
+  inside the region) and ``area_mm2`` (the region's area), as the planner recorded them
+  (:mod:`reach_icr.planning.plan_json`; null for a database built before they were stored).
 
 The ``.npz`` holds the same fields as columns, one row per record (strings as unicode arrays, no
 pickle): ``run_id``, ``object``, ``hand``, ``status``, ``param_hash``, ``rank``, ``position (n,
 3)``, ``quaternion_xyzw (n, 4)``, ``q0``, ``volume`` (float), ``finger_names (F,)`` (the first
-run's), ``region_size (n, F)``, ``tip_radius (n, F)``, ``tolerance_mm (n, F)`` (NaN when not
-recorded), ``grasp (n, F)``; ragged data as flat arrays with offsets: ``region_indices`` with
+run's), ``region_size (n, F)``, ``tip_radius (n, F)``, ``tolerance_mm (n, F)``, ``area_mm2 (n, F)``
+(NaN when not recorded), ``grasp (n, F)``; ragged data as flat arrays with offsets: ``region_indices`` with
 ``region_offsets (n, F + 1)`` row-wise, and ``parameters`` as JSON strings. Rows whose hand has
 fewer fingers than ``F`` are padded (-1 / NaN).
 
-``--format sql`` installs the view :data:`VIEW_NAME` in the database file (``CREATE VIEW IF NOT
-EXISTS``; a view holds no data, the tables are not touched) and writes its SQL to ``--out``::
+``--format sql`` installs the view :data:`VIEW_NAME` in the database file (an older view of that
+name is replaced; a view holds no data, the tables are not touched) and writes its SQL to ``--out``::
 
-    sqlite3 grasps.db "SELECT object, hand, rank, finger_name, region_size, tolerance_mm
+    sqlite3 grasps.db "SELECT object, hand, rank, finger_name, region_size, tolerance_mm, area_mm2
                        FROM result_fingers WHERE status = 'done' ORDER BY object, rank, finger"
 """
 
@@ -49,7 +51,8 @@ SELECT ru.run_id, o.name AS object, ru.object_hash, h.name AS hand, ru.hand_key,
        res.rank, res.px, res.py, res.pz, res.qx, res.qy, res.qz, res.qw, res.q0, res.volume,
        g.finger, g.name AS finger_name, g.tip_frame, g.tip_radius,
        CAST(json_extract(g.indices_shape, '$[0]') AS INTEGER) AS region_size,
-       json_extract(g.extra, '$.tolerance_mm') AS tolerance_mm
+       json_extract(g.extra, '$.tolerance_mm') AS tolerance_mm,
+       json_extract(g.extra, '$.area_mm2') AS area_mm2
 FROM runs AS ru
 JOIN objects AS o ON o.object_hash = ru.object_hash
 JOIN hands AS h ON h.hand_key = ru.hand_key
@@ -117,7 +120,7 @@ def iter_records(path):
                         "joint_names": _loads(joints, []), "region": region.astype(int).tolist(),
                         "region_size": len(region),
                         "initial_configuration": None if q_init is None else q_init.astype(float).tolist(),
-                        "tolerance_mm": _loads(extra, {}).get("tolerance_mm"),
+                        **{k: _loads(extra, {}).get(k) for k in ("tolerance_mm", "area_mm2")},
                     })
                 pose = {"position": [px, py, pz], "quaternion_xyzw": [qx, qy, qz, qw]}
                 yield {**base, "rank": rank, "palm_pose": pose, "grasp": _loads(grasp, []), "q0": q0,
@@ -146,6 +149,7 @@ def _write_npz(records, out: Path) -> int:
     grasp = np.full((n, F), -1, dtype=np.int64)
     tip_radius = np.full((n, F), np.nan)
     tol = np.full((n, F), np.nan)
+    area = np.full((n, F), np.nan)
     offsets = np.zeros((n, F + 1), dtype=np.int64)
     flat, total = [], 0
     for i, r in enumerate(recs):
@@ -156,6 +160,7 @@ def _write_npz(records, out: Path) -> int:
                 size[i, k] = f["region_size"]
                 tip_radius[i, k] = np.nan if f["tip_radius"] is None else f["tip_radius"]
                 tol[i, k] = np.nan if f["tolerance_mm"] is None else f["tolerance_mm"]
+                area[i, k] = np.nan if f["area_mm2"] is None else f["area_mm2"]
                 grasp[i, k] = r["grasp"][k] if r["grasp"] and k < len(r["grasp"]) else -1
                 flat.append(np.asarray(f["region"], dtype=np.int64))
                 total += len(f["region"])
@@ -176,7 +181,7 @@ def _write_npz(records, out: Path) -> int:
         q0=np.array([np.nan if r["q0"] is None else r["q0"] for r in recs], dtype=float),
         volume=np.array([np.nan if r["volume"] is None else r["volume"] for r in recs], dtype=float),
         finger_names=np.array(names, dtype=str),
-        region_size=size, grasp=grasp, tip_radius=tip_radius, tolerance_mm=tol,
+        region_size=size, grasp=grasp, tip_radius=tip_radius, tolerance_mm=tol, area_mm2=area,
         region_indices=np.concatenate(flat) if flat else np.zeros(0, dtype=np.int64),
         region_offsets=offsets,
     )
@@ -189,6 +194,7 @@ def install_view(path) -> str:
     _connect(path).close()
     con = sqlite3.connect(str(path), timeout=30)
     try:
+        con.execute(f"DROP VIEW IF EXISTS {VIEW_NAME}")  # a view of an older version: its columns change
         con.execute(VIEW_SQL)
         con.commit()
     except sqlite3.DatabaseError as exc:

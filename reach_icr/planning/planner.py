@@ -40,6 +40,7 @@ import numpy as np
 from .. import defaults
 from ..hand.joint_state import HandJoints
 from ..settings import PlanSettings
+from .plan_json import with_robot_fields
 from .poses import candidate_palm_poses, hand_span, object_thickness, palm_poses
 from .records import ClearedRegions, InitialGrasp
 from .results import FingerResult, PlannedGrasp, PlanResult, _ro
@@ -203,11 +204,12 @@ def _plan_jaw(object, hand, s, settings, keywords, say, t_start):
         return PlanResult(object_name=obj.name, hand_name=h.name, finger_names=h.finger_names, results=(),
                           parameters=params, reason=why)
     d, r = s.poses.directions, s.poses.rolls
-    return plan_parallel_jaw(
+    return with_robot_fields(plan_parallel_jaw(
         obj, h, jaw, wset, alpha=s.icr.alpha, test=s.icr.test, extend=s.icr.extend, top=s.top, seed=s.seed,
         score=s.score, say=say, params=params, t_start=t_start,
         directions=JAW_DIRECTIONS if np.ndim(d) == 0 and d == defaults.PLAN_DIRECTIONS else d,
-        rolls=JAW_ROLLS if np.ndim(r) == 0 and r == defaults.PLAN_ROLLS else (int(r) if np.ndim(r) == 0 else len(r)))
+        rolls=JAW_ROLLS if np.ndim(r) == 0 and r == defaults.PLAN_ROLLS else (int(r) if np.ndim(r) == 0 else len(r))),
+        h, obj)
 
 
 def plan(
@@ -264,8 +266,9 @@ def plan(
     else:
         say(f"{len(results)} pose(s) returned in {time.perf_counter() - t_start:.2f} s")
     timer.seconds["total"] = time.perf_counter() - t_start
-    return PlanResult(
+    result = PlanResult(
         object_name=scene.obj.name, hand_name=scene.hand.name, finger_names=scene.hand.finger_names,
         results=tuple(results), timing_s=dict(timer.seconds), counts=run.tally.as_dict(scene.collision.counts),
         parameters={**s.to_dict(), "mu_torsion": scene.wrenches.mu_torsion, "poses": len(poses)}, reason=reason,
     )
+    return with_robot_fields(result, scene.hand, scene.obj)  # the plan JSON's robot-stack fields

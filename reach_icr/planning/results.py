@@ -287,6 +287,10 @@ class PlanResult:
     ``poses`` (the number of candidate palm poses). :attr:`settings` reads it back."""
     reason: str = ""
     """Why :attr:`results` is empty (``""`` when it is not)."""
+    robot: object = None
+    """:class:`~reach_icr.planning.plan_json.RobotFields`: schema version, units, frames, and per
+    result and finger the contacts, tip poses, tolerances, joint states and pre-grasp that
+    :meth:`to_dict` adds (``None``: a result without them, e.g. read from an older file)."""
 
     @property
     def empty(self) -> bool:
@@ -318,8 +322,9 @@ class PlanResult:
 
     def to_dict(self) -> dict:
         """The plan JSON: ``object``, ``hand``, ``fingers``, ``results``, ``timing_s``,
-        ``counts``, ``parameters`` and ``reason``."""
-        return {
+        ``counts``, ``parameters`` and ``reason``, and with :attr:`robot` the robot-stack fields
+        (``schema_version``, ``units``, ``frames``, ... : :mod:`reach_icr.planning.plan_json`)."""
+        doc = {
             "object": self.object_name,
             "hand": self.hand_name,
             "fingers": list(self.finger_names),
@@ -329,10 +334,13 @@ class PlanResult:
             "parameters": dict(self.parameters),
             "reason": self.reason,
         }
+        return doc if self.robot is None else self.robot.apply(doc)
 
     @classmethod
     def from_dict(cls, d: dict) -> PlanResult:
         """Rebuild from :meth:`to_dict` output (e.g. a JSON file or a database row)."""
+        from .plan_json import RobotFields  # plan_json builds on this module
+
         return cls(
             object_name=str(d["object"]),
             hand_name=str(d["hand"]),
@@ -342,5 +350,6 @@ class PlanResult:
             counts=dict(d.get("counts", {})),
             parameters=dict(d.get("parameters", {})),
             reason=str(d.get("reason", "")),
+            robot=RobotFields.from_document(d),
         )
 
