@@ -372,7 +372,7 @@ def _ik_probe(hand, ws, obj, checker, top, probe_points: int = 12,
               ik_tolerance: float = defaults.IK_TOLERANCE) -> list[dict]:
     """Per finger: sampled candidates, IK-confirmed, and IK-confirmed and clear, over ``top`` poses."""
     from ..settings import IKSettings
-    from .ik import confirm_points
+    from .ik import ConfirmRequest, confirm_points
     from .reach import candidate_mask
 
     ik = IKSettings(seeds=defaults.IK_SEEDS, tolerance=ik_tolerance)
@@ -385,8 +385,8 @@ def _ik_probe(hand, ws, obj, checker, top, probe_points: int = 12,
             if not len(idx):
                 continue
             idx = np.unique(idx[np.linspace(0, len(idx) - 1, min(len(idx), probe_points)).round().astype(int)])
-            free = confirm_points(hand, ws, obj, object_to_palm, f, idx, candidates=cm, ik=ik)
-            clear = confirm_points(hand, ws, obj, object_to_palm, f, idx, candidates=cm, checker=checker, ik=ik)
+            free = confirm_points(hand, ws, obj, object_to_palm, ConfirmRequest(f, idx, cm), ik=ik)
+            clear = confirm_points(hand, ws, obj, object_to_palm, ConfirmRequest(f, idx, cm), ik=ik, checker=checker)
             out[fi]["sampled"] += len(idx)
             out[fi]["ik"] += int(free.success.sum())
             out[fi]["ik and clear"] += int(clear.success.sum())
