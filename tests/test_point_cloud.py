@@ -139,3 +139,46 @@ def test_trimesh_and_surface_model_inputs_plan_like_the_name(bottle_mesh):
         other = plan(obj, "allegro", **SMALL)
         assert [g.grasp.tolist() for g in other.results] == [g.grasp.tolist() for g in by_name.results]
         assert [g.sizes for g in other.results] == [g.sizes for g in by_name.results]
+
+
+def _write_ply(path, pts, nrm=None):
+    props = "property float x\nproperty float y\nproperty float z\n"
+    if nrm is not None:
+        props += "property float nx\nproperty float ny\nproperty float nz\n"
+    rows = pts if nrm is None else np.c_[pts, nrm]
+    path.write_text(f"ply\nformat ascii 1.0\nelement vertex {len(pts)}\n{props}end_header\n"
+                    + "".join(" ".join(f"{x:.9g}" for x in r) + "\n" for r in rows))
+
+
+def test_cloud_files_plan_from_the_command_line(bottle_mesh, tmp_path):
+    """A .ply of points with normals (and an .xyz table) is a point cloud for every command; the
+    plan's JSON validates and its contact points are the file's rows."""
+    import json
+    import subprocess
+    import sys
+
+    jsonschema = pytest.importorskip("jsonschema")
+    from reach_icr.planning.plan_json import load_schema
+
+    pts, nrm = _cloud(bottle_mesh, 2000)
+    _write_ply(tmp_path / "scan.ply", pts, nrm)
+    np.savetxt(tmp_path / "scan.xyz", np.c_[pts, nrm])
+    assert np.allclose(get_object(str(tmp_path / "scan.xyz")).points, pts)
+    out = tmp_path / "plan.json"
+    cmd = [sys.executable, "-m", "reach_icr", "plan", str(tmp_path / "scan.ply"), "--hand", "allegro",
+           "--fingers", "thumb,index,middle", "--directions", "6", "--rolls", "4", "--pose-budget", "3",
+           "--top", "1", "--quiet", "--json", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    doc = json.loads(out.read_text())
+    schema = load_schema()
+    jsonschema.Draft202012Validator({**schema["$defs"]["plan"], "$defs": schema["$defs"]}).validate(doc)
+    assert doc["results"], doc["reason"]
+    for f in doc["results"][0]["fingers"]:
+        np.testing.assert_allclose(f["contact_points"], pts[f["region"]], atol=1e-6)  # the file's rows
+
+
+def test_a_cloud_file_without_normals_is_one_clear_error(tmp_path):
+    _write_ply(tmp_path / "bare.ply", np.random.default_rng(0).normal(size=(50, 3)))
+    with pytest.raises(InvalidParameterError, match="normals"):
+        get_object(str(tmp_path / "bare.ply"))

@@ -116,6 +116,14 @@ def load_mesh(path, name: str | None = None, strict: bool = False, **options) ->
     if p.stat().st_size == 0:
         raise MeshLoadError(f"mesh file '{path}' is empty")
     data = p.read_bytes()
+    from .point_cloud import from_point_cloud, read_cloud_file
+
+    cloud = read_cloud_file(p)  # a .ply of points with normals, or an .xyz table: docs/point-clouds.md
+    if cloud is not None:
+        obj = from_point_cloud(*cloud, name=label)
+        scale = _check_scale(options.get("scale", 1.0))
+        obj = obj if scale == 1.0 else obj.moved(scale=scale)
+        return replace(obj, source_sha256=hashlib.sha256(data).hexdigest())
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

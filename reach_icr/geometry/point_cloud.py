@@ -47,7 +47,11 @@ from .. import defaults
 from ..errors import DegenerateMeshError, InvalidParameterError, NonFiniteInputError, ReachICRWarning
 from .surface_model import SurfaceModel, csr_from_edges, frozen_array, tangents_3d
 
-__all__ = ["CloudSurface", "from_point_cloud", "knn_graph", "reconstruct_surface"]
+__all__ = ["CLOUD_SUFFIXES", "CloudSurface", "from_point_cloud", "knn_graph", "read_cloud_file", "reconstruct_surface"]
+
+#: Files read as oriented point clouds when they hold points with normals and no faces: a PLY with
+#: ``nx, ny, nz`` vertex properties, or text with six columns ``x y z nx ny nz`` per line.
+CLOUD_SUFFIXES = (".ply", ".xyz", ".xyzn")
 
 
 @dataclass(frozen=True, eq=False)
@@ -246,3 +250,40 @@ def from_point_cloud(points, normals, name: str = "cloud", k: int = defaults.CLO
         source_index=None, point_area=frozen_array(area), surface="cloud", spacing=None,
         mesh_vertices=frozen_array(rec.vertices), mesh_faces=frozen_array(rec.faces),
     )
+
+
+def read_cloud_file(path) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(points, normals)`` of a point-cloud file, or ``None`` when the file is not one (a mesh).
+
+    A ``.ply`` counts when it has no faces; its vertices need ``nx, ny, nz`` properties. A ``.xyz``
+    or ``.xyzn`` file holds ``x y z nx ny nz`` per line (whitespace or commas).
+
+    Raises:
+        InvalidParameterError: a cloud without normals (estimate them first).
+    """
+    from pathlib import Path
+
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix not in CLOUD_SUFFIXES:
+        return None
+    if suffix != ".ply":
+        table = np.loadtxt(p, delimiter="," if b"," in p.read_bytes()[:4096] else None, ndmin=2)
+        if table.shape[1] < 6:
+            raise InvalidParameterError(f"point cloud '{p}' has {table.shape[1]} columns; give x y z nx ny nz per line")
+        return table[:, :3], table[:, 3:6]
+    import trimesh
+
+    try:
+        loaded = trimesh.load(str(p), process=False)
+    except Exception:  # not readable as a cloud: let the mesh loader report it
+        return None
+    if not isinstance(loaded, trimesh.PointCloud):
+        return None
+    vertex = loaded.metadata.get("_ply_raw", {}).get("vertex", {}).get("data", {})
+    if not all(k in vertex for k in ("nx", "ny", "nz")):
+        raise InvalidParameterError(
+            f"'{p}' is a point cloud without normals (no nx, ny, nz vertex properties): estimate outward "
+            "normals first (e.g. Open3D's estimate_normals and orient_normals_consistent_tangent_plane)")
+    normals = np.column_stack([np.asarray(vertex[k], dtype=float) for k in ("nx", "ny", "nz")])
+    return np.asarray(loaded.vertices, dtype=float), normals
