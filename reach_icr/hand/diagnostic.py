@@ -31,7 +31,7 @@ import numpy as np
 
 from .. import defaults
 
-__all__ = ["FingerSummary", "HandReport", "diagnose_hand", "plot_hand_report"]
+__all__ = ["FingerSummary", "HandReport", "IKProbe", "diagnose_hand", "plot_hand_report"]
 
 POSE_STAGES = ("generated", "palm clear", "within reach", "pad cone", "searched", "grasped", "confirmed")
 POINT_STAGES = ("surface points", "in workspace box", "within reach", "pad cone")
@@ -281,9 +281,20 @@ def _on_plane(w, targets, cone, tol: float) -> int:
     return int((np.abs((targets[cone] - c) @ normal) <= tol).sum())
 
 
+@dataclass(frozen=True)
+class IKProbe:
+    """The diagnostic's IK probe: candidates per finger (evenly spread) confirmed by IK, without and
+    with the object collision check, at the poses with the most candidates."""
+
+    poses: int = 4
+    """Poses probed (those with the most candidates)."""
+    points: int = 12
+    """Candidates per finger and pose."""
+
+
 def diagnose_hand(hand, obj=None, *, directions: int = defaults.PLAN_DIRECTIONS, rolls: int = defaults.PLAN_ROLLS,
-                  standoffs=None, run_plan: bool = True, use_cache: bool = True, probe_poses: int = 4,
-                  probe_points: int = 12, **plan_options) -> HandReport:
+                  standoffs=None, run_plan: bool = True, use_cache: bool = True, probe: IKProbe | None = None,
+                  **plan_options) -> HandReport:
     """Diagnose a hand, alone or on an object (module docstring).
 
     Args:
@@ -291,8 +302,7 @@ def diagnose_hand(hand, obj=None, *, directions: int = defaults.PLAN_DIRECTIONS,
         obj: a :class:`~reach_icr.geometry.objects.SurfaceModel` (object frame), or ``None``.
         directions, rolls, standoffs: the palm-pose search, as in :func:`~reach_icr.planning.planner.plan`.
         run_plan: also run the planner for its last three stages (searched, grasped, confirmed).
-        probe_poses, probe_points: the IK probe: candidates per finger (evenly spread) confirmed by
-            IK, without and with the object collision check, at the poses with the most candidates.
+        probe: the IK probe (:class:`IKProbe`; default 4 poses, 12 points).
         use_cache: use the workspace cache.
         **plan_options: other :func:`~reach_icr.planning.planner.plan` keywords (``mu``, ``seed``...).
 
@@ -344,8 +354,9 @@ def diagnose_hand(hand, obj=None, *, directions: int = defaults.PLAN_DIRECTIONS,
         if score > best_score:
             best_score, best_T = score, T
     pose_counts = {"generated": len(poses), "palm clear": n_clear, "within reach": n_reach, "pad cone": n_cone}
-    probes = _ik_probe(hand, ws, obj, checker, sorted(ranked, key=lambda t: (-t[0], t[1]))[:probe_poses],
-                       ik_tolerance=ik_tol)
+    probe = IKProbe() if probe is None else probe
+    probes = _ik_probe(hand, ws, obj, checker, sorted(ranked, key=lambda t: (-t[0], t[1]))[:probe.poses],
+                       probe.points, ik_tolerance=ik_tol)
     reason, best_source = "", "candidates" if best_T is not None else ""
     if run_plan:
         try:
