@@ -15,7 +15,7 @@ from ..frames import inverse, quat_to_matrix, quat_xyzw
 from ..hand.joint_state import HandJoints
 from ..settings import PlanSettings
 from .audit import audit_plan
-from .grasp_msgs import moveit_grasp  # grasp_msgs builds on this module
+from .grasp_msgs import moveit_grasp
 
 __all__ = ["FingerResult", "PlanResult", "PlannedGrasp"]
 
