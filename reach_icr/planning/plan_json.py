@@ -91,6 +91,8 @@ class FingerFields:
 class GraspFields:
     """The robot-stack fields of one result (one palm pose)."""
 
+    rank: int
+    """The result's rank (what :meth:`RobotFields.apply` matches on)."""
     joint_state: dict
     """``{joint name: value [rad or m]}``: every joint of the hand at the initial grasp."""
     pre_grasp: dict
@@ -116,7 +118,11 @@ class RobotFields:
         doc.setdefault("schema_version", self.schema_version)
         doc.setdefault("units", dict(UNITS))
         doc.setdefault("frames", dict(self.frames))
-        for g, rd in zip(self.grasps, doc["results"]):
+        by_rank = {g.rank: g for g in self.grasps}
+        for rd in doc["results"]:
+            g = by_rank.get(rd.get("rank"))
+            if g is None:  # a result these fields were not made for
+                continue
             rd.setdefault("joint_state", dict(g.joint_state))
             rd.setdefault("pre_grasp", json.loads(json.dumps(g.pre_grasp)))
             for ff, fd in zip(g.fingers, rd["fingers"]):
@@ -130,7 +136,8 @@ class RobotFields:
         if "schema_version" not in d or "frames" not in d:
             return None
         try:
-            grasps = tuple(GraspFields(joint_state=dict(r["joint_state"]), pre_grasp=dict(r["pre_grasp"]),
+            grasps = tuple(GraspFields(rank=int(r["rank"]), joint_state=dict(r["joint_state"]),
+                                       pre_grasp=dict(r["pre_grasp"]),
                                        fingers=tuple(FingerFields.from_dict(f) for f in r["fingers"]))
                            for r in d.get("results", ()))
         except KeyError:
@@ -193,7 +200,8 @@ def robot_fields(result, hand, obj, object_frame: str | None = None) -> RobotFie
     frames = {"object": object_frame or result.object_name, "palm": hand.palm_frame,
               "urdf_root": _urdf_root(str(hand.urdf_path)), "urdf": Path(hand.urdf_path).name}
     grasps = tuple(
-        GraspFields(joint_state=hand.joint_state({f.name: f.initial_configuration for f in g.fingers}),
+        GraspFields(rank=int(g.rank),
+                    joint_state=hand.joint_state({f.name: f.initial_configuration for f in g.fingers}),
                     pre_grasp=pre_grasp(g, hand).to_dict(),
                     fingers=tuple(_finger_fields(g, fr, hand, obj, pts, nrm) for fr in g.fingers))
         for g in result.results)
