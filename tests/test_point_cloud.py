@@ -182,3 +182,17 @@ def test_a_cloud_file_without_normals_is_one_clear_error(tmp_path):
     _write_ply(tmp_path / "bare.ply", np.random.default_rng(0).normal(size=(50, 3)))
     with pytest.raises(InvalidParameterError, match="normals"):
         get_object(str(tmp_path / "bare.ply"))
+
+
+def test_a_one_view_cloud_plans_and_says_it_is_partial(bottle_mesh):
+    """Points whose normals face a camera on +x (docs/point-clouds.md: what that guarantees)."""
+    pts, nrm = _cloud(bottle_mesh, 4000)
+    seen = nrm[:, 0] > -0.2
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        view = from_point_cloud(pts[seen], nrm[seen], name="view")
+    assert not view.watertight and any("partial" in str(w.message) for w in caught)
+    res = plan(view, "allegro", **SMALL)
+    assert not res.empty, res.reason
+    audit = res.audit(samples=20, object=view)
+    assert all(a.fc_fraction == 1.0 and a.object_collisions == 0 for a in audit.grasps)
