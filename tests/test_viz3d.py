@@ -180,7 +180,7 @@ def test_html_renders_in_headless_chromium(bottle_scene, tmp_path):
     assert _drawn_fraction(shot, background=1.0) > 0.05  # the object and the hand cover part of it
     res = bottle_scene[0]
     for i, name in enumerate(res.finger_names):  # each region's colour is on screen (legend hidden)
-        assert _hue_pixels(shot, region_colour(i)) >= 10, name
+        assert _hue_pixels(shot, region_colour(i)) >= 150, name  # >= 0.03% of 800 x 600: a visible patch
 
 
 def test_plan_command_writes_png_html_and_glb(tmp_path):

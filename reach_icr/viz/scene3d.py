@@ -7,7 +7,8 @@ The scene, in the **object frame** [m]:
   surface or a point cloud is drawn as its outer or reconstructed mesh);
 - ``region_<finger>``: one small sphere per region point, in the finger's colour, so that a region of
   a few points on a dense mesh is still visible;
-- ``contact_<finger>``: a black sphere at the finger's initial contact;
+- ``contact_<finger>``: a black sphere at the finger's initial contact, set out along its normal so that it
+  shows on top of the region's marker;
 - ``hand_<link>_<i>``: the hand's **visual** geometry at the initial grasp
   (:mod:`reach_icr.viz.hand_visuals`: URDF ``<visual>`` meshes with their colours, posed by
   Pinocchio).
@@ -27,7 +28,7 @@ __all__ = ["FINGER_COLOURS", "hand_visual_meshes", "plan_scene3d", "region_colou
 _OBJECT_GREY = (0.62, 0.63, 0.60)
 _CONTACT_BLACK = (0.05, 0.05, 0.05)
 #: Smallest radius of a region point's marker sphere, as a fraction of the object's largest extent.
-MARKER_MIN_FRACTION = 0.015
+MARKER_MIN_FRACTION = 0.02
 
 def _band(points: np.ndarray, half_height: float):
     """A closed 2D contour (in z = 0) as a thin vertical band, so that a 3D viewer can show it."""
@@ -138,20 +139,24 @@ def plan_scene3d(result, obj, hand, rank: int = 1, hand_meshes: bool = True):
 
     r = _pick(result, obj, rank)
     pts = _lifted(obj)
+    nrm = np.asarray(obj.normals, dtype=float)
+    nrm = np.column_stack([nrm, np.zeros(len(nrm))]) if obj.dim == 2 else nrm
     size = float(np.ptp(pts, axis=0).max()) or 1.0
     scene = trimesh.Scene()
     for name, m in _object_parts(obj, pts, r.regions, size):
         scene.add_geometry(m, geom_name=name)
     spacing = _median_spacing(obj, pts)
-    # at least 1.5% of the object's size: a region of a few points on a dense mesh stays visible
+    # at least 2% of the object's size: a region of a few points on a dense mesh stays visible
     marker = float(np.clip(0.8 * spacing, MARKER_MIN_FRACTION * size, 2 * MARKER_MIN_FRACTION * size))
     names = [f.name for f in r.fingers] or [f"finger{i}" for i in range(len(r.regions))]
     for i, (reg, name) in enumerate(zip(r.regions, names)):
         reg = np.asarray(reg, dtype=np.int64)
         if len(reg):
             scene.add_geometry(_marker_spheres(pts[reg], marker, region_colour(i)), geom_name=f"region_{name}")
-        c = pts[int(r.grasp[i])]
-        scene.add_geometry(_marker_spheres(c, 1.3 * marker, _CONTACT_BLACK, 2), geom_name=f"contact_{name}")
+        # the contact: a smaller black sphere poking out of its region's marker along the normal
+        g = int(r.grasp[i])
+        c = pts[g] + 0.8 * marker * nrm[g]
+        scene.add_geometry(_marker_spheres(c, 0.6 * marker, _CONTACT_BLACK, 2), geom_name=f"contact_{name}")
     if hand_meshes:
         for name, m in hand_visual_meshes(hand, r.initial_configurations(), r.palm_in_object):
             scene.add_geometry(m, geom_name=name)
