@@ -23,12 +23,14 @@ from __future__ import annotations
 import functools
 import hashlib
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from .. import defaults
 from ..errors import DegenerateMeshError, InvalidParameterError, MeshLoadError, UnknownObjectError
+from .point_cloud import from_point_cloud
 from .repair import clean_mesh
 from .shapes import bottle, circle, contour, cylinder, ellipse, mesh_model, parallelepiped, polar, sphere
 from .surface import build_surface, check_surface
@@ -57,7 +59,7 @@ __all__ = [
 
 def from_trimesh(mesh, name: str = "mesh", strict: bool = False, surface: str = "vertices",
                  spacing: float | None = None, seed: int = defaults.SEED, tip_radius: float | None = None,
-                 scale: float = 1.0, source_sha256: str | None = None) -> SurfaceModel:
+                 scale: float = 1.0) -> SurfaceModel:
     """Build a model from a ``trimesh.Trimesh``, repaired as described in :mod:`reach_icr.geometry.repair`.
 
     Args:
@@ -72,7 +74,6 @@ def from_trimesh(mesh, name: str = "mesh", strict: bool = False, surface: str = 
         seed: seed of the sample.
         tip_radius: smallest fingertip radius of the hand [m], if known.
         scale: uniform factor applied to the file's coordinates first (0.001 for millimetres).
-        source_sha256: SHA-256 of the source file, recorded in the model.
     """
     check_surface(surface)
     scale = _check_scale(scale)
@@ -80,7 +81,7 @@ def from_trimesh(mesh, name: str = "mesh", strict: bool = False, surface: str = 
     if len(cm.vertices) < 4:
         raise DegenerateMeshError(f"mesh '{name}' has only {len(cm.vertices)} usable vertices")
     return build_surface(cm, name, surface=surface, spacing=spacing, seed=seed, tip_radius=tip_radius,
-                         strict=strict, source_sha256=source_sha256)
+                         strict=strict)
 
 
 def _check_scale(scale) -> float:
@@ -116,6 +117,14 @@ def load_mesh(path, name: str | None = None, strict: bool = False, **options) ->
     if p.stat().st_size == 0:
         raise MeshLoadError(f"mesh file '{path}' is empty")
     data = p.read_bytes()
+    from .point_cloud import from_point_cloud, read_cloud_file
+
+    cloud = read_cloud_file(p)  # a .ply of points with normals, or an .xyz table: docs/point-clouds.md
+    if cloud is not None:
+        obj = from_point_cloud(*cloud, name=label)
+        scale = _check_scale(options.get("scale", 1.0))
+        obj = obj if scale == 1.0 else obj.moved(scale=scale)
+        return replace(obj, source_sha256=hashlib.sha256(data).hexdigest())
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -124,7 +133,8 @@ def load_mesh(path, name: str | None = None, strict: bool = False, **options) ->
         raise MeshLoadError(f"cannot read mesh file '{path}': {exc}") from None
     if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
         raise MeshLoadError(f"file '{path}' holds no triangle mesh")
-    return from_trimesh(mesh, name=label, strict=strict, source_sha256=hashlib.sha256(data).hexdigest(), **options)
+    obj = from_trimesh(mesh, name=label, strict=strict, **options)
+    return replace(obj, source_sha256=hashlib.sha256(data).hexdigest())
 
 
 # ---------------------------------------------------------------------------------------------
@@ -221,7 +231,6 @@ def get_object(name_or_path, strict: bool = False, surface: str | None = None, s
     """
     scale = _check_scale(scale)
     if isinstance(name_or_path, tuple):  # an oriented point cloud (points, normals)
-        from .point_cloud import from_point_cloud
 
         obj = from_point_cloud(*_cloud_pair(name_or_path))
         return obj if scale == 1.0 else obj.moved(scale=scale)

@@ -36,6 +36,7 @@ from ..geometry.wrenches import primitive_wrenches
 from ..hand.collision import CollisionChecker, HandCollisionModel
 from ..hand.model import Hand, load_hand
 from ..hand.recheck import CoalRecheck
+from .jaw_model import close_jaws, inverse_transforms, jaw_geometry, perturbations, perturbed_palms
 
 __all__ = ["GraspAudit", "PlanAudit", "audit_plan"]
 
@@ -135,7 +136,7 @@ def _rows(sizes, samples, rng) -> tuple[np.ndarray, bool]:
     return np.column_stack([rng.integers(0, s, size=samples) for s in sizes]), False
 
 
-def _audit_grasp(grasp, hand, wset, checker, recheck, alpha, samples, rng, margin) -> GraspAudit:
+def _audit_grasp(grasp, wset, checker, recheck, alpha, samples, rng, margin) -> GraspAudit:
     rows, exhaustive = _rows(grasp.sizes, samples, rng)
     contacts = np.column_stack([f.region[rows[:, i]] for i, f in enumerate(grasp.fingers)])
     q, fc, disagree, ok_q = _quality_checks(wset, contacts, alpha, grasp.quality)
@@ -174,10 +175,20 @@ def _quality_checks(wset, contacts, alpha, q0):
     return q, fc, disagree, q >= alpha * q0 * (1 - defaults.QUALITY_RTOL) - 1e-12
 
 
-def _audit_jaw_grasp(grasp, hand, obj, wset, checker, recheck, alpha, samples, seed, margin) -> GraspAudit:
-    """Palm errors within the tolerance, the jaws closed from each (module docstring)."""
-    from .jaw_model import close_jaws, inverse_transforms, jaw_geometry, perturbations, perturbed_palms
+@dataclass(frozen=True, eq=False)
+class _JawAuditTools:
+    """What the jaw audit checks with (the same as the other hands' audit)."""
 
+    wset: object
+    checker: CollisionChecker
+    recheck: CoalRecheck
+    alpha: float
+    margin: float
+
+
+def _audit_jaw_grasp(grasp, hand, obj, tools: _JawAuditTools, samples: int, seed: int) -> GraspAudit:
+    """Palm errors within the tolerance, the jaws closed from each (module docstring)."""
+    wset, checker, recheck, alpha, margin = tools.wset, tools.checker, tools.recheck, tools.alpha, tools.margin
     jaw = jaw_geometry(hand)
     tol = grasp.parallel_jaw["palm_pose_tolerance"]
     t, r = 1e-3 * tol["translation_mm"], np.radians(tol["rotation_deg"])
@@ -249,11 +260,12 @@ def audit_plan(result, samples: int = 200, object=None, hand=None, seed: int = d
     rng = np.random.default_rng(seed)
     alpha = s.icr.alpha
     if result.parameters.get("gripper") == "parallel_jaw":
-        grasps = tuple(_audit_jaw_grasp(g, hand, obj, wset, checker, recheck, alpha, int(samples),
-                                        int(rng.integers(1 << 31)), margin) for g in result.results)
+        tools = _JawAuditTools(wset, checker, recheck, alpha, margin)
+        grasps = tuple(_audit_jaw_grasp(g, hand, obj, tools, int(samples), int(rng.integers(1 << 31)))
+                       for g in result.results)
     else:
         grasps = tuple(
-            _audit_grasp(g, hand, wset, checker, recheck, alpha, int(samples), rng, margin) for g in result.results
+            _audit_grasp(g, wset, checker, recheck, alpha, int(samples), rng, margin) for g in result.results
         )
     return PlanAudit(grasps=grasps, samples=int(samples), margin=float(margin), seed=int(seed),
                      time_s=time.perf_counter() - t0)

@@ -54,7 +54,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .jaw_model import JAW_CONTACT_TOL, _joint_values, inverse_transforms, perturbations, perturbed_palms
+from .jaw_model import JAW_CONTACT_TOL, _joint_values, close_jaws, inverse_transforms, perturbations, perturbed_palms
 
 __all__ = ["JawFrame", "PalmTolerance", "candidate_contacts", "certified", "palm_pose_tolerance"]
 
@@ -184,8 +184,6 @@ def _bisect(ok, hi: float, steps: int = JAW_CERT_STEPS) -> float:
 def _fcl_ok(checker, hand, jaw, points, palm, t, r, seed, n) -> bool:  # noqa: PLR0913
     """Palm, and each finger closed on its contact, clear of the object at ``n`` palm errors at
     the bound (errors from :func:`~reach_icr.planning.jaw_model.perturbations`)."""
-    from .jaw_model import close_jaws
-
     palms = perturbed_palms(palm, jaw.tcp, perturbations(n, t, r, seed=seed))
     cl = close_jaws(jaw, points, inverse_transforms(palms))
     for P, q, sh, ok in zip(palms, cl.q, cl.shift, cl.valid, strict=True):
