@@ -69,22 +69,27 @@ class CoalRecheck:
         """Coal distance calls so far."""
 
     @staticmethod
-    def _below(model, frame: int, palm: int) -> bool:
-        while True:
-            if frame == palm:
-                return True
-            if frame == 0:
-                return False
+    def _ancestors(model, frame: int):
+        """The frame and its ancestors, nearest first. A frame that is its own parent ends the
+        chain (a reduced model's locked joints are: the Franka hand's arm joints)."""
+        seen = set()
+        while frame not in seen:
+            seen.add(frame)
+            yield frame
             frame = int(model.frames[frame].parentFrame)
 
-    @staticmethod
-    def _parent_link(model, frame: int) -> str | None:
+    @classmethod
+    def _below(cls, model, frame: int, palm: int) -> bool:
+        return any(f == palm for f in cls._ancestors(model, frame))
+
+    @classmethod
+    def _parent_link(cls, model, frame: int) -> str | None:
         import pinocchio as pin
 
-        f = int(model.frames[frame].parentFrame)  # the joint (or fixed joint) frame
-        while f > 0 and model.frames[f].type != pin.BODY:
-            f = int(model.frames[f].parentFrame)
-        return model.frames[f].name if f > 0 else None
+        for f in cls._ancestors(model, int(model.frames[frame].parentFrame)):  # from the joint (or fixed joint) frame
+            if f > 0 and model.frames[f].type == pin.BODY:
+                return model.frames[f].name
+        return None
 
     def min_distance(self, finger_q: dict, static: bool = True) -> float:
         """Smallest distance between the given fingers, and between them and the palm and the
