@@ -13,6 +13,7 @@ Regions are stored as sorted runs ``[start, stop)`` of point indices (compact an
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -69,6 +70,36 @@ def runs(indices) -> list:
     starts = np.r_[a[0], a[breaks + 1]]
     stops = np.r_[a[breaks], a[-1]] + 1
     return [[int(s), int(e)] for s, e in zip(starts, stops)]
+
+
+#: Floats agree when within this relative (and absolute) tolerance. The goldens were recorded with
+#: other builds of numpy, scipy (Qhull) and Pinocchio; a fresh install of the same versions' successors
+#: changes the last bits of sums, hull planes and IK solutions (e.g. Q 0.03641624277946394 became
+#: 0.036416242779463946 with numpy 2.4 / scipy 1.17), never an index, a count or a region.
+REL_TOL, ABS_TOL = 1e-9, 1e-12
+
+
+def differences(old, new, path: str = "$", ignore=frozenset()) -> list[str]:
+    """Where ``new`` differs from ``old``: keys only in ``new`` and keys in ``ignore`` are skipped;
+    ints, strings, bools and structure must be equal, floats within :data:`REL_TOL`."""
+    if isinstance(old, dict):
+        if not isinstance(new, dict):
+            return [f"{path}: was a dict, now {type(new).__name__}"]
+        out = []
+        for k, v in old.items():
+            if k in ignore:
+                continue
+            out.extend(differences(v, new[k], f"{path}.{k}", ignore) if k in new else [f"{path}.{k}: missing"])
+        return out
+    if isinstance(old, list):
+        if not isinstance(new, list) or len(new) != len(old):
+            size = len(new) if isinstance(new, list) else "-"
+            return [f"{path}: list of {len(old)} became {type(new).__name__} of {size}"]
+        return [d for j, (a, b) in enumerate(zip(old, new)) for d in differences(a, b, f"{path}[{j}]", ignore)]
+    if type(old) is float and type(new) is float:
+        same = old == new or math.isclose(old, new, rel_tol=REL_TOL, abs_tol=ABS_TOL)
+        return [] if same else [f"{path}: {old!r} became {new!r}"]
+    return [] if old == new and type(old) is type(new) else [f"{path}: {old!r} became {new!r}"]
 
 
 def strip_timing(x):

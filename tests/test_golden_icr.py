@@ -1,7 +1,8 @@
 """Results do not change: fixed-seed ICR, extension and Table I/II outputs against the goldens
 recorded before the restructuring (``tests/golden/``, made by ``tests/golden_cases.py``).
 
-Exact comparison (integers and floats alike), timing fields excluded. The default suite checks a
+Exact comparison of indices, counts and structure; floats to 1e-9 relative
+(``golden_cases.differences``: other library builds change last bits), timing fields excluded. The default suite checks a
 representative subset; ``-m slow`` checks every case.
 """
 
@@ -36,13 +37,13 @@ def test_golden_files_cover_every_case(golden_icr, golden_extension):
 
 @pytest.mark.parametrize("key", _params(gc.icr_keys(), _ICR_FAST, gc.icr_key_str))
 def test_icr_matches_golden(key, golden_icr):
-    assert gc.icr_case(*key) == golden_icr[gc.icr_key_str(key)]
+    assert not gc.differences(golden_icr[gc.icr_key_str(key)], gc.icr_case(*key))
 
 
 @pytest.mark.parametrize(
     "key", _params(gc.audit_keys(), {k for k in gc.audit_keys() if k[3] in gc.AUDIT_FAST_SEEDS}, gc.icr_key_str))
 def test_audit_matches_golden(key):
-    assert gc.audit_case(*key) == gc.load("audit")[gc.icr_key_str(key)]
+    assert not gc.differences(gc.load("audit")[gc.icr_key_str(key)], gc.audit_case(*key))
 
 
 _EXT_FAST = {gc.EXTENSION_CASES[i] for i in gc.EXTENSION_FAST}
@@ -50,25 +51,25 @@ _EXT_FAST = {gc.EXTENSION_CASES[i] for i in gc.EXTENSION_FAST}
 
 @pytest.mark.parametrize("case", _params(gc.EXTENSION_CASES, _EXT_FAST, gc.extension_key_str))
 def test_extension_matches_golden(case, golden_extension):
-    assert gc.extension_case(case) == golden_extension[gc.extension_key_str(case)]
+    assert not gc.differences(golden_extension[gc.extension_key_str(case)], gc.extension_case(case))
 
 
 def test_table1_rows_match_golden_fast():
-    assert gc.table1(gc.TABLE1_FAST) == gc.load("table1")["fast"]
+    assert not gc.differences(gc.load("table1")["fast"], gc.table1(gc.TABLE1_FAST))
 
 
 def test_table2_rows_match_golden_fast():
-    assert gc.table2(gc.TABLE2_FAST) == gc.load("table2")["fast"]
+    assert not gc.differences(gc.load("table2")["fast"], gc.table2(gc.TABLE2_FAST))
 
 
 @pytest.mark.slow
 def test_table1_rows_match_golden_3_trials():
-    assert gc.table1(gc.TABLE1_FULL) == gc.load("table1")["full"]
+    assert not gc.differences(gc.load("table1")["full"], gc.table1(gc.TABLE1_FULL))
 
 
 @pytest.mark.slow
 def test_table2_rows_match_golden_3_trials():
-    assert gc.table2(gc.TABLE2_FULL) == gc.load("table2")["full"]
+    assert not gc.differences(gc.load("table2")["full"], gc.table2(gc.TABLE2_FULL))
 
 
 def test_runs_encoding_round_trips():

@@ -47,9 +47,9 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
         QhullError: the default build fails too (degenerate input).
     """
     pts = np.asarray(points, dtype=float)
-    if pts.ndim == 2 and pts.shape[1] >= 4:  # sizes that would not fit are refused up front
-        check_memory(hull_facets(len(pts), pts.shape[1]) * BYTES_PER_FACET,
-                     f"the convex hull of {len(pts)} grasp wrenches", "--edges or --layers, or the fingers")
+    # No memory check here: this serves the extension's cones, whose points are a region's wrenches
+    # (mostly interior, few facets); the grasp hull's estimate (limits.hull_facets) would refuse
+    # sizes that fit easily (1084 points: "17.8 GiB"). Grasp hulls are checked in _hull_facets.
     if pts.shape[1] >= 5 and len(pts) <= defaults.UNMERGED_HULL_MAX_POINTS:
         try:
             hull = ConvexHull(pts, qhull_options="Q0")

@@ -122,14 +122,20 @@ def _face_labels(f: np.ndarray, n: int) -> np.ndarray:
     return lab.reshape(-1)
 
 
+#: Meshes smaller than this across [file units] get their winding and normals computed at unit size.
+UNIT_SIZE_BELOW = 1e-3
+
+
 def unit_size(v: np.ndarray) -> np.ndarray:
-    """``v`` moved to its centroid and scaled to a largest extent of 1.
+    """``v`` moved to its centroid and scaled to a largest extent of 1, when under :data:`UNIT_SIZE_BELOW`.
 
     trimesh's repairs and normals use absolute tolerances (about 1e-8), which a nanometre-sized mesh
     falls under entirely; winding and normals are invariant to a uniform scale, so compute them here.
     """
     extent = float(np.ptp(v, axis=0).max()) if len(v) else 1.0
-    return (v - v.mean(axis=0)) / (extent if extent > 0 else 1.0)
+    if extent >= UNIT_SIZE_BELOW or extent <= 0:  # plausible sizes keep their own coordinates (bit for bit)
+        return v
+    return (v - v.mean(axis=0)) / extent
 
 
 def outward_faces(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, bool]:
