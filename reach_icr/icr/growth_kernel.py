@@ -73,68 +73,20 @@ def _finger_planes(normals, incidence, owner, vertices, finger):
 
 
 @numba.njit(cache=True, nogil=True)
-def _row(W, p, j, AT, S, rows, serial):
-    """Row ``S[j] = A w_{p,j}`` (all facets of the finger), computed once per point.
+def _vertex_test(W, p, s, nbrs, nn, slot, AT, vptr, vidx, r, slack, S, rows, serial, killer, J, M, first):
+    """The ``vertex`` test of point ``p`` (queue slot ``s``); ``nbrs[:nn]`` are its accepted
+    neighbours (the point that discovered it first), ``slot`` their queue slots.
 
-    Summed over the wrench coordinates in order, like :func:`_margin`, so both give the same
-    floats; the loop over facets vectorizes."""
-    if rows[j] != serial:
-        w, K = AT.shape
-        out = S[j]
-        x = W[p, j, 0]
-        for k in range(K):
-            out[k] = 0.0 + AT[0, k] * x
-        for d in range(1, w):
-            x = W[p, j, d]
-            for k in range(K):
-                out[k] += AT[d, k] * x
-        rows[j] = serial
-
-
-@numba.njit(cache=True, nogil=True)
-def _margin(W, p, j, AT, k, S, rows, serial):
-    """``a_k . w_{p,j}``: from the row when it exists, else alone (same floats as :func:`_row`)."""
-    if rows[j] == serial:
-        return S[j, k]
-    s = 0.0 + AT[0, k] * W[p, j, 0]
-    for d in range(1, AT.shape[0]):
-        s += AT[d, k] * W[p, j, d]
-    return s
-
-
-@numba.njit(cache=True, nogil=True)
-def _serve(W, p, j, AT, vptr, vidx, v, r, S, rows, serial, killer):
-    """Whether wrench ``j`` of point ``p`` lies beyond every facet of vertex ``v``.
-
-    Returns the smallest margin ``a_k . w - r`` over the facets of ``v`` when it does (exactly
-    the reference's float values), else ``-1`` after recording the facet that failed in
-    ``killer[v, j]``, which is tried first next time (alone, without the row)."""
-    kill = killer[v, j]
-    if kill >= 0 and _margin(W, p, j, AT, vidx[kill], S, rows, serial) < r:
-        return -1.0
-    _row(W, p, j, AT, S, rows, serial)
-    low = np.inf
-    row = S[j]
-    for e in range(vptr[v], vptr[v + 1]):
-        s = row[vidx[e]]
-        if s < r:
-            killer[v, j] = e
-            return -1.0
-        low = min(low, s - r)
-    return low
-
-
-@numba.njit(cache=True, nogil=True)
-def _vertex_test(W, p, nbrs, nn, AT, vptr, vidx, r, slack, S, rows, serial, killer, J, M, first):
-    """The ``vertex`` test of point ``p``; ``nbrs[:nn]`` are its accepted neighbours (the point
-    that discovered it first).
-
-    ``J[p, v]`` is the wrench of ``p`` that serves vertex ``v`` and ``M[p, v]`` a lower bound of
+    ``J[s, v]`` is the wrench of ``p`` that serves vertex ``v`` and ``M[s, v]`` a lower bound of
     its margin. A vertex is settled without any facet when a neighbour's serving wrench moved
     less than that neighbour's margin (``a_k`` are unit vectors, so ``a_k . w`` moves at most
-    ``|dw|``), with ``slack`` to spare for rounding; else it is decided from the margins.
-    Returns the rejecting vertex, or -1 when ``p`` is accepted."""
+    ``|dw|``), with ``slack`` to spare for rounding. Else, when every wrench fails the facet that
+    rejected it last (``killer[v, j]``), ``p`` is rejected at once; else the wrenches are tried
+    in turn: the killer facet alone, then the row ``S[j] = A w`` (computed once per point) over
+    the facets of ``v``. Written as one function, without calls, so that no array reference is
+    counted in the loop. Returns the rejecting vertex, or -1 when ``p`` is accepted."""
     m, w = W.shape[1], W.shape[2]
+    K = AT.shape[1]
     V = vptr.shape[0] - 1
     for vv in range(V):
         v = (first + vv) % V
@@ -142,15 +94,16 @@ def _vertex_test(W, p, nbrs, nn, AT, vptr, vidx, r, slack, S, rows, serial, kill
         settled = False
         for t in range(nn):  # certificates of the accepted neighbours, the BFS parent first
             q = nbrs[t]
-            j = J[q, v]
+            sq = slot[q]
+            j = J[sq, v]
             d = 0.0
             for c in range(w):
                 x = W[p, j, c] - W[q, j, c]
                 d += x * x
             d = np.sqrt(d)
-            if d <= M[q, v] - slack:
-                J[p, v] = j
-                M[p, v] = M[q, v] - d
+            if d <= M[sq, v] - slack:
+                J[s, v] = j
+                M[s, v] = M[sq, v] - d
                 settled = True
                 break
             if start < 0:
@@ -158,22 +111,40 @@ def _vertex_test(W, p, nbrs, nn, AT, vptr, vidx, r, slack, S, rows, serial, kill
         if settled:
             continue
         start = max(start, 0)
-        # cheap rejection first: every wrench fails its last failing facet of v
-        dead = True
-        for j in range(m):
-            kill = killer[v, j]
-            if kill < 0 or _margin(W, p, j, AT, vidx[kill], S, rows, serial) >= r:
-                dead = False
-                break
-        if dead:
-            return v
         served = False
         for jj in range(m):
             j = (start + jj) % m
-            low = _serve(W, p, j, AT, vptr, vidx, v, r, S, rows, serial, killer)
+            kill = killer[v, j]
+            if kill >= 0:  # the killer facet alone (from the row when it exists; same floats)
+                k = vidx[kill]
+                if rows[j] == serial:
+                    x = S[j, k]
+                else:
+                    x = 0.0 + AT[0, k] * W[p, j, 0]
+                    for c in range(1, w):
+                        x += AT[c, k] * W[p, j, c]
+                if x < r:
+                    continue
+            if rows[j] != serial:  # the row, summed over the coordinates in order
+                y = W[p, j, 0]
+                for k in range(K):
+                    S[j, k] = 0.0 + AT[0, k] * y
+                for c in range(1, w):
+                    y = W[p, j, c]
+                    for k in range(K):
+                        S[j, k] += AT[c, k] * y
+                rows[j] = serial
+            low = np.inf
+            for e in range(vptr[v], vptr[v + 1]):
+                x = S[j, vidx[e]]
+                if x < r:
+                    killer[v, j] = e
+                    low = -1.0
+                    break
+                low = min(low, x - r)
             if low >= 0.0:
-                J[p, v] = j
-                M[p, v] = low
+                J[s, v] = j
+                M[s, v] = low
                 served = True
                 break
         if not served:
@@ -182,24 +153,34 @@ def _vertex_test(W, p, nbrs, nn, AT, vptr, vidx, r, slack, S, rows, serial, kill
 
 
 @numba.njit(cache=True, nogil=True)
-def _paper_test(W, p, AT, r, S, rows, serial, first):
+def _paper_test(W, p, AT, r, S, first):
     """The ``paper`` test of point ``p``: every facet of the finger has some wrench beyond it.
 
-    The facet that rejected the last point is tried first, alone; then every row. Returns the
-    rejecting facet, or -1 when ``p`` is accepted."""
-    m = W.shape[1]
+    The facet that rejected the last point is tried first, alone; then every row ``S[j] = A w``
+    (summed over the coordinates in order, the same floats). Returns the rejecting facet, or
+    -1 when ``p`` is accepted."""
+    m, w = W.shape[1], W.shape[2]
     K = AT.shape[1]
     if K == 0:
         return -1
     reach = False
     for j in range(m):
-        if _margin(W, p, j, AT, first, S, rows, serial) >= r:
+        x = 0.0 + AT[0, first] * W[p, j, 0]
+        for c in range(1, w):
+            x += AT[c, first] * W[p, j, c]
+        if x >= r:
             reach = True
             break
     if not reach:
         return first
     for j in range(m):
-        _row(W, p, j, AT, S, rows, serial)
+        y = W[p, j, 0]
+        for k in range(K):
+            S[j, k] = 0.0 + AT[0, k] * y
+        for c in range(1, w):
+            y = W[p, j, c]
+            for k in range(K):
+                S[j, k] += AT[c, k] * y
     for k in range(K):
         reach = False
         for j in range(m):
@@ -212,7 +193,7 @@ def _paper_test(W, p, AT, r, S, rows, serial, first):
 
 
 @numba.njit(cache=True, nogil=True)
-def _accepted_neighbours(indptr, indices, accepted, p, parent, nbrs):
+def _accepted_neighbours(indptr, indices, accepted, i, p, parent, nbrs):
     """Fill ``nbrs`` with the accepted neighbours of ``p``, ``parent`` first; returns their count."""
     if parent < 0:
         return 0
@@ -220,7 +201,7 @@ def _accepted_neighbours(indptr, indices, accepted, p, parent, nbrs):
     nn = 1
     for e in range(indptr[p], indptr[p + 1]):
         q = indices[e]
-        if q != parent and accepted[q] and nn < nbrs.shape[0]:
+        if q != parent and accepted[i, q] and nn < nbrs.shape[0]:
             nbrs[nn] = q
             nn += 1
     return nn
@@ -251,6 +232,7 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
     use_mask = mask.shape[0] > 0
     accepted = np.zeros((n, N), np.bool_)
     marked = np.zeros(N, np.int64)
+    slot = np.empty(N, np.int64)  # queue position of each marked point (its certificates' row)
     queue = np.empty(N, np.int64)
     parent = np.empty(N, np.int64)
     nbrs = np.empty(64, np.int64)
@@ -261,8 +243,8 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
             if owner[v] == i:
                 c += 1
         vmax = max(vmax, c)
-    J = np.empty((N, vmax), np.int64)  # vertex certificates of accepted points (rows written first)
-    M = np.empty((N, vmax))
+    J = np.empty((min(N, 512), vmax), np.int64)  # vertex certificates by queue slot (grown on demand)
+    M = np.empty((min(N, 512), vmax))
     tests = 0
     for i in range(n):
         AT, vptr, vidx = _finger_planes(normals, incidence, owner, vertices, i)
@@ -277,7 +259,9 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
         queue[0] = grasp[i]
         parent[0] = -1
         marked[grasp[i]] = i + 1
+        slot[grasp[i]] = 0
         while head < tail:
+            s = head
             p = queue[head]
             par = parent[head]
             head += 1
@@ -287,13 +271,16 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
             serial += 1
             ok = True
             if test == 0:
-                bad = _paper_test(W, p, AT, r, S, rows, serial, first)
+                bad = _paper_test(W, p, AT, r, S, first)
                 if bad >= 0:
                     first = bad
                     ok = False
             else:
-                nn = _accepted_neighbours(indptr, indices, accepted[i], p, par, nbrs)
-                bad = _vertex_test(W, p, nbrs, nn, AT, vptr, vidx, r, slack, S, rows, serial, killer, J, M, first)
+                if s >= J.shape[0]:
+                    J, M = _grown(J, M, min(N, 2 * J.shape[0]))
+                nn = _accepted_neighbours(indptr, indices, accepted, i, p, par, nbrs)
+                bad = _vertex_test(W, p, s, nbrs, nn, slot, AT, vptr, vidx, r, slack, S, rows, serial, killer, J, M,
+                                   first)
                 if bad >= 0:
                     first = bad
                     ok = False
@@ -303,7 +290,18 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
                     q = indices[e]
                     if marked[q] != i + 1:
                         marked[q] = i + 1
+                        slot[q] = tail
                         queue[tail] = q
                         parent[tail] = p
                         tail += 1
     return accepted, tests
+
+
+@numba.njit(cache=True, nogil=True)
+def _grown(J, M, rows):
+    """``J`` and ``M`` copied into arrays of ``rows`` rows."""
+    J2 = np.empty((rows, J.shape[1]), np.int64)
+    M2 = np.empty((rows, M.shape[1]))
+    J2[: J.shape[0]] = J
+    M2[: M.shape[0]] = M
+    return J2, M2
