@@ -108,4 +108,5 @@ def test_bench_icr_rows_carry_the_stage_split_and_the_peer_figures():
     assert v["compiled"] and 0 < v["qhull_s"] <= v["hull_s"] and v["growth_s"] > 0
     assert v["peer_total_s"] == PEER["box-3f"][0] and rows[1]["peer_total_s"] is None
     assert v["reference_total_s"] > 0
+    assert v["same_as_reference"] == 2 and rows[1]["same_as_reference"] == 2  # kernel == numpy, per grasp
     assert "| box-3f | vertex |" in format_rows(rows)

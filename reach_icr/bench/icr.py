@@ -9,11 +9,17 @@ Per grasp (everything after the object's wrenches exist, ``ICRResult.timing_s``)
 - ``growth``: everything after it (for the compiled path also the finger planes);
 - ``total`` = hull + growth, and the per-grasp ratios growth/Qhull and total/Qhull (medians).
 
+Each grasp is computed ``--repeat`` times and each stage's time is its minimum over the
+repeats (as ``timeit`` does): on a shared machine a process is preempted for whole scheduler
+slices (several ms, more than a grasp takes), and a minimum over a few repeats removes those
+without favouring either stage.
+
 Each grasp is computed with the compiled kernels and, right after, with the numpy reference
-(``jit.reference_only``), so both columns share the machine's load. Beside them: Krug's icrcpp
-and our own vertex-test time as measured for issue 13 (a loaded machine, 2-4x slower than a
-quiet one; the ratios are what carries over). ``--cold`` also times the first call in a fresh
-process with and without numba's on-disk cache.
+(``jit.reference_only``), so both columns share the machine's load; the regions and test counts
+of the two are compared grasp by grasp (``same regions as numpy``: the equivalence run).
+Beside them: Krug's icrcpp and our own vertex-test time as measured for issue 13 (a loaded
+machine, 2-4x slower than a quiet one; the ratios are what carries over). ``--cold`` also
+times the first call in a fresh process with and without numba's on-disk cache.
 """
 
 from __future__ import annotations
@@ -55,6 +61,8 @@ def add_parser(subparsers) -> None:
     p = subparsers.add_parser("icr", help="per-grasp ICR time by stage (hull, growth) on the four 3D cells")
     p.add_argument("--trials", type=positive_int, default=50, help="random grasps per cell (default 50)")
     p.add_argument("--seed", type=nonneg_int, default=0)
+    p.add_argument("--repeat", type=positive_int, default=3,
+                   help="times each grasp is computed; a stage's time is its minimum (default 3)")
     p.add_argument("--alpha", type=fraction, default=0.5)
     p.add_argument("--edges", type=positive_int, default=6)
     p.add_argument("--layers", type=positive_int, default=1)
@@ -74,8 +82,20 @@ def _median(x) -> float:
     return float(np.median(x)) if len(x) else float("nan")
 
 
+def _timed(ws, g, alpha, test, repeat):
+    """``(result, {stage: min seconds over repeat runs})``."""
+    from ..icr.regions import compute_icr
+
+    best = {}
+    for _ in range(repeat):
+        res = compute_icr(ws, g, alpha=alpha, test=test)
+        for key in ("qhull", "hull", "growth", "icr"):
+            best[key] = min(best.get(key, np.inf), res.timing_s[key])
+    return res, best
+
+
 def bench_icr(trials=50, seed=0, alpha=0.5, edges=6, layers=1, normal_ray=True, tests=defaults.TESTS,
-              cells=None, reference=True, audit=0, progress=sys.stderr) -> list[dict]:
+              cells=None, reference=True, audit=0, progress=sys.stderr, repeat=3) -> list[dict]:
     """Run the benchmark; returns one row per (cell, test)."""
     from .. import jit
     from ..geometry.objects import get_object
@@ -91,15 +111,18 @@ def bench_icr(trials=50, seed=0, alpha=0.5, edges=6, layers=1, normal_ray=True, 
         for test in tests:
             compute_icr(ws, grasps[0], alpha=alpha, test=test)  # warm-up (kernel load)
             t = {k: [] for k in ("qhull", "hull", "growth", "icr", "ref")}
-            sizes, fc, qf = [], [], []
+            sizes, fc, qf, same = [], [], [], []
             for k, g in enumerate(grasps):
-                res = compute_icr(ws, g, alpha=alpha, test=test)
+                res, best = _timed(ws, g, alpha, test, repeat)
                 for key in ("qhull", "hull", "growth", "icr"):
-                    t[key].append(res.timing_s[key])
+                    t[key].append(best[key])
                 sizes.append(res.sizes)
                 if reference:
                     with jit.reference_only():
-                        t["ref"].append(compute_icr(ws, g, alpha=alpha, test=test).timing_s["icr"])
+                        ref, best_ref = _timed(ws, g, alpha, test, repeat)
+                    t["ref"].append(best_ref["icr"])
+                    same.append(len(ref.regions) == len(res.regions) and ref.tests_run == res.tests_run
+                                and all(np.array_equal(a, b) for a, b in zip(ref.regions, res.regions)))
                 if audit:
                     a = res.audit(samples=audit, seed=seed + k)
                     fc.append(a.fc_fraction)
@@ -113,7 +136,7 @@ def bench_icr(trials=50, seed=0, alpha=0.5, edges=6, layers=1, normal_ray=True, 
             peer = PEER.get(label) if (edges, layers, normal_ray) == (6, 1, True) and test == "vertex" else None
             rows.append({
                 "cell": label, "object": name, "n_points": ws.obj.n_points, "mu": mu, "fingers": nf,
-                "wrenches_per_contact": ws.n_per_point, "test": test, "trials": trials,
+                "wrenches_per_contact": ws.n_per_point, "test": test, "trials": trials, "repeat": repeat,
                 "compiled": jit.numba_enabled(),
                 "qhull_s": _median(a["qhull"]), "hull_s": _median(a["hull"]), "growth_s": _median(a["growth"]),
                 "total_s": _median(a["icr"]),
@@ -122,6 +145,7 @@ def bench_icr(trials=50, seed=0, alpha=0.5, edges=6, layers=1, normal_ray=True, 
                 "mean_region_size": float(sz.mean()), "mean_sizes": [float(x) for x in sz.mean(axis=0)],
                 "mean_volume": float(np.mean([np.prod(s) for s in sz])),
                 "reference_total_s": _median(a["ref"]) if reference else None,
+                "same_as_reference": int(sum(same)) if reference else None,
                 "peer_total_s": peer[0] if peer else None, "issue13_ours_s": peer[1] if peer else None,
                 "audit_fc": float(np.mean(fc)) if fc else None,
                 "audit_quality": float(np.mean(qf)) if qf else None,
@@ -135,15 +159,17 @@ def _ms(x) -> str:
 
 def format_rows(rows) -> str:
     head = ("| cell | test | Qhull [ms] | hull [ms] | growth [ms] | total [ms] | growth/Qhull | total/Qhull "
-            "| mean region size (per finger) | numpy total [ms] | icrcpp total [ms] | ours in issue 13 [ms] |")
-    out = [head, "|---" * 12 + "|"]
+            "| mean region size (per finger) | numpy total [ms] | same regions as numpy | icrcpp total [ms] "
+            "| ours in issue 13 [ms] |")
+    out = [head, "|---" * 13 + "|"]
     for r in rows:
         per = ", ".join(f"{x:.1f}" for x in r["mean_sizes"])
+        same = "-" if r.get("same_as_reference") is None else f"{r['same_as_reference']}/{r['trials']}"
         out.append(
             f"| {r['cell']} | {r['test']} | {_ms(r['qhull_s'])} | {_ms(r['hull_s'])} | {_ms(r['growth_s'])} "
             f"| {_ms(r['total_s'])} | {r['growth_over_qhull']:.2f} | {r['total_over_qhull']:.2f} "
-            f"| {r['mean_region_size']:.1f} ({per}) | {_ms(r['reference_total_s'])} | {_ms(r['peer_total_s'])} "
-            f"| {_ms(r['issue13_ours_s'])} |"
+            f"| {r['mean_region_size']:.1f} ({per}) | {_ms(r['reference_total_s'])} | {same} "
+            f"| {_ms(r['peer_total_s'])} | {_ms(r['issue13_ours_s'])} |"
         )
     return "\n".join(out)
 
@@ -206,9 +232,10 @@ def run(args) -> int:
     load0 = os.getloadavg()
     t0 = time.perf_counter()
     rows = bench_icr(args.trials, args.seed, args.alpha, args.edges, args.layers, args.normal_ray, tests, cells,
-                     not args.no_reference, args.audit)
+                     not args.no_reference, args.audit, repeat=args.repeat)
     load1 = os.getloadavg()
-    print(f"ICR time per grasp (medians of {args.trials} grasps), alpha = {args.alpha}, {args.edges} edges x "
+    print(f"ICR time per grasp (medians of {args.trials} grasps, each stage the minimum of {args.repeat} runs), "
+          f"alpha = {args.alpha}, {args.edges} edges x "
           f"{args.layers} layers{' + normal ray' if args.normal_ray else ''}; load average {load0[0]:.2f} -> "
           f"{load1[0]:.2f} on {os.cpu_count()} cores, {time.perf_counter() - t0:.0f} s")
     print(format_rows(rows))

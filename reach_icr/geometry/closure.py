@@ -13,6 +13,7 @@ block-diagonal LP.
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 
@@ -48,8 +49,7 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
     """
     pts = np.asarray(points, dtype=float)
     if pts.ndim == 2 and pts.shape[1] >= 4:  # sizes that would not fit are refused up front
-        check_memory(hull_facets(len(pts), pts.shape[1]) * BYTES_PER_FACET,
-                     f"the convex hull of {len(pts)} grasp wrenches", "--edges or --layers, or the fingers")
+        _check_hull_memory(pts)
     if pts.shape[1] >= 5 and len(pts) <= defaults.UNMERGED_HULL_MAX_POINTS:
         try:
             hull = ConvexHull(pts, qhull_options="Q0")
@@ -60,6 +60,20 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
             if _unmerged_is_hull(pts, hull.simplices, hull.neighbors, hull.equations, margin):
                 return hull
     return ConvexHull(pts)
+
+
+_checked_sizes: dict = {}  # (points, dimension, memory budget setting) -> the estimate fitted
+
+
+def _check_hull_memory(pts: np.ndarray) -> None:
+    """Refuse a hull whose facets would not fit the memory budget (once per size and budget
+    setting: the check reads the environment and the machine's memory)."""
+    key = (len(pts), pts.shape[1], os.environ.get("REACH_ICR_MEMORY_BUDGET"))
+    if key in _checked_sizes:
+        return
+    check_memory(hull_facets(len(pts), pts.shape[1]) * BYTES_PER_FACET,
+                 f"the convex hull of {len(pts)} grasp wrenches", "--edges or --layers, or the fingers")
+    _checked_sizes[key] = True
 
 
 def _unmerged_is_hull(pts, simplices, neighbors, equations, margin) -> bool:
@@ -138,8 +152,7 @@ def _hull_facets(pts: np.ndarray, tol: float):
     """
     qhull_s = 0.0
     if pts.ndim == 2 and pts.shape[1] >= 4:  # sizes that would not fit are refused up front
-        check_memory(hull_facets(len(pts), pts.shape[1]) * BYTES_PER_FACET,
-                     f"the convex hull of {len(pts)} grasp wrenches", "--edges or --layers, or the fingers")
+        _check_hull_memory(pts)
     if pts.shape[1] >= 5 and len(pts) <= defaults.UNMERGED_HULL_MAX_POINTS:
         t = time.perf_counter()
         try:
@@ -229,11 +242,11 @@ def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> G
     wr = np.asarray(wrenches, dtype=float)
     k, w = wr.shape
     own = np.zeros(k, np.int64) if owner is None else np.asarray(owner, np.int64)
-    if not np.all(np.isfinite(wr)):
-        return _empty(wr, own, "wrenches contain NaN or infinity")
     if k < w + 1:
         return _empty(wr, own, f"{k} primitive wrenches cannot enclose the origin in {w}D (need > {w})")
-    scale = float(np.max(np.linalg.norm(wr, axis=1)))
+    scale = float(np.sqrt(np.einsum("ij,ij->i", wr, wr).max()))  # NaN or inf when an entry is
+    if not np.isfinite(scale) and not np.all(np.isfinite(wr)):
+        return _empty(wr, own, "wrenches contain NaN or infinity")
     try:
         simplices, eq, qhull_s = _hull_facets(wr, facet_tol)
     except QhullError as exc:

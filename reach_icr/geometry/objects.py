@@ -181,10 +181,11 @@ class SurfaceModel:
                 f"{what} index {int(bad[0])} is out of range for '{self.name}' with "
                 f"{self.n_points} points (valid: 0..{self.n_points - 1})"
             )
-        uniq, counts = np.unique(arr, return_counts=True)
-        if np.any(counts > 1):
+        srt = np.sort(arr)  # a sort, not np.unique: this runs once per ICR call
+        dup = srt[1:] == srt[:-1]
+        if dup.any():
             raise GraspIndexError(
-                f"{what} repeats point {int(uniq[counts > 1][0])}: each finger needs its own point"
+                f"{what} repeats point {int(srt[1:][dup][0])}: each finger needs its own point"
             )
         return arr.astype(np.int64)
 

@@ -16,7 +16,7 @@ the accepted (and candidate) points. So the FIFO queue here and the reference's 
 give the same regions and the same count of tests (asserted in ``tests/test_growth_kernel.py``).
 
 The finger planes (facets touching finger ``i``, and per hull vertex of ``i`` its incident
-facets) are built here from the hull's incidence, as ``regions._finger_planes`` does.
+facets) are built here from the hull's incidence, as ``growth_reference.finger_planes`` does.
 """
 
 from __future__ import annotations
@@ -31,19 +31,24 @@ TEST_CODES = {"paper": 0, "vertex": 1}
 
 
 @numba.njit(cache=True, nogil=True)
-def _finger_planes(normals, incidence, owner, vertices, finger):
+def _finger_planes(normals, incT, owner, vertices, finger):
     """``(AT (w, K), vptr (V+1,), vidx)``: the facets touching ``finger`` (normals as columns)
-    and per owned vertex the local indices of its incident facets (CSR)."""
-    F, k = incidence.shape
+    and per owned vertex the local indices of its incident facets (CSR). ``incT``: ``(k, F)``
+    incidence, one row per wrench (contiguous, so the loops over facets vectorize)."""
+    k, F = incT.shape
     w = normals.shape[1]
+    touch = np.zeros(F, np.bool_)
+    for j in range(k):
+        if owner[j] == finger:
+            row = incT[j]
+            for f in range(F):
+                touch[f] |= row[f]
     local = np.full(F, -1, np.int64)
     K = 0
     for f in range(F):
-        for j in range(k):
-            if owner[j] == finger and incidence[f, j]:
-                local[f] = K
-                K += 1
-                break
+        if touch[f]:
+            local[f] = K
+            K += 1
     AT = np.empty((w, K))
     for f in range(F):
         if local[f] >= 0:
@@ -54,17 +59,18 @@ def _finger_planes(normals, incidence, owner, vertices, finger):
     for v in vertices:
         if owner[v] == finger:
             V += 1
+            row = incT[v]
             for f in range(F):
-                if incidence[f, v]:
-                    total += 1
+                total += row[f]
     vptr = np.zeros(V + 1, np.int64)
     vidx = np.empty(total, np.int64)
     c = 0
     e = 0
     for v in vertices:
         if owner[v] == finger:
+            row = incT[v]
             for f in range(F):
-                if incidence[f, v]:
+                if row[f]:
                     vidx[e] = local[f]
                     e += 1
             c += 1
@@ -246,8 +252,9 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
     J = np.empty((min(N, 512), vmax), np.int64)  # vertex certificates by queue slot (grown on demand)
     M = np.empty((min(N, 512), vmax))
     tests = 0
+    incT = np.ascontiguousarray(incidence.T)
     for i in range(n):
-        AT, vptr, vidx = _finger_planes(normals, incidence, owner, vertices, i)
+        AT, vptr, vidx = _finger_planes(normals, incT, owner, vertices, i)
         K = AT.shape[1]
         V = vptr.shape[0] - 1
         S = np.empty((m, K))

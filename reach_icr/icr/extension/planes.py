@@ -9,8 +9,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...geometry.lp import solve_blocks
-from ..regions import _finger_planes as _region_planes
-from ..regions import _pair_certificates, gather_neighbors
+from ..growth_reference import finger_planes as _region_planes
+from ..growth_reference import gather_neighbors
+from ..growth_reference import pair_certificates as _pair_certificates
 
 
 # ---------------------------------------------------------------------------------------------
@@ -33,7 +34,7 @@ def _groups(normals: np.ndarray, lists) -> _FingerPlanes:
 
 def _finger_planes(hull, finger: int) -> _FingerPlanes:
     """Facets touching a wrench of ``finger`` and, per hull vertex it owns, its incident facets
-    (the inclusion tests' structure, :func:`reach_icr.icr.regions._finger_planes`, as reduceat groups)."""
+    (the inclusion tests' structure, :func:`reach_icr.icr.growth_reference.finger_planes`, as reduceat groups)."""
     fp = _region_planes(hull, finger)
     return _groups(fp.normals, fp.v_lists)
 
