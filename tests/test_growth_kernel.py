@@ -54,12 +54,23 @@ def test_kernel_matches_reference_on_200_grasps_per_cell(name, mu, n, test):
     _check_cell(name, mu, n, 200, test)
 
 
+def _check_planar(name, mu, n, trials, test):
+    ws = primitive_wrenches(get_object(name), mu=mu)
+    sizes = [sum(_same(ws, regions.random_grasp(ws, n, seed=seed), test).sizes) for seed in range(trials)]
+    assert max(sizes) > n
+
+
 @pytest.mark.parametrize("test", ["vertex", "paper"])
 @pytest.mark.parametrize("name,mu,n", PLANAR)
 def test_kernel_matches_reference_on_planar_objects(name, mu, n, test):
-    ws = primitive_wrenches(get_object(name), mu=mu)
-    for seed in range(12):
-        _same(ws, regions.random_grasp(ws, n, seed=seed), test)
+    _check_planar(name, mu, n, 12, test)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("test", ["vertex", "paper"])
+@pytest.mark.parametrize("name,mu,n", PLANAR)
+def test_kernel_matches_reference_on_200_planar_grasps(name, mu, n, test):
+    _check_planar(name, mu, n, 200, test)
 
 
 @pytest.mark.parametrize("test", ["vertex", "paper"])
