@@ -24,12 +24,15 @@ times the first call in a fresh process with and without numba's on-disk cache.
 
 from __future__ import annotations
 
+# Handlers import the library where they run (lazy imports, kept on purpose): `reach-icr --help` and the
+# other verbs never load pinocchio, fcl, numba, trimesh or matplotlib.
 import argparse
 import os
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -94,9 +97,44 @@ def _timed(ws, g, alpha, test, repeat):
     return res, best
 
 
-def bench_icr(trials=50, seed=0, alpha=0.5, edges=6, layers=1, normal_ray=True, tests=defaults.TESTS,
-              cells=None, reference=True, audit=0, progress=sys.stderr, repeat=3) -> list[dict]:
-    """Run the benchmark; returns one row per (cell, test)."""
+@dataclass(frozen=True)
+class ICRBench:
+    """Options of :func:`bench_icr`."""
+
+    trials: int = 50
+    """Random grasps per cell."""
+    seed: int = 0
+    """Seed of the first grasp (grasp ``k`` uses ``seed + k``)."""
+    alpha: float = 0.5
+    """Quality fraction of the regions."""
+    edges: int = 6
+    """Friction-cone edges."""
+    layers: int = 1
+    """Friction-cone layers."""
+    normal_ray: bool = True
+    """Add the normal force as a primitive wrench (the peer's convention)."""
+    tests: tuple = defaults.TESTS
+    """Inclusion tests."""
+    cells: tuple | None = None
+    """Cell labels of :data:`CELLS` (``None``: all)."""
+    reference: bool = True
+    """Also time the numpy reference."""
+    audit: int = 0
+    """Placements sampled per audit (0: no audit)."""
+    repeat: int = 3
+    """Runs per grasp; each stage's time is its minimum over them."""
+
+
+def bench_icr(options: ICRBench | None = None, progress=sys.stderr, **keywords) -> list[dict]:
+    """Run the benchmark; returns one row per (cell, test).
+
+    Args:
+        options: the benchmark's options (:class:`ICRBench`); ``keywords`` change single fields.
+        progress: stream for progress lines (``None``: silent).
+    """
+    o = replace(options or ICRBench(), **keywords)
+    trials, seed, alpha, edges, layers, normal_ray = o.trials, o.seed, o.alpha, o.edges, o.layers, o.normal_ray
+    tests, cells, reference, audit, repeat = o.tests, o.cells, o.reference, o.audit, o.repeat
     from .. import jit
     from ..geometry.objects import get_object
     from ..geometry.wrenches import primitive_wrenches
@@ -231,8 +269,8 @@ def run(args) -> int:
     cells = tuple(args.cells)
     load0 = os.getloadavg()
     t0 = time.perf_counter()
-    rows = bench_icr(args.trials, args.seed, args.alpha, args.edges, args.layers, args.normal_ray, tests, cells,
-                     not args.no_reference, args.audit, repeat=args.repeat)
+    rows = bench_icr(ICRBench(args.trials, args.seed, args.alpha, args.edges, args.layers, args.normal_ray, tests,
+                              cells, not args.no_reference, args.audit, args.repeat))
     load1 = os.getloadavg()
     print(f"ICR time per grasp (medians of {args.trials} grasps, each stage the minimum of {args.repeat} runs), "
           f"alpha = {args.alpha}, {args.edges} edges x "

@@ -9,8 +9,10 @@ against the object at the best pose.
 
 from __future__ import annotations
 
+# Handlers import the library where they run (lazy imports, kept on purpose): `reach-icr --help` and the
+# other verbs never load pinocchio, fcl, numba, trimesh or matplotlib.
 from .. import defaults
-from .args import positive_float_list
+from .args import add_pose_search_flags, add_setting_flags
 
 
 def add_parser(subparsers) -> None:
@@ -20,16 +22,10 @@ def add_parser(subparsers) -> None:
     p.add_argument("--fingers", help="finger subset, e.g. thumb,index,middle (default: all)")
     p.add_argument("--object", help="built-in object name or mesh file: count what survives each stage")
     p.add_argument("--object-scale", type=float, default=1.0, help="uniform object scale (default 1)")
-    p.add_argument("--directions", type=int, default=defaults.PLAN_DIRECTIONS,
-                   help=f"approach directions (default {defaults.PLAN_DIRECTIONS})")
-    p.add_argument("--rolls", type=int, default=defaults.PLAN_ROLLS,
-                   help=f"roll angles (default {defaults.PLAN_ROLLS})")
-    p.add_argument("--standoffs", type=positive_float_list,
-                   help="comma-separated stand-offs [m] (default: scaled to the hand)")
-    p.add_argument("--pose-budget", type=int, default=defaults.PLAN_POSE_BUDGET,
-                   help=f"poses given the planner's grasp search (default {defaults.PLAN_POSE_BUDGET})")
+    add_pose_search_flags(p)
     p.add_argument("--mu", type=float, default=defaults.MU, help=f"friction coefficient (default {defaults.MU})")
     p.add_argument("--seed", type=int, default=defaults.SEED, help="seed of the planner's search")
+    add_setting_flags(p, ["ik_tolerance"])  # flat fingers need a looser one (docs/hands.md)
     p.add_argument("--no-plan", action="store_true", help="skip the planner's stages (searched, grasped, confirmed)")
     p.add_argument("--png", metavar="PATH", help="picture of the fingertip workspaces (at the best pose)")
     p.add_argument("--json", metavar="PATH", help="write the report as JSON ('-' for stdout)")
@@ -56,7 +52,7 @@ def run(args) -> int:
     report = diagnose_hand(hand, obj, directions=args.directions, rolls=args.rolls,
                            standoffs=list(args.standoffs) if args.standoffs else None,
                            run_plan=not args.no_plan, mu=args.mu,
-                           seed=args.seed, pose_budget=args.pose_budget)
+                           seed=args.seed, pose_budget=args.pose_budget, ik_tolerance=args.ik_tolerance)
     print(report.format())
     if args.json:
         write_json(args.json, report.to_dict())

@@ -14,9 +14,11 @@ from pathlib import Path
 from ..errors import (
     DatabaseError,
     InvalidParameterError,
+    MissingDependencyError,
     ReachICRError,
 )
 from .codec import _jsonable
+from .hygiene import die_with_parent
 
 _HANDS: dict = {}
 
@@ -24,7 +26,7 @@ _HANDS: dict = {}
 def _worker_hand(spec: str, fingers):
     key = (spec, tuple(fingers) if fingers else None)
     if key not in _HANDS:
-        from ..hand.model import load_hand
+        from ..hand.model import load_hand  # lazy: pinocchio loads in the worker that needs it
 
         _HANDS[key] = load_hand(spec, fingers=fingers)
     return _HANDS[key]
@@ -55,8 +57,8 @@ def run_job(job: dict) -> dict:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            from ..geometry.objects import load_mesh
-            from ..planning.planner import plan
+            from ..geometry.objects import load_mesh  # lazy: trimesh and the planner load in the worker
+            from ..planning.planner import plan  # lazy: pinocchio and fcl load in the worker
 
             with tempfile.TemporaryDirectory(prefix="reach-icr-db-") as tmp:
                 path = Path(tmp) / f"mesh{job['suffix']}"
@@ -133,8 +135,6 @@ def _worker_init(build_pid: int | None = None) -> None:
     """Pool workers leave SIGINT and SIGTERM to the writer, which stops them, and die with
     their parent (the forkserver, which dies with the build)."""
     import signal
-
-    from .hygiene import die_with_parent
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
@@ -223,7 +223,6 @@ def _dask_client(address: str):
     try:
         from distributed import Client
     except ImportError:
-        from ..errors import MissingDependencyError
 
         raise MissingDependencyError(
             "--scheduler needs Dask distributed: pip install 'reach-icr[dask]'"
