@@ -24,3 +24,14 @@ def test_layout_lists_every_module_once():
     modules = _modules()
     assert not modules - set(listed), f"not in docs/layout.md: {sorted(modules - set(listed))}"
     assert not set(listed) - modules, f"in docs/layout.md but not in reach_icr/: {sorted(set(listed) - modules)}"
+
+
+def test_the_wheel_lists_every_subpackage():
+    """pyproject.toml names its packages one by one: a new subpackage left out would be missing from the wheel."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    packages = {".".join(p.parent.relative_to(ROOT).parts) for p in PACKAGE.rglob("__init__.py")}
+    assert not packages - listed, f"add to [tool.setuptools] packages: {sorted(packages - listed)}"
