@@ -253,8 +253,9 @@ class PlanSettings(FlatSettings):
                                      "size check: surface points estimating the thinnest part", integer(1))
 
 
-#: Keys a plan's ``parameters`` record besides the settings (derived counts), ignored on reading.
-RECORDED_KEYS: tuple[str, ...] = ("poses",)
+#: Keys a plan's ``parameters`` record besides the settings (derived: pose count, ``gripper`` of a
+#: parallel-jaw plan), ignored on reading.
+RECORDED_KEYS: tuple[str, ...] = ("poses", "gripper")
 PlanSettings._ignored_keys = RECORDED_KEYS
 
 
