@@ -1,8 +1,9 @@
 """Golden outputs: the planner's results do not change under restructuring (tests/golden/record.py).
 
-Each case is re-run and compared with its recording: structure, integers and strings exactly, floats
-to 1e-9 relative (``golden_cases.differences``; other library builds change last bits), except timing fields and keys added since the recording: a value present in the
-recording must be present and equal in the new output.
+Each case is re-run and compared with its recording: structure, integers and strings exactly,
+floats to 1e-9 relative (``golden_cases.differences``; other library builds change last bits),
+except timing fields and keys added since the recording: a value present in the recording must be
+present and equal in the new output.
 """
 
 from __future__ import annotations

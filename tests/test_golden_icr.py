@@ -2,8 +2,8 @@
 recorded before the restructuring (``tests/golden/``, made by ``tests/golden_cases.py``).
 
 Exact comparison of indices, counts and structure; floats to 1e-9 relative
-(``golden_cases.differences``: other library builds change last bits), timing fields excluded. The default suite checks a
-representative subset; ``-m slow`` checks every case.
+(``golden_cases.differences``: other library builds change last bits), timing fields excluded.
+The default suite checks a representative subset; ``-m slow`` checks every case.
 """
 
 from __future__ import annotations
