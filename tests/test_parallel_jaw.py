@@ -239,3 +239,19 @@ def test_panda_plans_a_ycb_object():
     res = plan(str(YCB / "005_tomato_soup_can.obj"), "panda_hand", top=1)
     assert not res.empty, res.reason
     assert res.best.parallel_jaw["opening_m"] <= 0.08
+
+
+def test_panda_extended_regions_keep_the_certified_tolerance():
+    res = plan("bottle", "panda_hand", top=1, extend="certified")
+    assert not res.empty, res.reason
+    best = res.best
+    assert best.extension == "certified"
+    obj = objects.get_object("bottle")
+    jaw = jaw_geometry(load_hand("panda_hand"))
+    tol = best.parallel_jaw["palm_pose_tolerance"]
+    masks = np.zeros((2, obj.n_points), bool)
+    for k in range(2):
+        masks[k, best.regions[k]] = True
+    fr = jaw_frame(jaw, obj.points, best.palm_in_object)
+    assert certified(jaw, fr, masks, tol["translation_mm"] * 1e-3, np.radians(tol["rotation_deg"]))
+    assert res.audit(samples=60, seed=2).sound
