@@ -58,8 +58,12 @@ SEED: int = 0
 #: Surface models a mesh can give: ``sampled`` (a blue-noise sample of the surface, independent of
 #: the tessellation) or ``vertices`` (the file's own vertices, in file order; the paper's).
 SURFACES: tuple[str, ...] = ("sampled", "vertices")
-#: Surface of mesh files when none is asked for (built-ins always use their vertices).
+#: Surface of mesh files when none is asked for, outside the planner (built-ins always use their
+#: vertices); ``reach-icr object`` and ``icr`` follow it.
 MESH_SURFACE: str = "vertices"
+#: Surface of mesh files in the planner when none is asked for: the sampled one, independent of
+#: the tessellation (``docs/objects.md``).
+PLAN_MESH_SURFACE: str = "sampled"
 #: Sample count the automatic spacing aims at (the spacing follows from the object's area).
 SURFACE_TARGET_POINTS: int = 4000
 #: The automatic spacing never exceeds this fraction of the smallest fingertip radius, when the
@@ -191,10 +195,15 @@ PLAN_ROLLS: int = 4
 #: Default stand-offs, as fractions of the fingertip workspace depth along the approach.
 PLAN_STANDOFF_FRACTIONS: tuple[float, ...] = (0.3, 0.5)
 #: Pose scores known to the planner; the default.
-PLAN_SCORES: tuple[str, ...] = ("volume", "min_region", "quality")
+PLAN_SCORES: tuple[str, ...] = ("volume", "min_region", "quality", "tolerance")
 PLAN_SCORE: str = "volume"
 #: Poses given the initial-grasp search at most (largest candidate-count bound first).
 PLAN_POSE_BUDGET: int = 8
+#: Beyond the pose budget, probed poses are searched (best first) while none has given a grasp
+#: and the initial-grasp search has run less than this [s] (anytime search; the first
+#: PLAN_POSE_BUDGET poses are always searched, so a plan that finds a grasp among them does not
+#: depend on the machine).
+PLAN_SEARCH_TIME: float = 30.0
 #: Initial grasp: local-search starts per pose (best of PLAN_RANDOM_SAMPLES random grasps).
 PLAN_RESTARTS: int = 8
 #: Initial grasp: random grasps drawn per pose to pick the starts.
@@ -205,6 +214,9 @@ PLAN_SEARCH_DIRECTIONS: int = 1024
 PLAN_LOCAL_RINGS: int = 2
 #: Initial grasp: local-search moves at most per start.
 PLAN_LOCAL_STEPS: int = 60
+#: Initial grasp, fallback when the search's contacts keep failing IK/collision: candidates per
+#: finger confirmed at once before searching among the confirmed points only.
+PLAN_ATTAINED_POINTS: int = 32
 #: Initial grasp: force-closure grasps per pose tried for IK/collision confirmation.
 PLAN_GRASP_TRIES: int = 12
 #: Size check: the object is too large when its thinnest part plus two tip radii exceeds

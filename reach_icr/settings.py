@@ -37,6 +37,7 @@ __all__ = [
     "PlanSettings",
     "PoseSearch",
     "ReachSettings",
+    "SurfaceSettings",
     "WorkspaceSettings",
     "setting",
     "setting_info",
@@ -309,6 +310,18 @@ class CollisionSettings(_Group):
 
 
 @dataclass(frozen=True)
+class SurfaceSettings(_Group):
+    """The object's surface model (:mod:`reach_icr.geometry.surface`)."""
+
+    kind: str | None = setting(None, "-", "points of a mesh file: sampled or vertices (none: vertices for "
+                               f"built-ins, {defaults.PLAN_MESH_SURFACE} for mesh files)",
+                               optional(one_of(defaults.SURFACES, "surface")), "surface")
+    spacing: float | None = setting(None, "m", "sample spacing (none: from the object's area and the fingertips)",
+                                    optional(positive), "spacing")
+    seed: int = setting(defaults.SEED, "-", "seed of the surface sample", integer(0), "surface_seed")
+
+
+@dataclass(frozen=True)
 class PoseSearch(_Group):
     """Candidate palm poses and their ranking (:mod:`reach_icr.planning.poses`)."""
 
@@ -326,6 +339,8 @@ class PoseSearch(_Group):
                                integer(1), "pose_budget")
     probe_poses: int = setting(defaults.PLAN_PROBE_POSES, "count", "poses given the full filter and the probe",
                                integer(1), "probe_poses")
+    search_time: float = setting(defaults.PLAN_SEARCH_TIME, "s", "beyond pose_budget, probed poses are searched "
+                                 "while none gave a grasp and the search ran less than this", real(0.0), "search_time")
     probe_points: int = setting(defaults.PLAN_PROBE_POINTS, "count", "candidates per finger the probe confirms",
                                 integer(1), "probe_points")
     coarse_points: int = setting(defaults.PLAN_COARSE_POINTS, "count", "surface points of the coarse ranking",
@@ -352,6 +367,9 @@ class GraspSearch(_Group):
                                "local_steps")
     grasp_tries: int = setting(defaults.PLAN_GRASP_TRIES, "count",
                                "force-closure grasps per pose tried for confirmation", integer(1), "grasp_tries")
+    attained_points: int = setting(defaults.PLAN_ATTAINED_POINTS, "count",
+                                   "fallback search: candidates per finger confirmed at once", integer(1),
+                                   "attained_points")
 
 
 @dataclass(frozen=True)
@@ -380,6 +398,8 @@ class PlanSettings(_Group):
     """Palm-pose search."""
     grasp: GraspSearch = field(default_factory=GraspSearch)
     """Initial-grasp search."""
+    surface: SurfaceSettings = field(default_factory=SurfaceSettings)
+    """The object's surface model."""
     fingers: tuple | None = setting(None, "-", "finger subset (none: all)", finger_names)
     object_scale: float = setting(1.0, "-", "uniform scale applied to the object first", positive)
     score: str = setting(defaults.PLAN_SCORE, "-", "pose score", one_of(defaults.PLAN_SCORES, "score"))

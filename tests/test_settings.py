@@ -19,7 +19,7 @@ from reach_icr.planning.scoring import SCORES
 from reach_icr.settings import ContactModel, ICRSettings, IKSettings, PlanSettings, setting_info
 
 ROOT = Path(__file__).resolve().parents[1]
-UNITS = {"-", "count", "m", "rad", "rad or m", "count or -", "count or rad"}
+UNITS = {"-", "count", "m", "rad", "s", "rad or m", "count or -", "count or rad"}  # settings.setting units
 
 
 def test_every_setting_has_a_default_a_unit_a_doc_and_a_unique_flat_key():

@@ -41,15 +41,6 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def finger_measures(obj, grasp) -> tuple[list[float], list[float]]:
-    """``(tolerance_mm, area_mm2)`` per finger of a planned grasp on the surface ``obj``."""
-    from ..icr.measures import region_area, region_tolerance
-
-    tol = [1e3 * region_tolerance(obj, f.region, f.initial_contact) for f in grasp.fingers]
-    area = [1e6 * region_area(obj, f.region) for f in grasp.fingers]
-    return tol, area
-
-
 def plan_one(path, hand, options: dict) -> dict:
     """Plan one object; its table row."""
     from ..errors import ReachICRError
@@ -73,14 +64,10 @@ def plan_one(path, hand, options: dict) -> dict:
     if res.empty:
         return row
     best = res.best
-    obj = getattr(res, "surface", None)
-    if obj is None:
-        from ..geometry.objects import get_object
-
-        obj = get_object(str(path))
-    tol, area = finger_measures(obj, best)
-    row.update(q0=float(best.quality), tolerance_mm=tol, area_mm2=area, sizes=list(best.sizes),
-               fingers=[f.name for f in best.fingers])
+    row.update(q0=float(best.quality), tolerance_mm=[f.tolerance_mm for f in best.fingers],
+               area_mm2=[f.area_mm2 for f in best.fingers], sizes=list(best.sizes),
+               fingers=[f.name for f in best.fingers], n_points=res.object_model.get("n_points"),
+               spacing_mm=res.object_model.get("spacing_mm"))
     return row
 
 

@@ -253,21 +253,24 @@ def add_grasp_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=nonneg_int, default=defaults.SEED, help="seed of the random grasp")
 
 
-def add_object_args(p: argparse.ArgumentParser, surface: bool = True) -> None:
-    """The object, its scale and (``surface``) the options of its surface model."""
+def add_object_args(p: argparse.ArgumentParser, surface: bool = True,
+                    mesh_surface: str = defaults.MESH_SURFACE) -> None:
+    """The object, its scale and (``surface``) the options of its surface model (``mesh_surface``:
+    the surface of a mesh file when ``--surface`` is left out)."""
     p.add_argument("object", help="built-in name or mesh file")
     if surface:
-        add_surface_args(p)
+        add_surface_args(p, mesh_surface=mesh_surface)
     else:
         p.add_argument("--object-scale", type=positive_float, default=1.0,
                        help="uniform object scale (default 1; e.g. 0.001 for a mesh in millimetres)")
 
 
-def add_surface_args(p: argparse.ArgumentParser, scale: bool = True) -> None:
-    """Surface-model options shared by ``object`` and ``icr``."""
+def add_surface_args(p: argparse.ArgumentParser, scale: bool = True,
+                     mesh_surface: str = defaults.MESH_SURFACE) -> None:
+    """Surface-model options shared by ``object``, ``icr`` and ``plan``."""
     p.add_argument("--surface", choices=defaults.SURFACES,
                    help="points of a mesh: sampled (a blue-noise sample, independent of the tessellation) or "
-                        f"vertices (the file's own, in file order; built-ins always); default: {defaults.MESH_SURFACE} "
+                        f"vertices (the file's own, in file order; built-ins always); default: {mesh_surface} "
                         "for mesh files")
     p.add_argument("--spacing", type=positive_float, metavar="MM",
                    help="sample spacing [mm] of the sampled surface (default: from the object's size and the hand)")

@@ -1,8 +1,12 @@
 """``reach-icr plan``: palm poses with reachable, collision-free independent contact regions.
 
-``reach-icr plan OBJECT --hand HAND [--fingers a,b,c] [--object-scale S] [--mu --edges --layers
---alpha --test ...] [--extend paper|certified] [--top K] [--seed S] [--score volume|min_region|
-quality] --json PATH [--png PATH] [--html PATH] [--glb PATH]``
+``reach-icr plan OBJECT --hand HAND [--fingers a,b,c] [--object-scale S] [--surface sampled|vertices
+--spacing MM --surface-seed N] [--mu --edges --layers --alpha --test ...] [--extend paper|certified]
+[--top K] [--seed S] [--score volume|min_region|quality|tolerance] --json PATH [--png PATH]
+[--html PATH] [--glb PATH]``
+
+A mesh file is planned on its sampled surface by default (``docs/objects.md``); the object the
+JSON, the PNG and the 3D scene show is the planner's own (:func:`~reach_icr.planning.scene.load_surface`).
 
 Writes the plan JSON (:meth:`reach_icr.planning.planner.PlanResult.to_dict`), a one-line summary per
 result on stdout and progress on stderr. When no pose gives an attainable force-closure grasp the
@@ -29,13 +33,13 @@ from .args import (
     positive_float_list,
     positive_int,
 )
-from .common import atomic_output, load_object, summary_stream, write_json
+from .common import atomic_output, summary_stream, write_json
 
 
 def add_parser(subparsers) -> None:
     """Register the ``plan`` subcommand."""
     p = subparsers.add_parser("plan", help="plan palm poses with reachable ICRs for a hand")
-    add_object_args(p, surface=False)
+    add_object_args(p, mesh_surface=defaults.PLAN_MESH_SURFACE)
     p.add_argument("--hand", required=True, help="shipped hand name (allegro, panda_hand, planar3) or .toml file")
     p.add_argument("--fingers", help="finger subset, e.g. thumb,index,middle (default: all)")
     add_contact_args(p, contact_default=None)  # decided by the hand: see _default_contact
@@ -47,7 +51,8 @@ def add_parser(subparsers) -> None:
                    help=f"poses returned (default {defaults.PLAN_TOP})")
     p.add_argument("--seed", type=nonneg_int, default=defaults.SEED, help="seed (the plan is deterministic given it)")
     p.add_argument("--score", choices=defaults.PLAN_SCORES, default=defaults.PLAN_SCORE,
-                   help="pose score: volume (default), min_region or quality (Q0)")
+                   help=f"pose score: volume, min_region, quality (Q0) or tolerance (smallest finger "
+                        f"tolerance [mm]); default {defaults.PLAN_SCORE}")
     p.add_argument("--directions", type=positive_int, default=defaults.PLAN_DIRECTIONS,
                    help=f"approach directions (default {defaults.PLAN_DIRECTIONS})")
     p.add_argument("--rolls", type=positive_int, default=defaults.PLAN_ROLLS,
@@ -81,14 +86,14 @@ def run(args) -> int:
 
         _plt()  # matplotlib missing: say so before the work
     say = summary_stream(args.json)
-    obj = load_object(args, warn=False)  # the planner says when an object is too large for the hand
+    settings = settings_from_args(args)
+    obj, hand = _object_and_hand(args, settings)  # the planner says when an object is too large for the hand
     per_point = (args.edges * (args.layers if obj.dim == 3 else 1) + bool(args.normal_ray)
                  + (2 if args.contact == "soft" else 0))
     n_fingers = len([f for f in (args.fingers or "").split(",") if f.strip()]) or 4
     check_grasp_size(n_fingers, per_point, 6 if obj.dim == 3 else 3)
-    res = plan(args.object, args.hand, settings_from_args(args),
+    res = plan(args.object, args.hand, settings,
                progress=None if args.quiet else progress_stream("reach_icr.plan"), use_cache=not args.no_cache)
-    obj, hand = _object_and_hand(args)
     from ..planning.plan_json import plan_document
 
     write_json(args.json, plan_document(res, hand, obj))
@@ -148,22 +153,21 @@ def _print_jaw(res, say) -> None:
           + f", total {t.get('total', 0.0):.2f}", file=say)
 
 
-def _object_and_hand(args):
+def _object_and_hand(args, settings: PlanSettings):
     """The object (same surface and scale as the planner's) and the hand (same fingers)."""
-    from ..geometry.objects import get_object
     from ..hand.model import load_hand
+    from ..planning.scene import load_surface
 
-    obj = get_object(args.object)
-    if args.object_scale != 1.0:
-        obj = obj.moved(scale=args.object_scale)
-    return obj, load_hand(args.hand, fingers=args.fingers)
+    hand = load_hand(args.hand, fingers=settings.fingers)
+    return load_surface(args.object, hand, settings), hand
 
 
 #: Settings with a flag of their own: ``(flag, flat key)``; every other setting is ``--setting KEY=VALUE``.
 SETTING_FLAGS: tuple[tuple[str, str], ...] = tuple(
     (f"--{k.replace('_', '-')}", k) for k in (
         "fingers", "object_scale", "mu", "edges", "layers", "normal_ray", "contact", "mu_torsion", "alpha", "test",
-        "extend", "top", "seed", "score", "directions", "rolls", "standoffs", "pose_budget"))
+        "extend", "top", "seed", "score", "directions", "rolls", "standoffs", "pose_budget", "surface",
+        "surface_seed"))
 
 
 def _extra_settings(items) -> dict:
@@ -201,4 +205,6 @@ def settings_from_args(args) -> PlanSettings:
         values["contact"] = _default_contact(args.hand, args.fingers)
     if values["standoffs"] is not None:
         values["standoffs"] = list(values["standoffs"])
+    if getattr(args, "spacing", None) is not None:  # --spacing MM; the setting is in metres
+        values["spacing"] = args.spacing / 1000.0
     return PlanSettings.from_dict(values, **_extra_settings(getattr(args, "setting", [])))

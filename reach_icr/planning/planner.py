@@ -43,7 +43,7 @@ from ..settings import PlanSettings
 from .poses import candidate_palm_poses, hand_span, object_thickness, palm_poses
 from .records import ClearedRegions, InitialGrasp
 from .results import FingerResult, PlannedGrasp, PlanResult, _ro
-from .scene import PlanningScene, Progress, StageTimer, Tally
+from .scene import PlanningScene, Progress, StageTimer, Tally, load_surface
 from .stages import (
     PlanRun,
     clear_finger_pairs,
@@ -74,51 +74,74 @@ def _why_no_pose(run: PlanRun, n_poses: int) -> str:
 
 
 def _why_no_grasp(run: PlanRun) -> str:
-    return (f"no force-closure grasp that the hand can attain (IK, collision-free) at the "
-            f"{run.tally.poses_searched} most promising of {run.tally.poses_clear} collision-free palm "
-            "poses; raise mu, try more approach directions (--directions) or stand-offs, another "
-            "finger subset, or a larger pose budget")
+    t = run.tally
+    refused = ", ".join(f"{n} {k}" for n, k in run.refused.items())
+    worst = max(run.refused, key=run.refused.get)
+    return (f"no force-closure grasp that the hand can attain at the {t.poses_searched} palm poses searched "
+            f"(of {t.poses_reachable} with reachable candidates, {t.poses_clear} clear of the object): the grasp "
+            f"search found force-closure grasps among the candidates at {run.fc_poses} of them; IK or collision "
+            f"with the object refused contacts of {refused}; finger-finger contact refused {run.pair_refused} "
+            f"attained grasps. The {worst} is the most limiting finger: try other stand-offs (--standoffs), "
+            "more approach directions (--directions), another finger subset, or a larger pose budget")
 
 
 def _initial_grasps(run: PlanRun, probed) -> list[InitialGrasp]:
-    """Initial grasp and regions for the best ``pose_budget`` probed poses, best bound first."""
-    seed = run.scene.settings.seed
+    """Initial grasp and regions for the probed poses: the best ``pose_budget`` by estimate
+    (skipping those whose probe found a finger with no attainable point), then, anytime, the
+    other probed poses (those skipped last) while none has given a grasp and this search has run
+    less than ``search_time`` seconds; returned best bound first."""
+    budget, t_max = run.scene.settings.poses.pose_budget, run.scene.settings.poses.search_time
+    first = [pp for pp in probed[:budget] if pp.estimate > 0]
+    rest = [pp for pp in probed[budget:] if pp.estimate > 0] + [pp for pp in probed if pp.estimate <= 0]
     out = []
-    for pp in probed[: run.scene.settings.poses.pose_budget]:
-        if pp.estimate <= 0:
-            continue
-        pose = pp.filtered.pose
-        run.tally.poses_searched += 1
-        found = find_initial_grasp(run, pp, seed + pose.index)
-        if found is None:
-            run.say(f"pose {pose.index}: no attainable force-closure grasp from the reachable sets")
-            continue
-        run.tally.poses_grasped += 1
-        ig = grow_regions(run, pp, found)
-        run.say(f"pose {pose.index}: grasp {ig.icr.grasp.tolist()} Q0 = {ig.icr.quality:.4g}, "
-                f"ICR sizes {list(ig.icr.sizes)}")
-        out.append(ig)
+    t0 = time.perf_counter()
+    for k, pp in enumerate(first + rest):
+        if k >= len(first) and (out or time.perf_counter() - t0 > t_max):
+            break
+        ig = _initial_grasp_at(run, pp)
+        if ig is not None:
+            out.append(ig)
     out.sort(key=lambda ig: (-ig.bound, ig.filtered.pose.index))
     return out
 
 
+def _initial_grasp_at(run: PlanRun, pp) -> InitialGrasp | None:
+    pose = pp.filtered.pose
+    run.tally.poses_searched += 1
+    found = find_initial_grasp(run, pp, run.scene.settings.seed + pose.index)
+    if found is None:
+        run.say(f"pose {pose.index}: no attainable force-closure grasp from the reachable sets")
+        return None
+    run.tally.poses_grasped += 1
+    ig = grow_regions(run, pp, found)
+    run.say(f"pose {pose.index}: grasp {ig.icr.grasp.tolist()} Q0 = {ig.icr.quality:.4g}, "
+            f"ICR sizes {list(ig.icr.sizes)}")
+    return ig
+
+
 def _planned(run: PlanRun, cr: ClearedRegions) -> PlannedGrasp:
     """The result record of a confirmed, cleared pose (rank 0 until ranked)."""
+    from ..icr.measures import region_area, region_tolerance
+
     ig, pose = cr.initial, cr.initial.filtered.pose
+    obj = run.scene.obj
     fingers = tuple(
         FingerResult(name=f.name, tip_frame=f.tip_frame, tip_radius=float(f.tip_radius),
                      joint_names=tuple(f.joint_names), region=_ro(idx), configurations=_ro(qq),
-                     initial_contact=int(start), initial_configuration=_ro(qs))
+                     initial_contact=int(start), initial_configuration=_ro(qs),
+                     points=_ro(obj.points[idx]), normals=_ro(obj.normals[idx]),
+                     area_mm2=1e3 ** (obj.dim - 1) * region_area(obj, idx),
+                     tolerance_mm=1e3 * region_tolerance(obj, idx, int(start)))
         for f, idx, qq, start, qs in zip(run.scene.hand.fingers, cr.regions, cr.configurations, ig.icr.grasp,
                                          cr.initial_configurations, strict=True)
     )
     return PlannedGrasp(
         rank=0, palm_in_object=pose.palm_in_object, approach_direction=pose.direction, roll=pose.roll,
         standoff=pose.standoff, grasp=_ro(ig.icr.grasp), quality=float(ig.icr.quality), regions=cr.regions,
-        score=run.score.final(cr.sizes, ig.icr.quality), icr_volume=cr.confirmed.icr_volume,
-        extension=run.scene.settings.icr.extend, fingers=fingers, finger_pair_checks=cr.report["checked"],
-        finger_pair_collisions=cr.report["colliding"], joints=HandJoints.from_hand(run.scene.hand),
-        clearance=cr.report,
+        score=run.score.final(cr.sizes, ig.icr.quality, [f.tolerance_mm for f in fingers]),
+        icr_volume=cr.confirmed.icr_volume, extension=run.scene.settings.icr.extend, fingers=fingers,
+        finger_pair_checks=cr.report["checked"], finger_pair_collisions=cr.report["colliding"],
+        joints=HandJoints.from_hand(run.scene.hand), clearance=cr.report,
     )
 
 
@@ -176,7 +199,6 @@ def _search(run: PlanRun, poses) -> tuple[list[PlannedGrasp], str]:
 def _plan_jaw(object, hand, s, settings, keywords, say, t_start):
     """A parallel-jaw gripper's plan (:mod:`~reach_icr.planning.parallel_jaw`), or ``None`` for
     other hands. Soft contacts are its default (unless settings or keywords name a contact)."""
-    from ..geometry.objects import get_object
     from ..geometry.wrenches import primitive_wrenches
     from ..hand.model import Hand, load_hand
     from .jaw_model import jaw_geometry
@@ -186,11 +208,9 @@ def _plan_jaw(object, hand, s, settings, keywords, say, t_start):
     jaw = jaw_geometry(h)
     if jaw is None:
         return None
-    obj = get_object(object)
+    obj = load_surface(object, h, s)
     if obj.dim != 3:
         return None
-    if s.object_scale != 1.0:
-        obj = obj.moved(scale=s.object_scale)
     c = s.contact
     kind = c.kind if (settings is not None or "contact" in keywords) else "soft"
     wset = primitive_wrenches(obj, mu=c.mu, n_edges=c.edges, n_layers=c.layers, normal_ray=c.normal_ray,
@@ -268,4 +288,12 @@ def plan(
         object_name=scene.obj.name, hand_name=scene.hand.name, finger_names=scene.hand.finger_names,
         results=tuple(results), timing_s=dict(timer.seconds), counts=run.tally.as_dict(scene.collision.counts),
         parameters={**s.to_dict(), "mu_torsion": scene.wrenches.mu_torsion, "poses": len(poses)}, reason=reason,
+        object_model=object_model(scene.obj),
     )
+
+
+def object_model(obj) -> dict:
+    """The plan JSON's ``object_model``: what a plan's indices refer to (:class:`PlanResult`)."""
+    return {"name": obj.name, "center": [float(x) for x in obj.center], "rho": float(obj.rho),
+            "surface": obj.surface, "spacing_mm": None if obj.spacing is None else 1000.0 * obj.spacing,
+            "surface_seed": obj.sample_seed, "n_points": obj.n_points, "mesh_sha256": obj.source_sha256}

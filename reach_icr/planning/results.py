@@ -44,6 +44,16 @@ class FingerResult:
     """Surface point index of the initial grasp for this finger (a member of :attr:`region`)."""
     initial_configuration: np.ndarray
     """``(k,)`` float [rad or m]: joint values at the initial contact."""
+    points: np.ndarray | None = None
+    """``(n, 3)`` float [m]: the region's points in the object frame (row ``j``: ``region[j]``),
+    so that a plan can be rechecked without rebuilding the surface."""
+    normals: np.ndarray | None = None
+    """``(n, 3)`` float [-]: their outward unit normals, object frame."""
+    area_mm2: float | None = None
+    """Surface area the region covers [mm^2] (:mod:`reach_icr.icr.measures`)."""
+    tolerance_mm: float | None = None
+    """Radius of the largest geodesic disc around the initial contact inside the region [mm]:
+    how far the fingertip may miss in every direction."""
 
     def configuration_of(self, point: int) -> np.ndarray:
         """``(k,)`` joint values for region point ``point``.
@@ -67,6 +77,8 @@ class FingerResult:
             "configurations": self.configurations.tolist(),
             "initial_contact": self.initial_contact,
             "initial_configuration": self.initial_configuration.tolist(),
+            **({} if self.points is None else {"points": self.points.tolist(), "normals": self.normals.tolist()}),
+            **({} if self.area_mm2 is None else {"area_mm2": self.area_mm2, "tolerance_mm": self.tolerance_mm}),
         }
 
     @classmethod
@@ -82,6 +94,10 @@ class FingerResult:
             configurations=_ro(d["configurations"], float).reshape(-1, k),
             initial_contact=int(d["initial_contact"]),
             initial_configuration=_ro(d["initial_configuration"], float).reshape(k),
+            points=None if "points" not in d else _ro(d["points"], float).reshape(-1, 3),
+            normals=None if "normals" not in d else _ro(d["normals"], float).reshape(-1, 3),
+            area_mm2=None if d.get("area_mm2") is None else float(d["area_mm2"]),
+            tolerance_mm=None if d.get("tolerance_mm") is None else float(d["tolerance_mm"]),
         )
 
 
@@ -287,6 +303,10 @@ class PlanResult:
     ``poses`` (the number of candidate palm poses). :attr:`settings` reads it back."""
     reason: str = ""
     """Why :attr:`results` is empty (``""`` when it is not)."""
+    object_model: dict = field(default_factory=dict)
+    """The surface the indices refer to: ``name``, ``center`` (3,) [m], ``rho`` [m], ``surface``
+    (``sampled``/``vertices``), ``spacing_mm``, ``surface_seed``, ``n_points`` and ``mesh_sha256``
+    (of the mesh file; ``None`` for a built-in), enough to recheck a plan from its JSON."""
 
     @property
     def empty(self) -> bool:
@@ -318,7 +338,7 @@ class PlanResult:
 
     def to_dict(self) -> dict:
         """The plan JSON: ``object``, ``hand``, ``fingers``, ``results``, ``timing_s``,
-        ``counts``, ``parameters`` and ``reason``."""
+        ``counts``, ``parameters``, ``reason`` and ``object_model``."""
         return {
             "object": self.object_name,
             "hand": self.hand_name,
@@ -328,6 +348,7 @@ class PlanResult:
             "counts": dict(self.counts),
             "parameters": dict(self.parameters),
             "reason": self.reason,
+            "object_model": dict(self.object_model),
         }
 
     @classmethod
@@ -342,5 +363,6 @@ class PlanResult:
             counts=dict(d.get("counts", {})),
             parameters=dict(d.get("parameters", {})),
             reason=str(d.get("reason", "")),
+            object_model=dict(d.get("object_model", {})),
         )
 

@@ -100,6 +100,25 @@ class Progress:
         print(f"reach-icr plan: {msg}", file=self.sink, flush=True)
 
 
+def load_surface(object, hand, settings: PlanSettings):
+    """The object's surface model as the planner uses it (scaled; for a mesh file, the
+    ``surface`` setting, by default the sampled surface at a spacing chosen for ``hand``'s
+    smallest fingertip). ``reach-icr object OBJ --hand HAND`` gives the same points."""
+    from .. import defaults
+    from ..geometry.objects import BUILTIN_OBJECTS, SurfaceModel
+
+    su = settings.surface
+    kind = su.kind
+    if kind is None and not isinstance(object, SurfaceModel) and str(object) not in BUILTIN_OBJECTS:
+        kind = defaults.PLAN_MESH_SURFACE
+    if isinstance(object, SurfaceModel) or (str(object) in BUILTIN_OBJECTS and kind in (None, "vertices")):
+        obj = get_object(object)  # the model as given, scaled below exactly as before
+        return obj if settings.object_scale == 1.0 else obj.moved(scale=settings.object_scale)
+    tip = min((f.tip_radius for f in hand.fingers), default=None) or None
+    return get_object(object, surface=kind, spacing=su.spacing, seed=su.seed, tip_radius=tip,
+                      scale=settings.object_scale)
+
+
 def _select_hand(hand, fingers) -> Hand:
     if isinstance(hand, Hand):
         return hand if fingers is None else hand.select(fingers)
@@ -136,9 +155,7 @@ class PlanningScene:
         """
         s = settings
         hand = _select_hand(hand, s.fingers)
-        obj = get_object(object)
-        if s.object_scale != 1.0:
-            obj = obj.moved(scale=s.object_scale)
+        obj = load_surface(object, hand, s)
         if hand.planar != (obj.dim == 2):
             kind = "a planar hand" if hand.planar else "a 3D hand"
             raise InvalidParameterError(

@@ -38,9 +38,14 @@ class Score:
     """What it measures."""
     of_sizes: Callable[[Sequence[float]], float] | None
     """Score of region sizes (``None``: the score does not depend on sizes)."""
+    of_tolerance: bool = False
+    """The score is the smallest finger tolerance [mm] (:mod:`reach_icr.icr.measures`)."""
 
-    def final(self, sizes: Sequence[int], quality: float) -> float:
-        """The score of a confirmed pose (region ``sizes``, initial quality ``Q0``)."""
+    def final(self, sizes: Sequence[int], quality: float, tolerances_mm: Sequence[float] | None = None) -> float:
+        """The score of a confirmed pose (region ``sizes``, initial quality ``Q0``, per-finger
+        tolerances [mm])."""
+        if self.of_tolerance:
+            return float(min(tolerances_mm))
         return float(quality) if self.of_sizes is None else self.of_sizes(sizes)
 
     def estimate(self, counts: Sequence[float]) -> float:
@@ -49,7 +54,7 @@ class Score:
 
     def bound(self, candidate_counts: Sequence[int]) -> float:
         """Upper bound of :meth:`final` from the candidate counts of a pose (``inf``: none)."""
-        return math.inf if self.of_sizes is None else self.of_sizes(candidate_counts)
+        return math.inf if self.of_sizes is None or self.of_tolerance else self.of_sizes(candidate_counts)
 
     def icr_bound(self, icr, extended: bool, bound: float) -> float:
         """Upper bound of :meth:`final` once the initial regions are known.
@@ -57,6 +62,8 @@ class Score:
         Confirmation only removes points from the regions, so their score bounds it; an
         extension can add points, so with one the candidate bound ``bound`` stays.
         """
+        if self.of_tolerance:  # pruning a region only shrinks the discs inside it
+            return bound if extended else float(min(icr.tolerance_mm))
         if self.of_sizes is None:
             return float(icr.quality)
         if extended:
@@ -71,6 +78,7 @@ SCORES: dict[str, Score] = {
         Score("volume", "product of the region sizes", _volume),
         Score("min_region", "smallest region size", _smallest),
         Score("quality", "Q0 of the initial grasp", None),
+        Score("tolerance", "smallest finger tolerance [mm]: how far every fingertip may miss", _volume, True),
     )
 }
 assert tuple(SCORES) == defaults.PLAN_SCORES, "defaults.PLAN_SCORES lists the registry's names"

@@ -64,6 +64,7 @@ __all__ = [
     "grow_regions",
     "probe_attainability",
     "prune_to_confirmed_component",
+    "search_attained",
     "shrink_mask",
 ]
 
@@ -77,6 +78,12 @@ class PlanRun:
         self.score = get_score(scene.settings.score)
         with timer.stage("clearance"):  # built once per hand and margin (cached)
             self.clearance = clearance_model(scene.hand, scene.settings.collision.finger_clearance, scene.settings.seed)
+        self.refused = dict.fromkeys(scene.hand.finger_names, 0)
+        """Per finger: contacts of searched grasps (or fallback candidates) that IK/collision refused."""
+        self.fc_poses = 0
+        """Searched poses where the search found a force-closure grasp among the candidates."""
+        self.pair_refused = 0
+        """Attained grasps refused for finger-finger or finger-palm contact."""
 
     def confirm(self, T, finger, indices, cm, extra_seeds=None) -> IKBatch:
         """IK + object collision for points of one finger; time split into ``ik`` and ``collision``."""
@@ -180,6 +187,7 @@ def _attain(run: PlanRun, fp: FilteredPose, memo: Attainability, g: np.ndarray):
             b = run.confirm(fp.object_to_palm, f, [int(p)], fp.candidates)
             memo.known[key] = b.configurations[0] if b.success[0] else None
         if memo.known[key] is None:
+            run.refused[f.name] += 1
             return None, key
         qs.append(memo.known[key])
     return qs, None
@@ -187,7 +195,8 @@ def _attain(run: PlanRun, fp: FilteredPose, memo: Attainability, g: np.ndarray):
 
 def find_initial_grasp(run: PlanRun, probed: ProbedPose, seed: int):
     """The best grasp whose contacts are IK-confirmed, clear of the object, and free of
-    finger-finger contact; at most ``grasp_tries`` grasps are tried in all.
+    finger-finger contact; at most ``grasp_tries`` grasps are tried in all, then
+    :func:`search_attained` searches among confirmed points only.
 
     Returns:
         An :class:`AttainedGrasp`, or ``None``.
@@ -196,17 +205,20 @@ def find_initial_grasp(run: PlanRun, probed: ProbedPose, seed: int):
     memo = probed.attainability.copy()
     mask = shrink_mask(np.array(fp.candidates.mask, dtype=bool), memo)
     good = memo.attained(run.scene.hand.n_fingers)
-    tried, tried_keys = 0, set()
+    tried, tried_keys, fc = 0, set(), False
     for round_ in range(s.grasp.grasp_tries):
         with run.timer.stage("initial_grasp"):
             grasps = search_grasps(run.scene.wrenches, mask, seed=seed + round_, search=s.grasp,
                                    directions=run.scene.directions, starts_from=good)
         grasps = [g for _q, g in grasps if tuple(g.tolist()) not in tried_keys]
-        if not grasps:
-            return None
+        if grasps and not fc:
+            fc = True
+            run.fc_poses += 1
+        if not grasps or tried >= s.grasp.grasp_tries:
+            break
         for g in grasps:
             if tried >= s.grasp.grasp_tries:
-                return None
+                break
             if any(not mask[f, p] for f, p in enumerate(g)):
                 continue
             tried += 1
@@ -217,8 +229,49 @@ def find_initial_grasp(run: PlanRun, probed: ProbedPose, seed: int):
                 break
             if run.fingers_free(qs):
                 return AttainedGrasp(g, tuple(qs), mask)
+            run.pair_refused += 1
         if not mask.any(axis=1).all():
             return None
+    return search_attained(run, probed, memo, mask, seed, fc)
+
+
+def search_attained(run: PlanRun, probed: ProbedPose, memo: Attainability, mask: np.ndarray, seed: int,
+                    fc_counted: bool = False):
+    """The fallback of :func:`find_initial_grasp` when searching the filter's candidates keeps
+    landing on contacts that IK or collision refuse (a finger's links hitting the object is the
+    common cause): confirm ``attained_points`` candidates per finger at once (evenly spread over
+    its candidates), then search force-closure grasps among the confirmed points only, so every
+    grasp found is attainable; the first whose fingers are free of each other wins.
+
+    Returns:
+        An :class:`AttainedGrasp` (with ``mask``, the candidates less the refused points), or ``None``.
+    """
+    s, fp = run.scene.settings, probed.filtered
+    for fi, f in enumerate(run.scene.hand.fingers):
+        idx = np.flatnonzero(mask[fi])
+        idx = np.unique(idx[np.linspace(0, len(idx) - 1, min(len(idx), s.grasp.attained_points)).round().astype(int)])
+        idx = np.array([p for p in idx.tolist() if (fi, p) not in memo.known], np.int64)
+        if idx.size:
+            b = run.confirm(fp.object_to_palm, f, idx, fp.candidates)
+            for p, ok, q in zip(idx.tolist(), b.success, b.configurations, strict=True):
+                memo.known[(fi, p)] = np.asarray(q) if ok else None
+            run.refused[f.name] += int((~b.success).sum())
+    mask = shrink_mask(mask, memo)
+    attained = np.zeros_like(mask)
+    for fi, pts in enumerate(memo.attained(run.scene.hand.n_fingers)):
+        attained[fi, pts] = True
+    attained &= mask
+    if not attained.any(axis=1).all():
+        return None
+    with run.timer.stage("initial_grasp"):
+        grasps = search_grasps(run.scene.wrenches, attained, seed=seed, search=s.grasp, directions=run.scene.directions)
+    if grasps and not fc_counted:
+        run.fc_poses += 1
+    for _q, g in grasps[: s.grasp.grasp_tries]:
+        qs = [memo.known[(fi, int(p))] for fi, p in enumerate(g)]
+        if run.fingers_free(qs):
+            return AttainedGrasp(g, tuple(qs), mask)
+        run.pair_refused += 1
     return None
 
 
