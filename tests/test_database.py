@@ -134,9 +134,12 @@ def test_build_records_every_run_with_reasons(built, meshes):
         for name in ("cyl", "box"):
             path = meshes / f"{name}.stl"
             assert objs[name].object_hash == hashlib.sha256(path.read_bytes()).hexdigest()
-            from reach_icr.geometry.objects import load_mesh
+            from reach_icr.hand.model import load_hand
+            from reach_icr.planning.scene import load_surface
+            from reach_icr.settings import PlanSettings
 
-            assert objs[name].n_points == load_mesh(path).n_points
+            # the planner's surface of a mesh file (the sampled one, at the hand's spacing)
+            assert objs[name].n_points == load_surface(path, load_hand("allegro"), PlanSettings()).n_points
         params = runs["cyl", "allegro"].parameters
         assert params["pose_budget"] == 3 and params["top"] == 2 and params["mu"] > 0
         assert "progress" not in params and "cache_dir" not in params
@@ -148,7 +151,7 @@ def test_query_matches_a_direct_plan_call(built, meshes, tmp_path):
     from reach_icr.planning.planner import PlanResult, plan
 
     out, _ = built
-    direct = json.loads(json.dumps(plan(load_mesh(meshes / "cyl.stl"), "allegro", **SMALL).to_dict()))
+    direct = json.loads(json.dumps(plan(str(meshes / "cyl.stl"), "allegro", **SMALL).to_dict()))
     assert direct["results"], "the test object must be graspable with these settings"
     res = _cli("db", "query", out, "--object", "cyl", "--hand", "allegro", "--json", tmp_path / "q.json")
     assert res.returncode == 0, res.stderr
@@ -178,7 +181,8 @@ def test_region_blobs_are_plain_numpy_buffers(built):
         "SELECT g.run_id, g.rank, g.finger, g.indices, g.indices_dtype, g.indices_shape, "
         "g.configurations, g.configurations_dtype, g.configurations_shape, g.joint_names "
         "FROM regions g JOIN runs r ON g.run_id = r.run_id JOIN hands h ON r.hand_key = h.hand_key "
-        "WHERE h.name = 'allegro'").fetchall()  # compared with the allegro run below
+        "JOIN objects o ON r.object_hash = o.object_hash "
+        "WHERE h.name = 'allegro' AND o.name = 'cyl'").fetchall()  # compared with the allegro run below
     con.close()
     assert rows
     with open_database(out) as db:

@@ -82,16 +82,20 @@ def test_bad_arguments(planned):
         pre_grasp(g, hand, backoff=-1)
 
 
-def test_plan_takes_a_trimesh_the_caller_holds():
-    """A trimesh.Trimesh plans exactly like the same mesh from a file."""
+def test_plan_takes_a_trimesh_the_caller_holds(tmp_path):
+    """A trimesh.Trimesh plans exactly like the same mesh from a file (both on the sampled surface)."""
     import trimesh
 
     from reach_icr.geometry.objects import get_object
 
     mesh = trimesh.creation.cylinder(radius=0.025, height=0.08, sections=24)
-    obj = get_object(mesh)
+    obj = get_object(mesh)  # outside the planner a Trimesh gives its vertices
     np.testing.assert_allclose(obj.points, mesh.vertices)
+    path = tmp_path / "cyl.ply"
+    mesh.export(path)
     small = {"directions": 4, "rolls": 2, "pose_budget": 2, "top": 1, "seed": 0}
     a = plan(mesh, "allegro", fingers="thumb,index,middle", **small)
-    b = plan(obj, "allegro", fingers="thumb,index,middle", **small)
+    b = plan(str(path), "allegro", fingers="thumb,index,middle", **small)
+    assert a.object_model["surface"] == b.object_model["surface"] == "sampled"
+    assert a.object_model["n_points"] == b.object_model["n_points"]
     assert [r.grasp.tolist() for r in a.results] == [r.grasp.tolist() for r in b.results]

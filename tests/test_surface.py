@@ -14,7 +14,7 @@ from scipy.spatial import cKDTree
 import reach_icr as ri
 from reach_icr import errors
 from reach_icr.geometry import objects
-from reach_icr.icr.measures import region_area, region_tolerance
+from reach_icr.icr.measures import region_area, region_centre, region_depths, region_tolerance
 
 YCB = Path(__file__).resolve().parents[1].parent / "shared" / "objects" / "ycb"
 needs_ycb = pytest.mark.skipif(not YCB.is_dir(), reason=f"the YCB test objects are not at {YCB} (a user's checkout "
@@ -249,6 +249,24 @@ def test_tolerance_of_a_known_disc_on_a_flat_patch():
     c = top[np.argmin(np.linalg.norm(v.points[top, :2], axis=1))]
     region = top[np.linalg.norm(v.points[top] - v.points[c], axis=1) <= R]
     assert R - 0.0015 < region_tolerance(v, region, c) <= 1.1 * R
+
+
+def test_region_centre_of_a_known_disc_from_a_seed_on_its_edge():
+    obj = flat_patch(spacing=0.001)
+    centre = np.array([0.01, -0.005, 0.0])
+    R = 0.012
+    region = np.flatnonzero(np.linalg.norm(obj.points - centre, axis=1) <= R)
+    d = np.linalg.norm(obj.points[region] - centre, axis=1)
+    edge = int(region[np.argmax(d)])  # the seed sits on the disc's rim: almost no tolerance there
+    assert region_tolerance(obj, region, edge) < 2 * obj.spacing
+    c = region_centre(obj, region, edge)
+    assert np.linalg.norm(obj.points[c] - centre) < 2 * obj.spacing  # the disc's centre, to the sampling
+    assert R - 2 * obj.spacing < region_tolerance(obj, region, c) <= 1.05 * R
+    depth = region_depths(obj, region)  # distance to the nearest point outside: R - r, to the sampling
+    assert np.all(np.abs(depth - (R - d)) < 2 * obj.spacing)
+    assert region_tolerance(obj, region, c) <= depth.max()  # the bound the tolerance score relies on
+    deepest = int(region[np.argmax(depth)])
+    assert region_centre(obj, region, deepest) == deepest  # a seed already deepest is kept
 
 
 def test_icr_result_reports_millimetres():

@@ -55,15 +55,8 @@ def run_job(job: dict) -> dict:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            from ..geometry.objects import load_mesh
             from ..planning.planner import plan
 
-            with tempfile.TemporaryDirectory(prefix="reach-icr-db-") as tmp:
-                path = Path(tmp) / f"mesh{job['suffix']}"
-                tmp_path = str(path)
-                path.write_bytes(job["mesh"])
-                obj = load_mesh(path, name=job["name"])
-            out["n_points"] = int(obj.n_points)
             params = dict(job["params"])
             fingers = params.pop("fingers", None)
             hand = _worker_hand(job["hand"], fingers)
@@ -72,7 +65,14 @@ def run_job(job: dict) -> dict:
                     f"hand '{job['hand']}' on worker {socket.gethostname()} has another URDF "
                     "than the build's; install the same hand files on every worker"
                 )
-            res = plan(obj, hand, **params)  # the cached hand has the finger subset
+            with tempfile.TemporaryDirectory(prefix="reach-icr-db-") as tmp:
+                # the file under its own name: the plan is exactly `reach-icr plan FILE` (the
+                # planner's surface of a mesh file, docs/objects.md), its name the object's
+                path = Path(tmp) / f"{job['name']}{job['suffix']}"
+                tmp_path = str(path)
+                path.write_bytes(job["mesh"])
+                res = plan(str(path), hand, **params)  # the cached hand has the finger subset
+            out["n_points"] = res.object_model.get("n_points")
             d = _jsonable(res.to_dict())
             out["output"] = d
             if d.get("results"):

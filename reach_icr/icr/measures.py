@@ -24,7 +24,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-__all__ = ["geodesic_distances", "point_areas", "region_area", "region_tolerance"]
+__all__ = ["geodesic_distances", "point_areas", "region_area", "region_centre", "region_depths", "region_tolerance"]
 
 
 def point_areas(obj) -> np.ndarray:
@@ -47,15 +47,50 @@ def region_area(obj, region) -> float:
     return float(point_areas(obj)[idx].sum()) if idx.size else 0.0
 
 
-def geodesic_distances(obj, source: int) -> np.ndarray:
-    """``(N,)`` [m]: shortest-path distance on the neighbour graph from point ``source``
-    (``inf`` for points on other connected pieces)."""
+def _graph(obj) -> csr_matrix:
     ip, ix = obj.neighbor_indptr, obj.neighbor_indices
     rows = np.repeat(np.arange(obj.n_points), np.diff(ip))
     w = np.linalg.norm(obj.points[rows] - obj.points[ix], axis=1)
     w = np.maximum(w, 1e-300)  # coincident points stay connected (csgraph drops zero weights)
-    graph = csr_matrix((w, ix, ip), shape=(obj.n_points, obj.n_points))
-    return dijkstra(graph, directed=False, indices=int(source))
+    return csr_matrix((w, ix, ip), shape=(obj.n_points, obj.n_points))
+
+
+def geodesic_distances(obj, source) -> np.ndarray:
+    """``(N,)`` [m]: shortest-path distance on the neighbour graph from point ``source`` (or the
+    nearest of several sources) (``inf`` for points on other connected pieces)."""
+    src = np.atleast_1d(np.asarray(source, np.int64))
+    if src.size == 1:
+        return dijkstra(_graph(obj), directed=False, indices=int(src[0]))
+    return dijkstra(_graph(obj), directed=False, indices=src, min_only=True)
+
+
+def region_depths(obj, region) -> np.ndarray:
+    """``(len(region),)`` [m]: each region point's geodesic distance to the nearest surface point
+    outside the region (``inf`` when nothing outside is connected to it). The tolerance around a
+    point never exceeds its depth, and a sub-region's depths never exceed the region's."""
+    idx = np.asarray(region, np.int64)
+    outside = np.ones(obj.n_points, bool)
+    outside[idx] = False
+    if not outside.any():
+        return np.full(idx.size, np.inf)
+    return geodesic_distances(obj, np.flatnonzero(outside))[idx]
+
+
+def region_centre(obj, region, contact: int) -> int:
+    """The point of ``region`` deepest inside it (:func:`region_depths`, ties to the lowest
+    index): a fingertip aimed there may miss the most in every direction. ``contact`` (a region
+    point) is kept when it is as deep, or when the region covers its whole connected surface."""
+    idx = np.asarray(region, np.int64)
+    if idx.size <= 1:
+        return int(contact)
+    depth = region_depths(obj, idx)
+    if not np.isfinite(depth).any():
+        return int(contact)
+    depth = np.where(np.isfinite(depth), depth, -1.0)
+    k = np.searchsorted(idx, int(contact))
+    if k < idx.size and idx[k] == int(contact) and depth[k] >= depth.max():
+        return int(contact)
+    return int(idx[int(np.argmax(depth))])
 
 
 def region_tolerance(obj, region, contact: int) -> float:

@@ -119,29 +119,43 @@ def _initial_grasp_at(run: PlanRun, pp) -> InitialGrasp | None:
     return ig
 
 
+def _aimed(obj, region, configurations, seed: int, seed_configuration):
+    """The finger's nominal contact, the region point deepest inside its region
+    (:func:`~reach_icr.icr.measures.region_centre`), and its joint values: the seed contact when
+    nothing is deeper. Every region point holds (the regions' guarantee), so aiming at the centre
+    lets the fingertip miss the most."""
+    from ..icr.measures import region_centre
+
+    c = region_centre(obj, region, seed)
+    if c == int(seed):
+        return c, seed_configuration
+    return c, configurations[int(np.searchsorted(region, c))]
+
+
 def _planned(run: PlanRun, cr: ClearedRegions) -> PlannedGrasp:
     """The result record of a confirmed, cleared pose (rank 0 until ranked)."""
     from ..icr.measures import region_area, region_tolerance
 
     ig, pose = cr.initial, cr.initial.filtered.pose
     obj = run.scene.obj
-    fingers = tuple(
-        FingerResult(name=f.name, tip_frame=f.tip_frame, tip_radius=float(f.tip_radius),
-                     joint_names=tuple(f.joint_names), region=_ro(idx), configurations=_ro(qq),
-                     initial_contact=int(start), initial_configuration=_ro(qs),
-                     points=_ro(obj.points[idx]), normals=_ro(obj.normals[idx]),
-                     area_mm2=1e3 ** (obj.dim - 1) * region_area(obj, idx),
-                     tolerance_mm=1e3 * region_tolerance(obj, idx, int(start)))
-        for f, idx, qq, start, qs in zip(run.scene.hand.fingers, cr.regions, cr.configurations, ig.icr.grasp,
-                                         cr.initial_configurations, strict=True)
-    )
+    fingers = []
+    for f, idx, qq, seed, qs in zip(run.scene.hand.fingers, cr.regions, cr.configurations, ig.icr.grasp,
+                                    cr.initial_configurations, strict=True):
+        start, q0 = _aimed(obj, idx, qq, int(seed), qs)
+        fingers.append(FingerResult(
+            name=f.name, tip_frame=f.tip_frame, tip_radius=float(f.tip_radius), joint_names=tuple(f.joint_names),
+            region=_ro(idx), configurations=_ro(qq), initial_contact=start, initial_configuration=_ro(q0),
+            points=_ro(obj.points[idx]), normals=_ro(obj.normals[idx]),
+            area_mm2=1e3 ** (obj.dim - 1) * region_area(obj, idx),
+            tolerance_mm=1e3 * region_tolerance(obj, idx, start)))
+    grasp = np.array([f.initial_contact for f in fingers], np.int64)
     return PlannedGrasp(
         rank=0, palm_in_object=pose.palm_in_object, approach_direction=pose.direction, roll=pose.roll,
-        standoff=pose.standoff, grasp=_ro(ig.icr.grasp), quality=float(ig.icr.quality), regions=cr.regions,
+        standoff=pose.standoff, grasp=_ro(grasp), quality=float(ig.icr.quality), regions=cr.regions,
         score=run.score.final(cr.sizes, ig.icr.quality, [f.tolerance_mm for f in fingers]),
-        icr_volume=cr.confirmed.icr_volume, extension=run.scene.settings.icr.extend, fingers=fingers,
+        icr_volume=cr.confirmed.icr_volume, extension=run.scene.settings.icr.extend, fingers=tuple(fingers),
         finger_pair_checks=cr.report["checked"], finger_pair_collisions=cr.report["colliding"],
-        joints=HandJoints.from_hand(run.scene.hand), clearance=cr.report,
+        joints=HandJoints.from_hand(run.scene.hand), clearance=cr.report, seed_grasp=_ro(ig.icr.grasp),
     )
 
 

@@ -116,9 +116,12 @@ class PlannedGrasp:
     standoff: float
     """Stand-off of the candidate pose [m] (module docstring)."""
     grasp: np.ndarray
-    """``(n,)`` int: initial contact per finger."""
+    """``(n,)`` int: nominal contact per finger (``fingers[i].initial_contact``): the point of its
+    region deepest inside it, where a fingertip may miss the most (the seed contact when nothing
+    is deeper; :func:`~reach_icr.icr.measures.region_centre`)."""
     quality: float
-    """``Q0`` of the initial grasp."""
+    """``Q0`` of the seed grasp the regions were grown from: every placement in the regions, the
+    nominal grasp included, has ``Q >= alpha * Q0``."""
     regions: tuple
     """``n`` sorted int arrays: the confirmed (reachable, collision-free) regions."""
     score: float
@@ -138,6 +141,9 @@ class PlannedGrasp:
     """The hand's joints (names, rest values, mimic couplings), for whole-hand joint states."""
     clearance: dict = field(default_factory=dict)
     """How the regions were made pairwise clear (the plan JSON's ``finger_collisions``)."""
+    seed_grasp: np.ndarray | None = None
+    """``(n,)`` int: the initial-grasp search's grasp, whose quality is :attr:`quality`
+    (``None``: the same as :attr:`grasp`)."""
     parallel_jaw: dict = field(default_factory=dict)
     """Parallel-jaw grippers only (:mod:`~reach_icr.planning.parallel_jaw`): ``opening_m``,
     ``joint_values``, ``tcp_in_palm`` and ``palm_pose_tolerance``; empty for other hands."""
@@ -226,6 +232,7 @@ class PlannedGrasp:
             "roll": self.roll,
             "standoff": self.standoff,
             "grasp": self.grasp.tolist(),
+            **({} if self.seed_grasp is None else {"seed_grasp": self.seed_grasp.tolist()}),
             "quality": self.quality,
             "regions": [r.tolist() for r in self.regions],
             "volume": self.volume,
@@ -271,6 +278,7 @@ class PlannedGrasp:
             finger_pair_collisions=int(fc.get("colliding", 0)),
             joints=HandJoints.from_dict(d["hand_joints"]) if "hand_joints" in d else None,
             clearance={k: v for k, v in fc.items() if k not in ("checked", "colliding")},
+            seed_grasp=None if d.get("seed_grasp") is None else _ro(d["seed_grasp"], np.int64),
             parallel_jaw=dict(d.get("parallel_jaw", {})),
         )
 

@@ -62,8 +62,8 @@ class Score:
         Confirmation only removes points from the regions, so their score bounds it; an
         extension can add points, so with one the candidate bound ``bound`` stays.
         """
-        if self.of_tolerance:  # pruning a region only shrinks the discs inside it
-            return bound if extended else float(min(icr.tolerance_mm))
+        if self.of_tolerance:  # pruning a region only shrinks its depths, which bound the tolerance
+            return bound if extended else _depth_bound_mm(icr)
         if self.of_sizes is None:
             return float(icr.quality)
         if extended:
@@ -72,6 +72,15 @@ class Score:
 
 
 #: The pose scores by name.
+def _depth_bound_mm(icr) -> float:
+    """Smallest over fingers of the deepest point of its region [mm]: bounds the tolerance of
+    any sub-region around any of its points (:func:`~reach_icr.icr.measures.region_depths`)."""
+    from ..icr.measures import region_depths
+
+    obj = icr.wrench_set.obj
+    return float(min(1e3 * float(np.max(region_depths(obj, r))) for r in icr.regions))
+
+
 SCORES: dict[str, Score] = {
     s.name: s
     for s in (
