@@ -147,7 +147,6 @@ def test_build_records_every_run_with_reasons(built, meshes):
 
 def test_query_matches_a_direct_plan_call(built, meshes, tmp_path):
     """The stored run, queried back, is the planner's own JSON (timings aside)."""
-    from reach_icr.geometry.objects import load_mesh
     from reach_icr.planning.planner import PlanResult, plan
 
     out, _ = built

@@ -7,7 +7,9 @@ import pytest
 import trimesh
 
 from reach_icr.geometry.objects import load_mesh
+from reach_icr.hand.model import load_hand
 from reach_icr.icr.measures import region_area, region_tolerance
+from reach_icr.planning.plan_json import plan_document
 from reach_icr.planning.planner import PlanResult, plan
 
 SMALL = {"top": 2, "pose_budget": 3, "directions": 8, "rolls": 2, "seed": 0}
@@ -37,16 +39,26 @@ def test_plan_on_a_mesh_file_uses_the_sampled_surface_and_reports_mm(can, planne
         assert np.array_equal(f.points, obj.points[f.region]) and np.array_equal(f.normals, obj.normals[f.region])
         assert np.isclose(f.area_mm2, 1e6 * region_area(obj, f.region))
         assert np.isclose(f.tolerance_mm, 1e3 * region_tolerance(obj, f.region, f.initial_contact))
-    again = PlanResult.from_dict(json.loads(json.dumps(res.to_dict())))
+    # the plan JSON (the CLI's document) carries the points and normals; a plan reads back from it
+    doc = json.loads(json.dumps(plan_document(res, load_hand("allegro"), obj)))
+    again = PlanResult.from_dict(doc)
     assert again.object_model == m
-    assert np.allclose(again.best.fingers[0].points, res.best.fingers[0].points)
-    assert again.best.fingers[0].tolerance_mm == res.best.fingers[0].tolerance_mm
+    for f, g in zip(res.best.fingers, again.best.fingers, strict=True):
+        assert np.array_equal(g.points, f.points) and np.array_equal(g.normals, f.normals)
+        assert g.tolerance_mm == f.tolerance_mm and g.area_mm2 == f.area_mm2
 
 
-def test_tolerance_score_ranks_by_the_smallest_finger_tolerance(planned):
-    _, res = planned
-    assert not res.empty, res.reason
-    scores = [r.score for r in res.results]
-    assert scores == sorted(scores, reverse=True)
+def test_nominal_contacts_are_the_deepest_region_points(can, planned):
+    """Each finger's nominal contact is its region's deepest point (its IK solution the region
+    point's own); the search's grasp is kept as seed_grasp (its Q0 is the guarantee's)."""
+    from reach_icr.icr.measures import region_depths
+
+    res, _ = planned
+    obj = load_mesh(can, surface="sampled", tip_radius=0.012)
     for r in res.results:
-        assert r.score == min(f.tolerance_mm for f in r.fingers)
+        assert r.seed_grasp is not None and len(r.seed_grasp) == len(r.grasp)
+        for f in r.fingers:
+            depth = region_depths(obj, f.region)
+            k = int(np.searchsorted(f.region, f.initial_contact))
+            assert f.region[k] == f.initial_contact and depth[k] == depth.max()
+            assert np.array_equal(f.initial_configuration, f.configurations[k])

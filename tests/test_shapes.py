@@ -26,3 +26,31 @@ def test_at_least_40_seeded_shapes_of_every_kind_and_size():
     other = generate_shapes(per_kind=1, seed=1, kinds=("box",))
     assert not np.allclose(other[0][1].extents, shapes[0][1].extents)
     assert isinstance(shapes[0][1], trimesh.Trimesh)
+
+
+def test_bench_objects_prints_a_row_per_object_and_the_summary(tmp_path, capsys):
+    """``reach-icr bench objects`` on two meshes (one planned, one not a mesh): rows, reason, summary."""
+    import json
+
+    from reach_icr.cli import main
+
+    good = tmp_path / "can.stl"
+    trimesh.creation.cylinder(radius=0.03, height=0.1, sections=32).export(good)
+    bad = tmp_path / "broken.stl"
+    bad.write_text("solid nothing\nendsolid nothing\n")
+    small = ["top=1", "pose_budget=2", "directions=4", "rolls=2", "search_time=0"]
+    out = tmp_path / "bench.json"
+    rc = main(["bench", "objects", "--objects", str(good), str(bad), "--json", str(out),
+               *[a for kv in small for a in ("--plan-option", kv)]])
+    assert rc == 0
+    text = capsys.readouterr().out
+    rows = json.loads(out.read_text())["rows"]
+    summ = json.loads(out.read_text())["summary"]
+    by = {r["object"]: r for r in rows}
+    assert set(by) == {"can", "broken"} and summ["objects"] == 2
+    assert not by["broken"]["success"] and by["broken"]["reason"].startswith("MeshLoadError")
+    assert summ["planned"] == sum(r["success"] for r in rows)
+    if by["can"]["success"]:  # its measures are the best pose's, finger by finger
+        assert len(by["can"]["tolerance_mm"]) == len(by["can"]["area_mm2"]) == 4
+        assert summ["median_min_tolerance_mm"] == min(by["can"]["tolerance_mm"])
+    assert "| can |" in text and "| broken |" in text and f"planned {summ['planned']} of 2" in text

@@ -7,7 +7,9 @@ to a temporary folder) with the hand at default settings, one after the other in
 (the workspace cache is warm after the first), and prints one row per object:
 
 - success, and the reason of a failure (it names the stage and the numbers);
-- wall time, and the planner's time per stage;
+- wall time, the process's CPU time (about what an idle machine's wall time would be, for a
+  shared machine) and the load average when the object finished, and the planner's time per
+  stage;
 - per finger of the best pose: ``tolerance_mm`` (the radius of the largest geodesic disc around
   the initial contact inside the region) and ``area_mm2``;
 - ``Q0`` of the best pose.
@@ -18,6 +20,7 @@ smallest finger. Nothing is asserted: this is a script that prints a table.
 
 from __future__ import annotations
 
+import os
 import statistics
 import tempfile
 import time
@@ -47,16 +50,19 @@ def plan_one(path, hand, options: dict) -> dict:
     from ..planning.planner import plan
 
     row = {"object": Path(path).stem, "path": str(path)}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             res = plan(str(path), hand, **options)
         row["warnings"] = sorted({str(w.message) for w in caught})
     except ReachICRError as exc:
-        row.update(success=False, wall_s=time.perf_counter() - t0, reason=f"{type(exc).__name__}: {exc}")
+        row.update(success=False, wall_s=time.perf_counter() - t0, cpu_s=time.process_time() - c0,
+                   load=os.getloadavg()[0], reason=f"{type(exc).__name__}: {exc}")
         return row
     row["wall_s"] = time.perf_counter() - t0
+    row["cpu_s"] = time.process_time() - c0
+    row["load"] = os.getloadavg()[0]
     row["stages"] = {k: float(res.timing_s.get(k, 0.0)) for k in STAGES}
     row["counts"] = dict(res.counts)
     row["success"] = not res.empty
@@ -85,18 +91,23 @@ def summary(rows: list[dict]) -> dict:
     """Success rate, median and largest wall time, median smallest-finger tolerance."""
     ok = [r for r in rows if r.get("success")]
     times = [r["wall_s"] for r in rows]
+    cpu = [r.get("cpu_s", float("nan")) for r in rows]
+    loads = [r["load"] for r in rows if "load" in r]
     smallest = [min(r["tolerance_mm"]) for r in ok]
+    nan = float("nan")
     return {
         "objects": len(rows), "planned": len(ok), "success_rate": len(ok) / max(len(rows), 1),
-        "median_s": statistics.median(times) if times else float("nan"), "max_s": max(times, default=float("nan")),
-        "median_min_tolerance_mm": statistics.median(smallest) if smallest else float("nan"),
+        "median_s": statistics.median(times) if times else nan, "max_s": max(times, default=nan),
+        "median_cpu_s": statistics.median(cpu) if cpu else nan, "max_cpu_s": max(cpu, default=nan),
+        "load_min": min(loads, default=nan), "load_max": max(loads, default=nan),
+        "median_min_tolerance_mm": statistics.median(smallest) if smallest else nan,
     }
 
 
 def format_table(rows: list[dict], summ: dict) -> str:
-    head = ("| object | ok | wall [s] | " + " | ".join(STAGES) + " | Q0 | tolerance [mm] per finger | "
+    head = ("| object | ok | wall [s] | CPU [s] | load | " + " | ".join(STAGES) + " | Q0 | tolerance [mm] per finger | "
             "area [mm^2] per finger | reason |")
-    lines = [head, "|---" * (len(STAGES) + 7) + "|"]
+    lines = [head, "|---" * (len(STAGES) + 9) + "|"]
     for r in rows:
         st = r.get("stages", {})
         tol = ", ".join(f"{t:.1f}" for t in r.get("tolerance_mm", []))
@@ -104,12 +115,15 @@ def format_table(rows: list[dict], summ: dict) -> str:
         q0 = f"{r['q0']:.3g}" if "q0" in r else "-"
         reason = "" if r.get("success") else " ".join(str(r.get("reason", "")).split())[:160]
         lines.append(f"| {r['object']} | {'yes' if r.get('success') else 'no'} | {r['wall_s']:.1f} | "
+                     f"{r.get('cpu_s', float('nan')):.1f} | {r.get('load', float('nan')):.1f} | "
                      + " | ".join(f"{st.get(k, float('nan')):.2f}" for k in STAGES)
                      + f" | {q0} | {tol} | {area} | {reason} |")
     lines.append("")
     lines.append(f"planned {summ['planned']} of {summ['objects']} ({100 * summ['success_rate']:.0f}%); "
-                 f"time median {summ['median_s']:.1f} s, max {summ['max_s']:.1f} s; median tolerance of the "
-                 f"smallest finger {summ['median_min_tolerance_mm']:.2f} mm")
+                 f"wall time median {summ['median_s']:.1f} s, max {summ['max_s']:.1f} s; CPU time median "
+                 f"{summ['median_cpu_s']:.1f} s, max {summ['max_cpu_s']:.1f} s (load average "
+                 f"{summ['load_min']:.1f}-{summ['load_max']:.1f}); median tolerance of the smallest finger "
+                 f"{summ['median_min_tolerance_mm']:.2f} mm")
     return "\n".join(lines)
 
 

@@ -45,8 +45,10 @@ class FingerResult:
     initial_configuration: np.ndarray
     """``(k,)`` float [rad or m]: joint values at the initial contact."""
     points: np.ndarray | None = None
-    """``(n, 3)`` float [m]: the region's points in the object frame (row ``j``: ``region[j]``),
-    so that a plan can be rechecked without rebuilding the surface."""
+    """``(n, 3)`` float [m] (2D: ``(n, 2)``): the region's points in the object frame (row ``j``:
+    ``region[j]``), so that a plan can be rechecked without rebuilding the surface. The plan JSON
+    holds them as ``contact_points``/``contact_normals`` (:func:`~reach_icr.planning.plan_json.plan_document`);
+    :meth:`to_dict` leaves them out (the database stores the indices and the object's hash)."""
     normals: np.ndarray | None = None
     """``(n, 3)`` float [-]: their outward unit normals, object frame."""
     area_mm2: float | None = None
@@ -77,7 +79,6 @@ class FingerResult:
             "configurations": self.configurations.tolist(),
             "initial_contact": self.initial_contact,
             "initial_configuration": self.initial_configuration.tolist(),
-            **({} if self.points is None else {"points": self.points.tolist(), "normals": self.normals.tolist()}),
             **({} if self.area_mm2 is None else {"area_mm2": self.area_mm2, "tolerance_mm": self.tolerance_mm}),
         }
 
@@ -94,11 +95,20 @@ class FingerResult:
             configurations=_ro(d["configurations"], float).reshape(-1, k),
             initial_contact=int(d["initial_contact"]),
             initial_configuration=_ro(d["initial_configuration"], float).reshape(k),
-            points=None if "points" not in d else _ro(d["points"], float).reshape(-1, 3),
-            normals=None if "normals" not in d else _ro(d["normals"], float).reshape(-1, 3),
+            points=_points(d, "points", "contact_points"),
+            normals=_points(d, "normals", "contact_normals"),
             area_mm2=None if d.get("area_mm2") is None else float(d["area_mm2"]),
             tolerance_mm=None if d.get("tolerance_mm") is None else float(d["tolerance_mm"]),
         )
+
+
+def _points(d: dict, *keys) -> np.ndarray | None:
+    """A finger's ``(n, 3)`` region points or normals from a plan JSON (the plan document's
+    ``contact_points``/``contact_normals``, :mod:`reach_icr.planning.plan_json`), if there."""
+    for k in keys:
+        if d.get(k) is not None:
+            return _ro(d[k], float).reshape(len(d[k]), -1)
+    return None
 
 
 @dataclass(frozen=True, eq=False)
