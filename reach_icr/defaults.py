@@ -200,7 +200,7 @@ PLAN_SCORE: str = "volume"
 #: Poses given the initial-grasp search at most (largest candidate-count bound first).
 PLAN_POSE_BUDGET: int = 8
 #: Beyond the pose budget, probed poses are searched (best first) while none has given a grasp
-#: and the initial-grasp search has run less than this [s] (anytime search; the first
+#: and the initial-grasp search has used less CPU time than this [s] (anytime search; the first
 #: PLAN_POSE_BUDGET poses are always searched, so a plan that finds a grasp among them does not
 #: depend on the machine).
 PLAN_SEARCH_TIME: float = 30.0

@@ -202,7 +202,8 @@ class PoseSearch(SettingsGroup):
     probe_poses: int = setting(defaults.PLAN_PROBE_POSES, "count", "poses given the full filter and the probe",
                                integer(1), "probe_poses")
     search_time: float = setting(defaults.PLAN_SEARCH_TIME, "s", "beyond pose_budget, probed poses are searched "
-                                 "while none gave a grasp and the search ran less than this", real(0.0), "search_time")
+                                 "while none gave a grasp and the search used less CPU time than this", real(0.0),
+                                 "search_time")
     probe_points: int = setting(defaults.PLAN_PROBE_POINTS, "count", "candidates per finger the probe confirms",
                                 integer(1), "probe_points")
     coarse_points: int = setting(defaults.PLAN_COARSE_POINTS, "count", "surface points of the coarse ranking",

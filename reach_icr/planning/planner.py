@@ -89,14 +89,15 @@ def _initial_grasps(run: PlanRun, probed) -> list[InitialGrasp]:
     """Initial grasp and regions for the probed poses: the best ``pose_budget`` by estimate
     (skipping those whose probe found a finger with no attainable point), then, anytime, the
     other probed poses (those skipped last) while none has given a grasp and this search has run
-    less than ``search_time`` seconds; returned best bound first."""
+    less than ``search_time`` seconds of CPU time (the process's, so that a busy machine does not
+    cut the search short); returned best bound first."""
     budget, t_max = run.scene.settings.poses.pose_budget, run.scene.settings.poses.search_time
     first = [pp for pp in probed[:budget] if pp.estimate > 0]
     rest = [pp for pp in probed[budget:] if pp.estimate > 0] + [pp for pp in probed if pp.estimate <= 0]
     out = []
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for k, pp in enumerate(first + rest):
-        if k >= len(first) and (out or time.perf_counter() - t0 > t_max):
+        if k >= len(first) and (out or time.process_time() - t0 > t_max):
             break
         ig = _initial_grasp_at(run, pp)
         if ig is not None:
