@@ -39,6 +39,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the generated shapes (default 0)")
     p.add_argument("--plan-option", action="append", default=[], metavar="KEY=VALUE",
                    help="a planner setting (VALUE read as JSON), for experiments; the table is for defaults")
+    p.add_argument("--tessellation", action="store_true",
+                   help="instead: one ellipsoid at about 5k and 500k faces, planned alike (time ratio)")
     p.add_argument("--json", metavar="PATH", help="rows and summary as JSON")
     p.add_argument("--markdown", metavar="PATH", help="the table as Markdown")
     p.set_defaults(func=run)
@@ -77,7 +79,25 @@ def plan_one(path, hand, options: dict) -> dict:
     return row
 
 
+def write_tessellations(folder: Path, counts=(36, 354)) -> list[Path]:
+    """The same 8 x 6 x 5 cm ellipsoid as UV spheres of ``count x count`` segments (about
+    ``4 count^2`` faces: 5k and 500k by default), as STL files in ``folder``."""
+    import trimesh
+
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for c in counts:
+        m = trimesh.creation.uv_sphere(radius=1.0, count=[c, c])
+        m.apply_scale([0.04, 0.03, 0.025])
+        p = folder / f"ellipsoid-{len(m.faces) // 1000}k-faces.stl"
+        m.export(p)
+        paths.append(p)
+    return paths
+
+
 def _objects(args, tmp: Path) -> list[Path]:
+    if getattr(args, "tessellation", False):
+        return write_tessellations(tmp / "tessellations")
     if args.objects:
         from ..database.store import collect_mesh_paths
 
