@@ -33,8 +33,10 @@ from reach_icr.errors import InvalidParameterError, MeshLoadError
 ROOT = Path(__file__).resolve().parents[1]
 HANDS = "allegro,panda_hand"
 #: small search settings; check_size off because of panda_hand (see the report)
+#: Small search settings on the files' own vertices: these tests are about the database, kept fast (the
+#: planner's default surface for mesh files, the sampled one, is tested in test_plan_surface.py).
 SMALL = {"top": 2, "pose_budget": 3, "directions": 8, "rolls": 2, "grasp_tries": 2, "restarts": 4,
-         "check_size": False}
+         "check_size": False, "surface": "vertices"}
 SMALL_CLI = ["--top", "2"] + [
     a for k, v in SMALL.items() if k != "top" for a in ("--plan-option", f"{k}={json.dumps(v)}")
 ]
@@ -134,12 +136,9 @@ def test_build_records_every_run_with_reasons(built, meshes):
         for name in ("cyl", "box"):
             path = meshes / f"{name}.stl"
             assert objs[name].object_hash == hashlib.sha256(path.read_bytes()).hexdigest()
-            from reach_icr.hand.model import load_hand
-            from reach_icr.planning.scene import load_surface
-            from reach_icr.settings import PlanSettings
+            from reach_icr.geometry.objects import load_mesh
 
-            # the planner's surface of a mesh file (the sampled one, at the hand's spacing)
-            assert objs[name].n_points == load_surface(path, load_hand("allegro"), PlanSettings()).n_points
+            assert objs[name].n_points == load_mesh(path).n_points  # the surface of SMALL: the vertices
         params = runs["cyl", "allegro"].parameters
         assert params["pose_budget"] == 3 and params["top"] == 2 and params["mu"] > 0
         assert "progress" not in params and "cache_dir" not in params

@@ -12,7 +12,8 @@ from reach_icr.database.export import VIEW_NAME, export_database, iter_records
 from reach_icr.database.store import build, open_database
 from reach_icr.errors import DatabaseError, InvalidParameterError
 
-SMALL = {"top": 2, "pose_budget": 3, "directions": 8, "rolls": 2, "grasp_tries": 2, "restarts": 4}
+SMALL = {"top": 2, "pose_budget": 3, "directions": 8, "rolls": 2, "grasp_tries": 2, "restarts": 4,
+         "surface": "vertices"}  # the files' own vertices: these tests are about the export, kept fast
 
 
 @pytest.fixture(scope="module")

@@ -25,9 +25,10 @@ PLAN_CASES = {
     "plan_bottle_allegro": ["bottle", "--hand", "allegro"],
     "plan_bottle_allegro_certified": ["bottle", "--hand", "allegro", "--extend", "certified"],
 }
-#: Settings of the database case.
+#: Settings of the database case (on the files' own vertices, as recorded first; the planner's default
+#: for mesh files is now the sampled surface, docs/objects.md).
 DB_OPTIONS = {"top": 2, "pose_budget": 3, "directions": 8, "rolls": 2, "grasp_tries": 2, "restarts": 4,
-              "seed": 0}
+              "seed": 0, "surface": "vertices"}
 #: Keys whose values are timings (or hold them), never compared.
 TIMING_KEYS = frozenset({"timing_s", "duration_s", "started_at", "finished_at", "worker", "timing"})
 
