@@ -168,7 +168,8 @@ def test_query_matches_a_direct_plan_call(built, meshes, tmp_path):
         top1 = db.query(stored.run.object.object_hash[:10], hand="allegro", top=1)
         assert top1.results == direct["results"][:1]
         plans = list(db.iter_plans(hand="allegro"))
-        assert [p.run.object.name for p in plans] == ["cyl"] * len(plans)
+        done = sorted(r.object.name for r in db.runs() if r.hand.name == "allegro" and r.status == "done")
+        assert sorted(p.run.object.name for p in plans) == done and "cyl" in done  # the real meshes only
         assert len(list(db.iter_plans(status=None))) == 10
 
 
