@@ -26,11 +26,11 @@ from .args import (
     EXIT_NOT_FOUND,
     add_contact_args,
     add_object_args,
+    add_pose_search_flags,
     fraction,
     json_output,
     nonneg_int,
     output_path,
-    positive_float_list,
     positive_int,
 )
 from .common import atomic_output, summary_stream, write_json
@@ -53,14 +53,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--score", choices=defaults.PLAN_SCORES, default=defaults.PLAN_SCORE,
                    help=f"pose score: volume, min_region, quality (Q0) or tolerance (smallest finger "
                         f"tolerance [mm]); default {defaults.PLAN_SCORE}")
-    p.add_argument("--directions", type=positive_int, default=defaults.PLAN_DIRECTIONS,
-                   help=f"approach directions (default {defaults.PLAN_DIRECTIONS})")
-    p.add_argument("--rolls", type=positive_int, default=defaults.PLAN_ROLLS,
-                   help=f"roll angles (default {defaults.PLAN_ROLLS})")
-    p.add_argument("--standoffs", type=positive_float_list,
-                   help="comma-separated stand-offs [m] (default: scaled to the hand)")
-    p.add_argument("--pose-budget", type=positive_int, default=defaults.PLAN_POSE_BUDGET,
-                   help=f"poses given the grasp search (default {defaults.PLAN_POSE_BUDGET})")
+    add_pose_search_flags(p)
     p.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE",
                    help="any other planner setting (reach_icr.settings; VALUE read as JSON), e.g. ik_tolerance=1e-5")
     p.add_argument("--no-cache", action="store_true", help="rebuild the fingertip workspaces, ignore the cache")
@@ -129,7 +122,7 @@ def run(args) -> int:
             with atomic_output(args.html) as tmp:
                 write_plan_html(res, obj, hand, tmp)
         if args.glb:
-            from ..viz.scene3d import write_plan_glb
+            from ..viz.viewer import write_plan_glb
 
             with atomic_output(args.glb) as tmp:
                 write_plan_glb(res, obj, hand, tmp)

@@ -325,6 +325,10 @@ class PlanResult:
     """The surface the indices refer to: ``name``, ``center`` (3,) [m], ``rho`` [m], ``surface``
     (``sampled``/``vertices``), ``spacing_mm``, ``surface_seed``, ``n_points`` and ``mesh_sha256``
     (of the mesh file; ``None`` for a built-in), enough to recheck a plan from its JSON."""
+    robot: object = None
+    """:class:`~reach_icr.planning.plan_json.RobotFields`: schema version, units, frames, and per
+    result and finger the contacts, tip poses, tolerances, joint states and pre-grasp that
+    :meth:`to_dict` adds (``None``: a result without them, e.g. read from an older file)."""
 
     @property
     def empty(self) -> bool:
@@ -356,8 +360,9 @@ class PlanResult:
 
     def to_dict(self) -> dict:
         """The plan JSON: ``object``, ``hand``, ``fingers``, ``results``, ``timing_s``,
-        ``counts``, ``parameters``, ``reason`` and ``object_model``."""
-        return {
+        ``counts``, ``parameters``, ``reason`` and ``object_model``, and with :attr:`robot` the
+        robot-stack fields (``schema_version``, ``units``, ``frames``, ... : :mod:`reach_icr.planning.plan_json`)."""
+        doc = {
             "object": self.object_name,
             "hand": self.hand_name,
             "fingers": list(self.finger_names),
@@ -368,10 +373,13 @@ class PlanResult:
             "reason": self.reason,
             "object_model": dict(self.object_model),
         }
+        return doc if self.robot is None else self.robot.apply(doc)
 
     @classmethod
     def from_dict(cls, d: dict) -> PlanResult:
         """Rebuild from :meth:`to_dict` output (e.g. a JSON file or a database row)."""
+        from .plan_json import RobotFields  # plan_json builds on this module
+
         return cls(
             object_name=str(d["object"]),
             hand_name=str(d["hand"]),
@@ -382,5 +390,6 @@ class PlanResult:
             parameters=dict(d.get("parameters", {})),
             reason=str(d.get("reason", "")),
             object_model=dict(d.get("object_model", {})),
+            robot=RobotFields.from_document(d),
         )
 
