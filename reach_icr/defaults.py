@@ -206,7 +206,10 @@ PLAN_ROLLS: int = 4
 PLAN_STANDOFF_FRACTIONS: tuple[float, ...] = (0.3, 0.5)
 #: Pose scores known to the planner; the default.
 PLAN_SCORES: tuple[str, ...] = ("volume", "min_region", "quality", "tolerance")
-PLAN_SCORE: str = "volume"
+#: The default, ``tolerance`` (the smallest finger tolerance [mm]), chose on the six YCB scans a
+#: smallest-finger tolerance of median 1.81 mm against 0.86 mm for ``volume`` at the same median
+#: CPU time (docs/objects.md); parallel-jaw plans rank it by ``volume``.
+PLAN_SCORE: str = "tolerance"
 #: Poses given the initial-grasp search at most (largest candidate-count bound first).
 PLAN_POSE_BUDGET: int = 8
 #: Beyond the pose budget, probed poses are searched (best first) while none has given a grasp

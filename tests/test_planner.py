@@ -46,8 +46,8 @@ def test_plan_returns_ranked_results(bottle_plan):
     assert [r.rank for r in res.results] == list(range(1, len(res.results) + 1))
     scores = [r.score for r in res.results]
     assert scores == sorted(scores, reverse=True)
-    for r in res.results:
-        assert r.score == pytest.approx(float(np.prod([len(x) for x in r.regions])))
+    for r in res.results:  # the default score: the smallest finger tolerance [mm]
+        assert r.score == pytest.approx(min(f.tolerance_mm for f in r.fingers))
         assert r.volume <= r.icr_volume
     for key in ("workspace", "filter", "initial_grasp", "icr", "ik", "collision", "extension"):
         assert res.timing_s[key] >= 0

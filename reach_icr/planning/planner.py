@@ -241,7 +241,7 @@ def _plan_jaw(object, hand, s, settings, keywords, say, t_start):
     d, r = s.poses.directions, s.poses.rolls
     return with_robot_fields(plan_parallel_jaw(
         obj, h, jaw, wset, alpha=s.icr.alpha, test=s.icr.test, extend=s.icr.extend, top=s.top, seed=s.seed,
-        score=s.score, say=say, params=params, t_start=t_start,
+        score="volume" if s.score == "tolerance" else s.score, say=say, params=params, t_start=t_start,
         directions=JAW_DIRECTIONS if np.ndim(d) == 0 and d == defaults.PLAN_DIRECTIONS else d,
         rolls=JAW_ROLLS if np.ndim(r) == 0 and r == defaults.PLAN_ROLLS else (int(r) if np.ndim(r) == 0 else len(r))),
         h, obj)
