@@ -30,6 +30,7 @@ import numpy as np
 
 from .. import defaults
 from ..errors import DegenerateMeshError, InvalidParameterError, MeshLoadError, UnknownObjectError
+from .point_cloud import from_point_cloud
 from .repair import clean_mesh
 from .shapes import bottle, circle, contour, cylinder, ellipse, mesh_model, parallelepiped, polar, sphere
 from .surface import build_surface, check_surface
@@ -116,6 +117,14 @@ def load_mesh(path, name: str | None = None, strict: bool = False, **options) ->
     if p.stat().st_size == 0:
         raise MeshLoadError(f"mesh file '{path}' is empty")
     data = p.read_bytes()
+    from .point_cloud import from_point_cloud, read_cloud_file
+
+    cloud = read_cloud_file(p)  # a .ply of points with normals, or an .xyz table: docs/point-clouds.md
+    if cloud is not None:
+        obj = from_point_cloud(*cloud, name=label)
+        scale = _check_scale(options.get("scale", 1.0))
+        obj = obj if scale == 1.0 else obj.moved(scale=scale)
+        return replace(obj, source_sha256=hashlib.sha256(data).hexdigest())
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -222,7 +231,6 @@ def get_object(name_or_path, strict: bool = False, surface: str | None = None, s
     """
     scale = _check_scale(scale)
     if isinstance(name_or_path, tuple):  # an oriented point cloud (points, normals)
-        from .point_cloud import from_point_cloud
 
         obj = from_point_cloud(*_cloud_pair(name_or_path))
         return obj if scale == 1.0 else obj.moved(scale=scale)
