@@ -149,6 +149,19 @@ def format_table(rows: list[dict], summ: dict) -> str:
     return "\n".join(lines)
 
 
+def _write(args, rows: list[dict], done: bool) -> None:
+    """The JSON (rows so far, rewritten after every object, so a long run's rows survive) and,
+    when ``done``, the Markdown table."""
+    from ..cli.common import write_json
+
+    summ = summary(rows)
+    if args.json:
+        write_json(args.json, {"hand": args.hand, "rows": rows, "summary": summ, "complete": done})
+    if done and args.markdown:
+        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.markdown).write_text(format_table(rows, summ) + "\n")
+
+
 def run(args) -> int:
     import json
 
@@ -168,14 +181,8 @@ def run(args) -> int:
             print(f"{r['object']}: {'planned' if r.get('success') else 'FAILED'} in {r['wall_s']:.1f} s"
                   + (f", tolerance [mm] {[round(t, 1) for t in r['tolerance_mm']]}" if r.get("success") else
                      f": {' '.join(str(r.get('reason', '')).split())[:200]}"), flush=True)
-    summ = summary(rows)
-    table = format_table(rows, summ)
-    print(table)
-    if args.markdown:
-        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.markdown).write_text(table + "\n")
-    if args.json:
-        from ..cli.common import write_json
-
-        write_json(args.json, {"hand": args.hand, "rows": rows, "summary": summ})
+            if args.json and args.json != "-":
+                _write(args, rows, done=False)
+    print(format_table(rows, summary(rows)))
+    _write(args, rows, done=True)
     return 0
