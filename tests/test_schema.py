@@ -78,7 +78,8 @@ def test_database_commands_json_validates(tmp_path):
     meshes.mkdir()
     trimesh.creation.cylinder(radius=0.025, height=0.08, sections=24).export(meshes / "cyl.stl")
     db = tmp_path / "g.db"
-    small = ["--plan-option", "directions=8", "--plan-option", "rolls=2", "--plan-option", "pose_budget=3"]
+    small = ["--plan-option", "directions=8", "--plan-option", "rolls=2", "--plan-option", "pose_budget=3",
+             "--plan-option", 'surface="vertices"']  # the file's vertices: fast (a schema test)
     _run("db", "build", "--hand", "allegro", "--objects", meshes, "--out", db, "--workers", "1", "--quiet",
          "--json", tmp_path / "build.json", *small)
     _validator("db_build").validate(json.loads((tmp_path / "build.json").read_text()))
