@@ -54,12 +54,23 @@ def test_kernel_matches_reference_on_200_grasps_per_cell(name, mu, n, test):
     _check_cell(name, mu, n, 200, test)
 
 
+def _check_planar(name, mu, n, trials, test):
+    ws = primitive_wrenches(get_object(name), mu=mu)
+    sizes = [sum(_same(ws, regions.random_grasp(ws, n, seed=seed), test).sizes) for seed in range(trials)]
+    assert max(sizes) > n
+
+
 @pytest.mark.parametrize("test", ["vertex", "paper"])
 @pytest.mark.parametrize("name,mu,n", PLANAR)
 def test_kernel_matches_reference_on_planar_objects(name, mu, n, test):
-    ws = primitive_wrenches(get_object(name), mu=mu)
-    for seed in range(12):
-        _same(ws, regions.random_grasp(ws, n, seed=seed), test)
+    _check_planar(name, mu, n, 12, test)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("test", ["vertex", "paper"])
+@pytest.mark.parametrize("name,mu,n", PLANAR)
+def test_kernel_matches_reference_on_200_planar_grasps(name, mu, n, test):
+    _check_planar(name, mu, n, 200, test)
 
 
 @pytest.mark.parametrize("test", ["vertex", "paper"])
@@ -108,4 +119,5 @@ def test_bench_icr_rows_carry_the_stage_split_and_the_peer_figures():
     assert v["compiled"] and 0 < v["qhull_s"] <= v["hull_s"] and v["growth_s"] > 0
     assert v["peer_total_s"] == PEER["box-3f"][0] and rows[1]["peer_total_s"] is None
     assert v["reference_total_s"] > 0
+    assert v["same_as_reference"] == 2 and rows[1]["same_as_reference"] == 2  # kernel == numpy, per grasp
     assert "| box-3f | vertex |" in format_rows(rows)
