@@ -24,7 +24,7 @@ def can(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def planned(can):
-    return plan(str(can), "allegro", **SMALL), plan(str(can), "allegro", score="tolerance", **SMALL)
+    return plan(str(can), "allegro", **SMALL), plan(str(can), "allegro", score="volume", **SMALL)
 
 
 def test_plan_on_a_mesh_file_uses_the_sampled_surface_and_reports_mm(can, planned):
@@ -48,6 +48,17 @@ def test_plan_on_a_mesh_file_uses_the_sampled_surface_and_reports_mm(can, planne
         assert g.tolerance_mm == f.tolerance_mm and g.area_mm2 == f.area_mm2
 
 
+def test_default_score_ranks_by_the_smallest_finger_tolerance(planned):
+    res, by_volume = planned
+    assert res.parameters["score"] == "tolerance" and not res.empty, res.reason
+    scores = [r.score for r in res.results]
+    assert scores == sorted(scores, reverse=True)
+    for r in res.results:
+        assert r.score == min(f.tolerance_mm for f in r.fingers)
+    for r in by_volume.results:  # --score volume: the product of the region sizes
+        assert r.score == float(np.prod([len(x) for x in r.regions]))
+
+
 def test_nominal_contacts_are_the_deepest_region_points(can, planned):
     """Each finger's nominal contact is its region's deepest point (its IK solution the region
     point's own); the search's grasp is kept as seed_grasp (its Q0 is the guarantee's)."""
@@ -62,3 +73,11 @@ def test_nominal_contacts_are_the_deepest_region_points(can, planned):
             k = int(np.searchsorted(f.region, f.initial_contact))
             assert f.region[k] == f.initial_contact and depth[k] == depth.max()
             assert np.array_equal(f.initial_configuration, f.configurations[k])
+
+
+def test_audit_of_a_mesh_plan_uses_the_planned_surface(can, planned):
+    """The audit rebuilds the planner's surface of the file (not its vertices): every sampled
+    placement holds."""
+    res, _ = planned
+    audit = res.audit(samples=10, object=str(can))
+    assert audit.sound, audit.to_dict()
