@@ -48,6 +48,7 @@ __all__ = [
     "PlanSettings",
     "PoseSearch",
     "ReachSettings",
+    "SurfaceSettings",
     "WorkspaceSettings",
     "setting",
     "setting_info",
@@ -171,6 +172,18 @@ class CollisionSettings(SettingsGroup):
 
 
 @dataclass(frozen=True)
+class SurfaceSettings(SettingsGroup):
+    """The object's surface model (:mod:`reach_icr.geometry.surface`)."""
+
+    kind: str | None = setting(None, "-", "points of a mesh file: sampled or vertices (none: vertices for "
+                               f"built-ins, {defaults.PLAN_MESH_SURFACE} for mesh files)",
+                               optional(one_of(defaults.SURFACES, "surface")), "surface")
+    spacing: float | None = setting(None, "m", "sample spacing (none: from the object's area and the fingertips)",
+                                    optional(positive), "spacing")
+    seed: int = setting(defaults.SEED, "-", "seed of the surface sample", integer(0), "surface_seed")
+
+
+@dataclass(frozen=True)
 class PoseSearch(SettingsGroup):
     """Candidate palm poses and their ranking (:mod:`reach_icr.planning.poses`)."""
 
@@ -188,6 +201,9 @@ class PoseSearch(SettingsGroup):
                                integer(1), "pose_budget")
     probe_poses: int = setting(defaults.PLAN_PROBE_POSES, "count", "poses given the full filter and the probe",
                                integer(1), "probe_poses")
+    search_time: float = setting(defaults.PLAN_SEARCH_TIME, "s", "beyond pose_budget, probed poses are searched "
+                                 "while none gave a grasp and the search used less CPU time than this", real(0.0),
+                                 "search_time")
     probe_points: int = setting(defaults.PLAN_PROBE_POINTS, "count", "candidates per finger the probe confirms",
                                 integer(1), "probe_points")
     coarse_points: int = setting(defaults.PLAN_COARSE_POINTS, "count", "surface points of the coarse ranking",
@@ -214,6 +230,9 @@ class GraspSearch(SettingsGroup):
                                "local_steps")
     grasp_tries: int = setting(defaults.PLAN_GRASP_TRIES, "count",
                                "force-closure grasps per pose tried for confirmation", integer(1), "grasp_tries")
+    attained_points: int = setting(defaults.PLAN_ATTAINED_POINTS, "count",
+                                   "fallback search: candidates per finger confirmed at once", integer(1),
+                                   "attained_points")
 
 
 @dataclass(frozen=True)
@@ -242,6 +261,8 @@ class PlanSettings(FlatSettings):
     """Palm-pose search."""
     grasp: GraspSearch = field(default_factory=GraspSearch)
     """Initial-grasp search."""
+    surface: SurfaceSettings = field(default_factory=SurfaceSettings)
+    """The object's surface model."""
     fingers: tuple | None = setting(None, "-", "finger subset (none: all)", finger_names)
     object_scale: float = setting(1.0, "-", "uniform scale applied to the object first", positive)
     score: str = setting(defaults.PLAN_SCORE, "-", "pose score", one_of(defaults.PLAN_SCORES, "score"))

@@ -33,8 +33,10 @@ from reach_icr.errors import InvalidParameterError, MeshLoadError
 ROOT = Path(__file__).resolve().parents[1]
 HANDS = "allegro,panda_hand"
 #: small search settings; check_size off because of panda_hand (see the report)
+#: Small search settings on the files' own vertices: these tests are about the database, kept fast (the
+#: planner's default surface for mesh files, the sampled one, is tested in test_plan_surface.py).
 SMALL = {"top": 2, "pose_budget": 3, "directions": 8, "rolls": 2, "grasp_tries": 2, "restarts": 4,
-         "check_size": False}
+         "check_size": False, "surface": "vertices"}
 SMALL_CLI = ["--top", "2"] + [
     a for k, v in SMALL.items() if k != "top" for a in ("--plan-option", f"{k}={json.dumps(v)}")
 ]
@@ -136,7 +138,7 @@ def test_build_records_every_run_with_reasons(built, meshes):
             assert objs[name].object_hash == hashlib.sha256(path.read_bytes()).hexdigest()
             from reach_icr.geometry.objects import load_mesh
 
-            assert objs[name].n_points == load_mesh(path).n_points
+            assert objs[name].n_points == load_mesh(path).n_points  # the surface of SMALL: the vertices
         params = runs["cyl", "allegro"].parameters
         assert params["pose_budget"] == 3 and params["top"] == 2 and params["mu"] > 0
         assert "progress" not in params and "cache_dir" not in params
@@ -144,11 +146,10 @@ def test_build_records_every_run_with_reasons(built, meshes):
 
 def test_query_matches_a_direct_plan_call(built, meshes, tmp_path):
     """The stored run, queried back, is the planner's own JSON (timings aside)."""
-    from reach_icr.geometry.objects import load_mesh
     from reach_icr.planning.planner import PlanResult, plan
 
     out, _ = built
-    direct = json.loads(json.dumps(plan(load_mesh(meshes / "cyl.stl"), "allegro", **SMALL).to_dict()))
+    direct = json.loads(json.dumps(plan(str(meshes / "cyl.stl"), "allegro", **SMALL).to_dict()))
     assert direct["results"], "the test object must be graspable with these settings"
     res = _cli("db", "query", out, "--object", "cyl", "--hand", "allegro", "--json", tmp_path / "q.json")
     assert res.returncode == 0, res.stderr
@@ -167,7 +168,8 @@ def test_query_matches_a_direct_plan_call(built, meshes, tmp_path):
         top1 = db.query(stored.run.object.object_hash[:10], hand="allegro", top=1)
         assert top1.results == direct["results"][:1]
         plans = list(db.iter_plans(hand="allegro"))
-        assert [p.run.object.name for p in plans] == ["cyl"] * len(plans)
+        done = sorted(r.object.name for r in db.runs() if r.hand.name == "allegro" and r.status == "done")
+        assert sorted(p.run.object.name for p in plans) == done and "cyl" in done  # the real meshes only
         assert len(list(db.iter_plans(status=None))) == 10
 
 
@@ -178,7 +180,8 @@ def test_region_blobs_are_plain_numpy_buffers(built):
         "SELECT g.run_id, g.rank, g.finger, g.indices, g.indices_dtype, g.indices_shape, "
         "g.configurations, g.configurations_dtype, g.configurations_shape, g.joint_names "
         "FROM regions g JOIN runs r ON g.run_id = r.run_id JOIN hands h ON r.hand_key = h.hand_key "
-        "WHERE h.name = 'allegro'").fetchall()  # compared with the allegro run below
+        "JOIN objects o ON r.object_hash = o.object_hash "
+        "WHERE h.name = 'allegro' AND o.name = 'cyl'").fetchall()  # compared with the allegro run below
     con.close()
     assert rows
     with open_database(out) as db:

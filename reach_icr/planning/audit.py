@@ -31,12 +31,12 @@ import numpy as np
 from .. import defaults
 from ..errors import InvalidParameterError
 from ..geometry.closure import grasp_quality, lp_force_closure
-from ..geometry.objects import get_object
 from ..geometry.wrenches import primitive_wrenches
 from ..hand.collision import CollisionChecker, HandCollisionModel
 from ..hand.model import Hand, load_hand
 from ..hand.recheck import CoalRecheck
 from .jaw_model import close_jaws, inverse_transforms, jaw_geometry, perturbations, perturbed_palms
+from .scene import load_surface
 
 __all__ = ["GraspAudit", "PlanAudit", "audit_plan"]
 
@@ -242,13 +242,12 @@ def audit_plan(result, samples: int = 200, object=None, hand=None, seed: int = d
         raise InvalidParameterError(f"audit samples must be an integer >= 1, got {samples!r}")
     s = result.settings  # the plan's own settings, from its recorded parameters
     margin = s.collision.finger_clearance if margin is None else float(margin)
-    obj = get_object(result.object_name if object is None else object)
-    if s.object_scale != 1.0:
-        obj = obj.moved(scale=s.object_scale)
     if not isinstance(hand, Hand):
         hand = load_hand(result.hand_name if hand is None else hand, fingers=list(result.finger_names))
     elif tuple(hand.finger_names) != tuple(result.finger_names):
         hand = hand.select(list(result.finger_names))
+    # the planner's own surface (a mesh file's sampled one, the plan's scale), so indices agree
+    obj = load_surface(result.object_name if object is None else object, hand, s)
     c = s.contact
     wset = primitive_wrenches(obj, mu=c.mu, n_edges=c.edges, n_layers=c.layers, normal_ray=c.normal_ray,
                               contact=c.kind, mu_torsion=c.mu_torsion)

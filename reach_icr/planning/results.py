@@ -46,6 +46,18 @@ class FingerResult:
     """Surface point index of the initial grasp for this finger (a member of :attr:`region`)."""
     initial_configuration: np.ndarray
     """``(k,)`` float [rad or m]: joint values at the initial contact."""
+    points: np.ndarray | None = None
+    """``(n, 3)`` float [m] (2D: ``(n, 2)``): the region's points in the object frame (row ``j``:
+    ``region[j]``), so that a plan can be rechecked without rebuilding the surface. The plan JSON
+    holds them as ``contact_points``/``contact_normals`` (:func:`~reach_icr.planning.plan_json.plan_document`);
+    :meth:`to_dict` leaves them out (the database stores the indices and the object's hash)."""
+    normals: np.ndarray | None = None
+    """``(n, 3)`` float [-]: their outward unit normals, object frame."""
+    area_mm2: float | None = None
+    """Surface area the region covers [mm^2] (:mod:`reach_icr.icr.measures`)."""
+    tolerance_mm: float | None = None
+    """Radius of the largest geodesic disc around the initial contact inside the region [mm]:
+    how far the fingertip may miss in every direction."""
 
     def configuration_of(self, point: int) -> np.ndarray:
         """``(k,)`` joint values for region point ``point``.
@@ -69,6 +81,7 @@ class FingerResult:
             "configurations": self.configurations.tolist(),
             "initial_contact": self.initial_contact,
             "initial_configuration": self.initial_configuration.tolist(),
+            **({} if self.area_mm2 is None else {"area_mm2": self.area_mm2, "tolerance_mm": self.tolerance_mm}),
         }
 
     @classmethod
@@ -84,7 +97,20 @@ class FingerResult:
             configurations=_ro(d["configurations"], float).reshape(-1, k),
             initial_contact=int(d["initial_contact"]),
             initial_configuration=_ro(d["initial_configuration"], float).reshape(k),
+            points=_points(d, "points", "contact_points"),
+            normals=_points(d, "normals", "contact_normals"),
+            area_mm2=None if d.get("area_mm2") is None else float(d["area_mm2"]),
+            tolerance_mm=None if d.get("tolerance_mm") is None else float(d["tolerance_mm"]),
         )
+
+
+def _points(d: dict, *keys) -> np.ndarray | None:
+    """A finger's ``(n, 3)`` region points or normals from a plan JSON (the plan document's
+    ``contact_points``/``contact_normals``, :mod:`reach_icr.planning.plan_json`), if there."""
+    for k in keys:
+        if d.get(k) is not None:
+            return _ro(d[k], float).reshape(len(d[k]), -1)
+    return None
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,9 +128,12 @@ class PlannedGrasp:
     standoff: float
     """Stand-off of the candidate pose [m] (module docstring)."""
     grasp: np.ndarray
-    """``(n,)`` int: initial contact per finger."""
+    """``(n,)`` int: nominal contact per finger (``fingers[i].initial_contact``): the point of its
+    region deepest inside it, where a fingertip may miss the most (the seed contact when nothing
+    is deeper; :func:`~reach_icr.icr.measures.region_centre`)."""
     quality: float
-    """``Q0`` of the initial grasp."""
+    """``Q0`` of the seed grasp the regions were grown from: every placement in the regions, the
+    nominal grasp included, has ``Q >= alpha * Q0``."""
     regions: tuple
     """``n`` sorted int arrays: the confirmed (reachable, collision-free) regions."""
     score: float
@@ -124,6 +153,9 @@ class PlannedGrasp:
     """The hand's joints (names, rest values, mimic couplings), for whole-hand joint states."""
     clearance: dict = field(default_factory=dict)
     """How the regions were made pairwise clear (the plan JSON's ``finger_collisions``)."""
+    seed_grasp: np.ndarray | None = None
+    """``(n,)`` int: the initial-grasp search's grasp, whose quality is :attr:`quality`
+    (``None``: the same as :attr:`grasp`)."""
     parallel_jaw: dict = field(default_factory=dict)
     """Parallel-jaw grippers only (:mod:`~reach_icr.planning.parallel_jaw`): ``opening_m``,
     ``joint_values``, ``tcp_in_palm`` and ``palm_pose_tolerance``; empty for other hands."""
@@ -211,6 +243,7 @@ class PlannedGrasp:
             "roll": self.roll,
             "standoff": self.standoff,
             "grasp": self.grasp.tolist(),
+            **({} if self.seed_grasp is None else {"seed_grasp": self.seed_grasp.tolist()}),
             "quality": self.quality,
             "regions": [r.tolist() for r in self.regions],
             "volume": self.volume,
@@ -256,6 +289,7 @@ class PlannedGrasp:
             finger_pair_collisions=int(fc.get("colliding", 0)),
             joints=HandJoints.from_dict(d["hand_joints"]) if "hand_joints" in d else None,
             clearance={k: v for k, v in fc.items() if k not in ("checked", "colliding")},
+            seed_grasp=None if d.get("seed_grasp") is None else _ro(d["seed_grasp"], np.int64),
             parallel_jaw=dict(d.get("parallel_jaw", {})),
         )
 
@@ -288,6 +322,10 @@ class PlanResult:
     ``poses`` (the number of candidate palm poses). :attr:`settings` reads it back."""
     reason: str = ""
     """Why :attr:`results` is empty (``""`` when it is not)."""
+    object_model: dict = field(default_factory=dict)
+    """The surface the indices refer to: ``name``, ``center`` (3,) [m], ``rho`` [m], ``surface``
+    (``sampled``/``vertices``), ``spacing_mm``, ``surface_seed``, ``n_points`` and ``mesh_sha256``
+    (of the mesh file; ``None`` for a built-in), enough to recheck a plan from its JSON."""
     robot: object = None
     """:class:`~reach_icr.planning.plan_json.RobotFields`: schema version, units, frames, and per
     result and finger the contacts, tip poses, tolerances, joint states and pre-grasp that
@@ -322,8 +360,8 @@ class PlanResult:
 
     def to_dict(self) -> dict:
         """The plan JSON: ``object``, ``hand``, ``fingers``, ``results``, ``timing_s``,
-        ``counts``, ``parameters`` and ``reason``, and with :attr:`robot` the robot-stack fields
-        (``schema_version``, ``units``, ``frames``, ... : :mod:`reach_icr.planning.plan_json`)."""
+        ``counts``, ``parameters``, ``reason`` and ``object_model``, and with :attr:`robot` the
+        robot-stack fields (``schema_version``, ``units``, ``frames``, ... : :mod:`reach_icr.planning.plan_json`)."""
         doc = {
             "object": self.object_name,
             "hand": self.hand_name,
@@ -333,6 +371,7 @@ class PlanResult:
             "counts": dict(self.counts),
             "parameters": dict(self.parameters),
             "reason": self.reason,
+            "object_model": dict(self.object_model),
         }
         return doc if self.robot is None else self.robot.apply(doc)
 
@@ -350,6 +389,7 @@ class PlanResult:
             counts=dict(d.get("counts", {})),
             parameters=dict(d.get("parameters", {})),
             reason=str(d.get("reason", "")),
+            object_model=dict(d.get("object_model", {})),
             robot=RobotFields.from_document(d),
         )
 
