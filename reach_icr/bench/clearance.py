@@ -25,7 +25,7 @@ import os
 import time
 from pathlib import Path
 
-MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off")
+from .contact import _objects  # the same object list as bench contact: the bottle, then the YCB folder
 
 
 def add_parser(subparsers) -> None:
@@ -38,17 +38,6 @@ def add_parser(subparsers) -> None:
     p.add_argument("--top", type=positive_int, default=3, help="grasps per plan (default 3)")
     p.add_argument("--json", metavar="PATH", help="rows as JSON")
     p.set_defaults(func=run)
-
-
-def _objects(specs) -> list[str]:
-    if specs is None:
-        ycb = Path(__file__).resolve().parents[3] / "shared" / "objects" / "ycb"
-        specs = [str(ycb)] if ycb.is_dir() else []
-    out = ["bottle"]
-    for s in specs:
-        p = Path(s)
-        out += sorted(str(q) for q in p.rglob("*") if q.suffix.lower() in MESH_SUFFIXES) if p.is_dir() else [s]
-    return out
 
 
 @contextlib.contextmanager
