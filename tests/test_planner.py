@@ -97,8 +97,10 @@ def test_regions_are_subsets_of_unconstrained_and_sound(bottle_plan):
     obj = get_object("bottle")
     ws = primitive_wrenches(obj)
     for r in bottle_plan.results:
-        free = compute_icr(ws, r.grasp)
+        seed = r.grasp if r.seed_grasp is None else r.seed_grasp  # the grasp the regions grew from (Q0's)
+        free = compute_icr(ws, seed)
         assert free.quality == pytest.approx(r.quality)
+        assert all(int(g) in set(reg.tolist()) for g, reg in zip(r.grasp, r.regions, strict=True))  # nominal inside
         for reg, full in zip(r.regions, free.regions, strict=True):
             assert set(reg.tolist()) <= set(full.tolist())
         audit = audit_regions(ws, r.regions, 0.5 * r.quality, samples=150, seed=1)

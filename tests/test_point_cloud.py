@@ -135,8 +135,9 @@ def test_plan_on_a_cloud_sampled_from_the_bottle(bottle_mesh):
 
 def test_trimesh_and_surface_model_inputs_plan_like_the_name(bottle_mesh):
     by_name = plan("bottle", "allegro", **SMALL)
-    for obj in (bottle_mesh, get_object("bottle")):
-        other = plan(obj, "allegro", **SMALL)
+    # a built-in plans on its own vertices; a Trimesh is a mesh, sampled by default: ask for its vertices
+    for obj, surface in ((bottle_mesh, "vertices"), (get_object("bottle"), None)):
+        other = plan(obj, "allegro", surface=surface, **SMALL)
         assert [g.grasp.tolist() for g in other.results] == [g.grasp.tolist() for g in by_name.results]
         assert [g.sizes for g in other.results] == [g.sizes for g in by_name.results]
 
