@@ -20,8 +20,24 @@ from .choices import INCLUSION_TESTS
 __all__ = ["ICRResult"]
 
 
+class RegionCounts:
+    """``sizes`` and ``volume`` of a result whose ``regions`` are per-finger index arrays."""
+
+    regions: tuple
+
+    @property
+    def sizes(self) -> tuple:
+        """Number of points per region."""
+        return tuple(len(r) for r in self.regions)
+
+    @property
+    def volume(self) -> int:
+        """Product of the region sizes (placements the regions allow)."""
+        return int(np.prod([int(s) for s in self.sizes], dtype=object))
+
+
 @dataclass(frozen=True, eq=False)
-class ICRResult:
+class ICRResult(RegionCounts):
     """Independent contact regions around one initial grasp."""
 
     wrench_set: WrenchSet
@@ -44,15 +60,6 @@ class ICRResult:
     tests_run: int = 0
     """Point inclusion tests evaluated during growth."""
 
-    @property
-    def sizes(self) -> tuple:
-        """Number of points per region."""
-        return tuple(len(r) for r in self.regions)
-
-    @property
-    def volume(self) -> int:
-        """Product of the region sizes (placements the regions allow)."""
-        return int(np.prod([int(s) for s in self.sizes], dtype=object))
 
     @property
     def threshold(self) -> float:

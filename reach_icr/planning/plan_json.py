@@ -180,8 +180,11 @@ def _finger_fields(grasp, fr, hand, obj, pts, nrm) -> FingerFields:
         contact_points=pts[region], contact_normals=nrm[region],
         tip_in_object=_tip_frame_in_object(hand, finger, fr.initial_configuration, P),
         tip_point=P[:3, :3] @ tip_point + P[:3, 3],
-        tolerance_mm=1e3 * float(region_tolerance(obj, region, int(fr.initial_contact))),
-        area_mm2=1e3 ** (obj.dim - 1) * float(region_area(obj, region)),
+        # the planner measured both already (FingerResult); compute them only for results without them
+        tolerance_mm=float(fr.tolerance_mm) if fr.tolerance_mm is not None
+        else 1e3 * float(region_tolerance(obj, region, int(fr.initial_contact))),
+        area_mm2=float(fr.area_mm2) if fr.area_mm2 is not None
+        else 1e3 ** (obj.dim - 1) * float(region_area(obj, region)),
     )
 
 

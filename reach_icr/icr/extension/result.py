@@ -4,15 +4,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
 
-import numpy as np
-
 from ... import defaults
 from ...errors import InvalidParameterError
 from ..regions import Audit, ICRResult, audit_regions
+from ..result import RegionCounts
 
 
 @dataclass(frozen=True, eq=False)
-class ExtensionResult:
+class ExtensionResult(RegionCounts):
     """Extended independent contact regions."""
 
     method: str
@@ -30,15 +29,6 @@ class ExtensionResult:
     details: dict = field(default_factory=dict)
     """JSON-ready diagnostics (search-region case per finger, cones, moves...)."""
 
-    @property
-    def sizes(self) -> tuple:
-        """Number of points per region."""
-        return tuple(len(r) for r in self.regions)
-
-    @property
-    def volume(self) -> int:
-        """Product of the region sizes."""
-        return int(np.prod([int(s) for s in self.sizes], dtype=object))
 
     def audit(self, samples: int = defaults.AUDIT_SAMPLES, seed: int = defaults.SEED, **kw) -> Audit:
         """Audit the regions against :attr:`threshold` (see :func:`~reach_icr.icr.regions.audit_regions`)."""
