@@ -13,6 +13,7 @@ block-diagonal LP.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from dataclasses import dataclass
@@ -227,6 +228,7 @@ def _distinct_rows(key: np.ndarray) -> np.ndarray:
 
 
 _HASH_WEIGHTS = np.random.default_rng(20240611).integers(1, 2**61, size=16, dtype=np.int64)
+_HASH_WEIGHTS_RO = frozen(_HASH_WEIGHTS, np.int64)  # the kernels' copy (read-only, one signature)
 
 
 def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> GraspHull:
@@ -245,36 +247,28 @@ def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> G
     own = np.zeros(k, np.int64) if owner is None else np.asarray(owner, np.int64)
     if k < w + 1:
         return _empty(wr, own, f"{k} primitive wrenches cannot enclose the origin in {w}D (need > {w})")
-    scale = float(np.sqrt(np.einsum("ij,ij->i", wr, wr).max()))  # NaN or inf when an entry is
-    if not np.isfinite(scale) and not np.all(np.isfinite(wr)):
+    if not math.isfinite(float(np.einsum("ij,ij->", wr, wr))) and not np.all(np.isfinite(wr)):
         return _empty(wr, own, "wrenches contain NaN or infinity")
-    try:
-        simplices, eq, qhull_s = _hull_facets(wr, facet_tol)
-    except QhullError as exc:
-        rank_reason = _rank_reason(wr, scale)
-        if rank_reason:
-            return _empty(wr, own, rank_reason)
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else "Qhull failed"
-        return _empty(wr, own, f"degenerate wrench set: {msg}")
-    inc_tol = facet_tol * max(scale, 1.0)
     key_scale = max(facet_tol, 1e-12)
     if numba_enabled():
-        from . import hull_kernel  # lazy: numba loads only when the compiled kernels run
-
-        keep, incidence, vertices = hull_kernel.facets(
-            frozen(wr, float), frozen(simplices, np.int64), frozen(eq, float), float(key_scale), float(inc_tol),
-            frozen(_HASH_WEIGHTS[: eq.shape[1]], np.int64),
-        )
-        eq = eq[keep]
-        normals, offsets = eq[:, :w], -eq[:, w]
+        try:
+            normals, offsets, incidence, vertices, quality, scale, qhull_s = _compiled_facets(wr, facet_tol,
+                                                                                             key_scale)
+        except QhullError as exc:
+            return _hull_error(wr, own, exc)
     else:
+        try:
+            simplices, eq, qhull_s = _hull_facets(wr, facet_tol)
+        except QhullError as exc:
+            return _hull_error(wr, own, exc)
+        scale = _scale(wr)
         # merge the triangulated pieces of one facet
         eq = eq[_distinct_rows(np.round(eq / key_scale / 1e3))]
-        normals, offsets = eq[:, :w], -eq[:, w]
+        normals, offsets = np.ascontiguousarray(eq[:, :w]), -eq[:, w]
         dist = wr @ normals.T - offsets  # (k, F), <= 0 inside
-        incidence = (np.abs(dist) <= inc_tol).T
+        incidence = np.ascontiguousarray((np.abs(dist) <= facet_tol * max(scale, 1.0)).T)
         vertices = np.unique(simplices)
-    quality = float(offsets.min())
+        quality = float(offsets.min())
     fc = quality > facet_tol * max(scale, 1.0)
     if not fc:
         # a hull with the ball of radius Q > tol * scale inside has rank w (sigma_min >= Q), so
@@ -286,6 +280,57 @@ def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> G
         wr, own, quality, bool(fc), "" if fc else "the origin is not strictly inside the wrench hull",
         normals, offsets, incidence, np.asarray(vertices, np.int64), qhull_s,
     )
+
+
+def _scale(wr: np.ndarray) -> float:
+    """The largest wrench norm (NaN or inf when an entry is)."""
+    return math.sqrt(float(np.einsum("ij,ij->i", wr, wr).max()))
+
+
+def _hull_error(wr, own, exc: Exception) -> GraspHull:
+    """The empty hull of a set Qhull refused, with the reason (rank, else Qhull's message)."""
+    rank_reason = _rank_reason(wr, _scale(wr))
+    if rank_reason:
+        return _empty(wr, own, rank_reason)
+    msg = str(exc).strip().splitlines()[0] if str(exc).strip() else "Qhull failed"
+    return _empty(wr, own, f"degenerate wrench set: {msg}")
+
+
+def _compiled_facets(pts: np.ndarray, tol: float, key_scale: float):
+    """``(normals, offsets, incidence, vertices, quality, scale, qhull_s)``: the distinct facets of the
+    hull of ``pts``, as :func:`_hull_facets` and the numpy bookkeeping of :func:`grasp_hull` give
+    them, with one compiled call per Qhull build (:func:`hull_kernel.grasp_facets`).
+
+    Raises:
+        QhullError: the merged build fails too.
+    """
+    from . import hull_kernel  # lazy: numba loads only when the compiled kernels run
+
+    if pts.shape[1] >= 4:  # sizes that would not fit are refused up front
+        _check_hull_memory(pts)
+    pts = frozen(pts, float)
+    weights = _HASH_WEIGHTS_RO[: pts.shape[1] + 1]
+    qhull_s = 0.0
+    if pts.shape[1] >= 5 and len(pts) <= defaults.UNMERGED_HULL_MAX_POINTS:
+        t = time.perf_counter()
+        try:
+            simplices, neighbors, equations = _qhull_facets(pts, "Q0")
+        except QhullError:
+            simplices = None
+        qhull_s += time.perf_counter() - t
+        if simplices is not None:
+            ok, *facets = hull_kernel.grasp_facets(
+                pts, simplices, neighbors, equations, True, float(tol), float(key_scale), weights)
+            if ok:
+                return (*facets, qhull_s)
+    t = time.perf_counter()
+    try:
+        simplices, neighbors, equations = _qhull_facets(pts, "Qx" if pts.shape[1] >= 5 else "")
+    finally:
+        qhull_s += time.perf_counter() - t
+    _, *facets = hull_kernel.grasp_facets(
+        pts, simplices, neighbors, equations, False, float(tol), float(key_scale), weights)
+    return (*facets, qhull_s)
 
 
 def _rank_reason(wr: np.ndarray, scale: float) -> str:

@@ -4,9 +4,10 @@ does in numpy after Qhull, in one call.
 - :func:`verify_unmerged`: the check that makes Qhull's unmerged build (``Q0``) the hull: every
   point within ``margin`` below every facet plane, every ridge with a facet on both sides, and
   every listed vertex extreme by more than ``margin`` (``closure._vertices_extreme``);
-- :func:`facets`: the distinct facets (Qhull's triangulated pieces of one facet merged by their
-  rounded plane equations, first occurrence kept, as ``closure._distinct_rows``), the wrench-facet
-  incidence and the hull's vertices.
+- :func:`grasp_facets`: the distinct facets (Qhull's triangulated pieces of one facet merged by
+  their rounded plane equations, first occurrence kept, as ``closure._distinct_rows``), the
+  wrench-facet incidence and the hull's vertices, and optionally the check above, in one call
+  (the distances of the points to the planes serve both).
 
 Same decisions as the numpy code: sums run in the same order, the rounding of the plane keys is
 the same IEEE operations, and the tolerance tests leave room far beyond rounding.
@@ -17,7 +18,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["facets", "verify_unmerged"]
+__all__ = ["grasp_facets", "verify_unmerged"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -54,9 +55,58 @@ def verify_unmerged(pts, simplices, neighbors, equations, margin):
         for i in range(n):
             if acc[i] + x > margin:
                 return False
-    # every listed vertex is the unique maximizer of the sum of its facets' normals
+    return _extreme(pts, simplices, equations, margin)
+
+
+@numba.njit(cache=True, nogil=True)
+def _distinct(equations, key_scale, weights):
+    """Indices of the distinct facets (first occurrences, in order): planes keyed by
+    ``rint(eq / key_scale / 1e3)``, hashed with ``weights`` into an open-addressing table; a
+    facet is a copy when an earlier one has the same key (same hash, then key by key)."""
+    F0, c1 = equations.shape
+    flat = equations.ravel()
+    kflat = np.empty(F0 * c1)
+    for i in range(F0 * c1):  # vectorizes
+        kflat[i] = np.rint(flat[i] / key_scale / 1e3)
+    keys = kflat.astype(np.int64).reshape((F0, c1))
+    size = 16
+    while size < 2 * F0:
+        size *= 2
+    table = np.full(size, -1, np.int64)
+    h = np.zeros(F0, np.int64)
+    keep = np.empty(F0, np.int64)
+    nkeep = 0
+    for f in range(F0):
+        for c in range(c1):
+            h[f] += keys[f, c] * weights[c]
+        s = h[f] & (size - 1)
+        dup = False
+        while table[s] >= 0:
+            g = table[s]
+            if h[g] == h[f]:
+                same = True
+                for c in range(c1):
+                    if keys[f, c] != keys[g, c]:
+                        same = False
+                        break
+                if same:
+                    dup = True
+                    break
+            s = (s + 1) & (size - 1)
+        if not dup:
+            table[s] = f
+            keep[nkeep] = f
+            nkeep += 1
+    return keep[:nkeep]
+
+
+@numba.njit(cache=True, nogil=True)
+def _extreme(pts, simplices, equations, margin):
+    """Every listed vertex is the unique maximizer, by more than ``margin``, of the sum of its
+    facets' normals (``closure._vertices_extreme``)."""
+    n, d = pts.shape
     U = np.zeros((n, d))
-    for f in range(F):
+    for f in range(equations.shape[0]):
         for c in range(simplices.shape[1]):
             p = simplices[f, c]
             for e in range(d):
@@ -87,87 +137,104 @@ def verify_unmerged(pts, simplices, neighbors, equations, margin):
 
 
 @numba.njit(cache=True, nogil=True)
-def facets(wr, simplices, equations, key_scale, incidence_tol, weights):
-    """Distinct facets, incidence and vertices of a Qhull build of ``wr``.
+def _row_norm_max(wr):
+    """``max_j |wr_j|`` (the wrench scale) and ``max(max_jc |wr_jc|, 1)``."""
+    k, w = wr.shape
+    sq = 0.0
+    big = 1.0
+    for j in range(k):
+        s = 0.0
+        for c in range(w):
+            x = wr[j, c]
+            s += x * x
+            big = max(big, abs(x))
+        sq = max(sq, s)
+    return np.sqrt(sq), big
+
+
+@numba.njit(cache=True, nogil=True)
+def _distances(wr, equations, j, ET, acc):
+    """``acc[f] = a_f . wr_j + eq[f, w]`` for every facet ``f`` (``ET``: the equations as columns;
+    summed over the coordinates in order, then the offset)."""
+    w = wr.shape[1]
+    F0 = equations.shape[0]
+    if w == 6:
+        y0, y1, y2, y3, y4, y5 = wr[j, 0], wr[j, 1], wr[j, 2], wr[j, 3], wr[j, 4], wr[j, 5]
+        for f in range(F0):
+            acc[f] = (((((0.0 + ET[0, f] * y0) + ET[1, f] * y1) + ET[2, f] * y2) + ET[3, f] * y3) + ET[4, f] * y4
+                      + ET[5, f] * y5) + ET[6, f]
+    else:
+        y = wr[j, 0]
+        for f in range(F0):
+            acc[f] = 0.0 + ET[0, f] * y
+        for c in range(1, w):
+            y = wr[j, c]
+            for f in range(F0):
+                acc[f] += ET[c, f] * y
+        for f in range(F0):
+            acc[f] += ET[w, f]
+
+
+@numba.njit(cache=True, nogil=True)
+def grasp_facets(wr, simplices, neighbors, equations, verify, tol, key_scale, weights):
+    """Distinct facets, incidence and vertices of a Qhull build of ``wr``, in one call; with
+    ``verify``, also the check of :func:`verify_unmerged` (the points' distances to the planes
+    are computed once for both).
 
     Args:
         wr: ``(k, w)`` points (wrenches).
-        simplices, equations: Qhull's (triangulated) facets and their planes.
+        simplices, neighbors, equations: Qhull's (triangulated) facets, their neighbours and planes.
+        verify: check that the build is the hull (an unmerged build); the check's margin is
+            ``tol * max(|wr|_max, 1)``.
+        tol: the facet tolerance; a point lies on a facet within ``tol * max(scale, 1)``.
         key_scale: the plane equations are keyed by ``rint(eq / key_scale / 1e3)``.
-        incidence_tol: a point lies on a facet within this distance.
         weights: int64 hash weights of the keys (one per equation column).
 
     Returns:
-        ``(keep, incidence, vertices)``: indices of the distinct facets (first occurrences, in
-        order), ``(F, k)`` bool incidence of those facets, sorted vertex indices.
+        ``(ok, normals, offsets, incidence, vertices, quality, scale)``: whether the build
+        passed the check (always true without ``verify``; the facet outputs are empty when it
+        failed); the distinct facets (first occurrences, in order) as ``(F, w)`` unit normals
+        and ``(F,)`` offsets (``a . x <= b`` inside); the ``(F, k)`` bool incidence of those
+        facets; the sorted vertex indices; the smallest offset (``Q``); the largest wrench norm.
     """
     k, w = wr.shape
-    F0, c1 = equations.shape
-    flat = equations.ravel()
-    kflat = np.empty(F0 * c1)
-    for i in range(F0 * c1):  # vectorizes
-        kflat[i] = np.rint(flat[i] / key_scale / 1e3)
-    keys = kflat.astype(np.int64).reshape((F0, c1))
-    h = np.zeros(F0, np.int64)
-    for f in range(F0):
-        for c in range(c1):
-            h[f] += keys[f, c] * weights[c]
-    order = np.argsort(h, kind="mergesort")
-    dup = np.zeros(F0, np.bool_)
-    s = 0
-    while s < F0:
-        e = s + 1
-        while e < F0 and h[order[e]] == h[order[s]]:
-            e += 1
-        for a in range(s + 1, e):  # one hash, indices ascending (stable sort): drop later copies
-            fa = order[a]
-            for b in range(s, a):
-                fb = order[b]
-                if dup[fb]:
-                    continue
-                same = True
-                for c in range(c1):
-                    if keys[fa, c] != keys[fb, c]:
-                        same = False
-                        break
-                if same:
-                    dup[fa] = True
-                    break
-        s = e
-    nkeep = 0
-    for f in range(F0):
-        if not dup[f]:
-            nkeep += 1
-    keep = np.empty(nkeep, np.int64)
-    t = 0
-    for f in range(F0):
-        if not dup[f]:
-            keep[t] = f
-            t += 1
-    incidence = np.zeros((nkeep, k), np.bool_)
-    wrT = np.ascontiguousarray(wr.T)
-    acc = np.empty(k)
-    for t in range(nkeep):  # the loop over wrenches vectorizes
+    F0 = equations.shape[0]
+    scale, big = _row_norm_max(wr)
+    none = (False, np.zeros((0, w)), np.zeros(0), np.zeros((0, k), np.bool_), np.zeros(0, np.int64), 0.0, scale)
+    margin = tol * big
+    if verify:
+        if F0 == 0:
+            return none
+        for f in range(F0):
+            for c in range(neighbors.shape[1]):
+                if neighbors[f, c] < 0:
+                    return none
+    inc_tol = tol * max(scale, 1.0)
+    keep = _distinct(equations, key_scale, weights)
+    F = keep.shape[0]
+    ET = np.ascontiguousarray(equations.T)
+    incidence = np.empty((F, k), np.bool_)
+    acc = np.empty(F0)
+    for j in range(k):  # the loops over facets vectorize
+        _distances(wr, equations, j, ET, acc)
+        if verify:
+            out = 0
+            for f in range(F0):
+                out += acc[f] > margin
+            if out:
+                return none
+        for t in range(F):
+            incidence[t, j] = abs(acc[keep[t]]) <= inc_tol
+    if verify and not _extreme(wr, simplices, equations, margin):
+        return none
+    normals = np.empty((F, w))
+    offsets = np.empty(F)
+    quality = np.inf
+    for t in range(F):
         f = keep[t]
-        x = equations[f, 0]
-        for j in range(k):
-            acc[j] = 0.0 + wrT[0, j] * x
-        for c in range(1, w):
-            x = equations[f, c]
-            for j in range(k):
-                acc[j] += wrT[c, j] * x
-        x = equations[f, w]
-        for j in range(k):
-            incidence[t, j] = abs(acc[j] + x) <= incidence_tol
+        for c in range(w):
+            normals[t, c] = equations[f, c]
+        offsets[t] = -equations[f, w]
+        quality = min(quality, offsets[t])
     flag = _vertex_flags(simplices, k)
-    nv = 0
-    for j in range(k):
-        if flag[j]:
-            nv += 1
-    vertices = np.empty(nv, np.int64)
-    t = 0
-    for j in range(k):
-        if flag[j]:
-            vertices[t] = j
-            t += 1
-    return keep, incidence, vertices
+    return True, normals, offsets, incidence, np.flatnonzero(flag), quality, scale

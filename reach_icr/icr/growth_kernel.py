@@ -4,10 +4,12 @@ The same breadth-first search and the same inclusion tests as the numpy referenc
 :mod:`reach_icr.icr.regions`, but point by point with early exits, which numpy's wave-at-a-time
 evaluation cannot have:
 
-- a margin ``a_k . w_j`` is computed only when a test needs it (and at most once per point);
-- the ``vertex`` test stops at the first hull vertex no single wrench serves, and starts with
-  the vertex that rejected the previous point (neighbouring points fail alike); per vertex it
-  tries first the wrench that served it last;
+- the ``vertex`` test checks a wrench against one hull vertex's facets at a time, as one
+  vectorized pass over a contiguous block of that vertex's facet normals; it stops at the first
+  hull vertex no single wrench serves, and starts with the vertex that rejected the previous
+  point (neighbouring points fail alike); per vertex it tries first the facet that rejected a
+  wrench last, and the wrench that served the point's parent; a vertex is settled without any
+  facet when the parent's certificate covers the wrench's move;
 - the ``paper`` test stops at the first facet no wrench reaches, starting with the last one.
 
 The accepted set does not depend on the visiting order: a point is tested at most once, its
@@ -31,69 +33,97 @@ TEST_CODES = {"paper": 0, "vertex": 1}
 
 
 @numba.njit(cache=True, nogil=True)
-def _finger_planes(normals, incT, owner, vertices, finger):
-    """``(AT (w, K), vptr (V+1,), vidx)``: the facets touching ``finger`` (normals as columns)
-    and per owned vertex the local indices of its incident facets (CSR). ``incT``: ``(k, F)``
-    incidence, one row per wrench (contiguous, so the loops over facets vectorize)."""
-    k, F = incT.shape
+def _finger_planes(normals, incidence, owner, finger):
+    """``AT (w, K)``: the facets touching ``finger`` (normals as columns; the ``paper`` test)."""
+    F, k = incidence.shape
     w = normals.shape[1]
     touch = np.zeros(F, np.bool_)
-    for j in range(k):
-        if owner[j] == finger:
-            row = incT[j]
-            for f in range(F):
-                touch[f] |= row[f]
-    local = np.full(F, -1, np.int64)
     K = 0
     for f in range(F):
-        if touch[f]:
-            local[f] = K
-            K += 1
+        for j in range(k):
+            if owner[j] == finger and incidence[f, j]:
+                touch[f] = True
+                K += 1
+                break
     AT = np.empty((w, K))
+    t = 0
     for f in range(F):
-        if local[f] >= 0:
+        if touch[f]:
             for d in range(w):
-                AT[d, local[f]] = normals[f, d]
-    V = 0
-    total = 0
-    for v in vertices:
-        if owner[v] == finger:
-            V += 1
-            row = incT[v]
-            for f in range(F):
-                total += row[f]
-    vptr = np.zeros(V + 1, np.int64)
-    vidx = np.empty(total, np.int64)
-    c = 0
-    e = 0
-    for v in vertices:
-        if owner[v] == finger:
-            row = incT[v]
-            for f in range(F):
-                if row[f]:
-                    vidx[e] = local[f]
-                    e += 1
-            c += 1
-            vptr[c] = e
-    return AT, vptr, vidx
+                AT[d, t] = normals[f, d]
+            t += 1
+    return AT
 
 
 @numba.njit(cache=True, nogil=True)
-def _vertex_test(W, p, s, nbrs, nn, slot, AT, vptr, vidx, r, slack, S, rows, serial, killer, J, M, first):
+def _vertex_blocks(normals, incidence, owner, vertices, finger):
+    """``(B (V, w, L), lens (V,))``: per hull vertex ``v`` of ``finger``, the normals of its
+    ``lens[v]`` incident facets as the columns ``B[v, :, :lens[v]]`` (facets in index order,
+    padded to the longest, the padding never read), so that a wrench is checked against a
+    vertex's facets in one vectorized pass (the loops start at 0: no index wraparound keeps them
+    scalar)."""
+    F = incidence.shape[0]
+    w = normals.shape[1]
+    V = 0
+    L = 1
+    for v in vertices:
+        if owner[v] == finger:
+            V += 1
+            c = 0
+            for f in range(F):
+                c += incidence[f, v]
+            L = max(L, c)
+    B = np.empty((V, w, L))
+    lens = np.zeros(V, np.int64)
+    t = 0
+    for v in vertices:
+        if owner[v] == finger:
+            e = 0
+            for f in range(F):
+                if incidence[f, v]:
+                    for d in range(w):
+                        B[t, d, e] = normals[f, d]
+                    e += 1
+            lens[t] = e
+            t += 1
+    return B, lens
+
+
+@numba.njit(cache=True, nogil=True)
+def _least(acc, L):
+    """``min(acc[:L])`` in four independent chains (LLVM does not vectorize a float minimum;
+    four chains hide the compare's latency)."""
+    l0 = l1 = l2 = l3 = np.inf
+    L4 = L - L % 4
+    for e in range(0, L4, 4):
+        x0, x1, x2, x3 = acc[e], acc[e + 1], acc[e + 2], acc[e + 3]
+        l0 = x0 if x0 < l0 else l0
+        l1 = x1 if x1 < l1 else l1
+        l2 = x2 if x2 < l2 else l2
+        l3 = x3 if x3 < l3 else l3
+    for e in range(L4, L):
+        x = acc[e]
+        l0 = x if x < l0 else l0
+    l0 = l1 if l1 < l0 else l0
+    l2 = l3 if l3 < l2 else l2
+    return l2 if l2 < l0 else l0
+
+
+@numba.njit(cache=True, nogil=True)
+def _vertex_test(W, p, s, nbrs, nn, slot, B, lens, r, slack, acc, killer, J, M, first):
     """The ``vertex`` test of point ``p`` (queue slot ``s``); ``nbrs[:nn]`` are its accepted
     neighbours (the point that discovered it first), ``slot`` their queue slots.
 
     ``J[s, v]`` is the wrench of ``p`` that serves vertex ``v`` and ``M[s, v]`` a lower bound of
     its margin. A vertex is settled without any facet when a neighbour's serving wrench moved
     less than that neighbour's margin (``a_k`` are unit vectors, so ``a_k . w`` moves at most
-    ``|dw|``), with ``slack`` to spare for rounding. Else, when every wrench fails the facet that
-    rejected it last (``killer[v, j]``), ``p`` is rejected at once; else the wrenches are tried
-    in turn: the killer facet alone, then the row ``S[j] = A w`` (computed once per point) over
-    the facets of ``v``. Written as one function, without calls, so that no array reference is
-    counted in the loop. Returns the rejecting vertex, or -1 when ``p`` is accepted."""
+    ``|dw|``), with ``slack`` to spare for rounding. Else the wrenches are tried in turn: the
+    facet that rejected the wrench last (``killer[v, j]``, a column of ``B[v]``) alone, then the
+    whole block of ``v``'s facets at once (``acc``, summed over the coordinates in order, the
+    same floats as the killer's). Written as one function, without calls, so that no array
+    reference is counted in the loop. Returns the rejecting vertex, or -1 when ``p`` is accepted."""
     m, w = W.shape[1], W.shape[2]
-    K = AT.shape[1]
-    V = vptr.shape[0] - 1
+    V = lens.shape[0]
     for vv in range(V):
         v = (first + vv) % V
         start = -1
@@ -117,42 +147,40 @@ def _vertex_test(W, p, s, nbrs, nn, slot, AT, vptr, vidx, r, slack, S, rows, ser
         if settled:
             continue
         start = max(start, 0)
+        L = lens[v]
         served = False
         for jj in range(m):
             j = (start + jj) % m
             kill = killer[v, j]
-            if kill >= 0:  # the killer facet alone (from the row when it exists; same floats)
-                k = vidx[kill]
-                if rows[j] == serial:
-                    x = S[j, k]
-                else:
-                    x = 0.0 + AT[0, k] * W[p, j, 0]
-                    for c in range(1, w):
-                        x += AT[c, k] * W[p, j, c]
+            if kill >= 0:  # the killer facet alone
+                x = 0.0 + B[v, 0, kill] * W[p, j, 0]
+                for c in range(1, w):
+                    x += B[v, c, kill] * W[p, j, c]
                 if x < r:
                     continue
-            if rows[j] != serial:  # the row, summed over the coordinates in order
+            if w == 6:  # one pass, the sum in the same order (wrench space of 3D objects)
+                y0, y1, y2, y3, y4, y5 = W[p, j, 0], W[p, j, 1], W[p, j, 2], W[p, j, 3], W[p, j, 4], W[p, j, 5]
+                for e in range(L):
+                    acc[e] = (((((0.0 + B[v, 0, e] * y0) + B[v, 1, e] * y1) + B[v, 2, e] * y2) + B[v, 3, e] * y3)
+                              + B[v, 4, e] * y4) + B[v, 5, e] * y5
+            else:
                 y = W[p, j, 0]
-                for k in range(K):
-                    S[j, k] = 0.0 + AT[0, k] * y
+                for e in range(L):
+                    acc[e] = 0.0 + B[v, 0, e] * y
                 for c in range(1, w):
                     y = W[p, j, c]
-                    for k in range(K):
-                        S[j, k] += AT[c, k] * y
-                rows[j] = serial
-            low = np.inf
-            for e in range(vptr[v], vptr[v + 1]):
-                x = S[j, vidx[e]]
-                if x < r:
-                    killer[v, j] = e
-                    low = -1.0
-                    break
-                low = min(low, x - r)
-            if low >= 0.0:
+                    for e in range(L):
+                        acc[e] += B[v, c, e] * y
+            low = _least(acc, L)
+            if low >= r:
                 J[s, v] = j
-                M[s, v] = low
+                M[s, v] = low - r
                 served = True
                 break
+            for e in range(L):
+                if acc[e] < r:
+                    killer[v, j] = e
+                    break
         if not served:
             return v
     return -1
@@ -231,7 +259,8 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
         slack: margin kept for rounding by the inherited certificates (same units as ``r``).
 
     Returns:
-        ``(accepted (n, N) bool, tests_run)``.
+        ``(ptr (n+1,), members, tests_run)``: region ``i`` is ``members[ptr[i]:ptr[i+1]]``
+        (sorted point indices).
     """
     N, m, _ = W.shape
     n = grasp.shape[0]
@@ -252,16 +281,21 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
     J = np.empty((min(N, 512), vmax), np.int64)  # vertex certificates by queue slot (grown on demand)
     M = np.empty((min(N, 512), vmax))
     tests = 0
-    incT = np.ascontiguousarray(incidence.T)
+    members = np.empty(n * N, np.int64)  # the regions, finger after finger (CSR with ptr)
+    ptr = np.zeros(n + 1, np.int64)
+    total = 0
     for i in range(n):
-        AT, vptr, vidx = _finger_planes(normals, incT, owner, vertices, i)
-        K = AT.shape[1]
-        V = vptr.shape[0] - 1
-        S = np.empty((m, K))
-        rows = np.zeros(m, np.int64)
+        if test == 0:
+            AT = _finger_planes(normals, incidence, owner, i)
+            S = np.empty((m, AT.shape[1]))
+            B, lens = np.empty((0, 1, 1)), np.zeros(0, np.int64)
+        else:
+            B, lens = _vertex_blocks(normals, incidence, owner, vertices, i)
+            AT, S = np.empty((1, 0)), np.empty((1, 0))
+        acc = np.empty(B.shape[2])
+        V = lens.shape[0]
         killer = np.full((max(V, 1), m), -1, np.int64)
         first = 0  # vertex (vertex test) or facet (paper test) that rejected the last point
-        serial = 0
         head, tail = 0, 1
         queue[0] = grasp[i]
         parent[0] = -1
@@ -275,7 +309,6 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
             if use_mask and not mask[i, p]:
                 continue
             tests += 1
-            serial += 1
             ok = True
             if test == 0:
                 bad = _paper_test(W, p, AT, r, S, first)
@@ -286,13 +319,14 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
                 if s >= J.shape[0]:
                     J, M = _grown(J, M, min(N, 2 * J.shape[0]))
                 nn = _accepted_neighbours(indptr, indices, accepted, i, p, par, nbrs)
-                bad = _vertex_test(W, p, s, nbrs, nn, slot, AT, vptr, vidx, r, slack, S, rows, serial, killer, J, M,
-                                   first)
+                bad = _vertex_test(W, p, s, nbrs, nn, slot, B, lens, r, slack, acc, killer, J, M, first)
                 if bad >= 0:
                     first = bad
                     ok = False
             if ok:
                 accepted[i, p] = True
+                members[total] = p
+                total += 1
                 for e in range(indptr[p], indptr[p + 1]):
                     q = indices[e]
                     if marked[q] != i + 1:
@@ -301,7 +335,9 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
                         queue[tail] = q
                         parent[tail] = p
                         tail += 1
-    return accepted, tests
+        members[ptr[i]:total].sort()
+        ptr[i + 1] = total
+    return ptr, members[:total], tests
 
 
 @numba.njit(cache=True, nogil=True)

@@ -31,6 +31,7 @@ closure re-decided by linear programming.
 from __future__ import annotations
 
 import time
+import weakref
 
 import numpy as np
 
@@ -80,15 +81,40 @@ def _grow_compiled(wrench_set: WrenchSet, g: np.ndarray, hull: GraspHull, r: flo
     """Regions and test count from the compiled kernel (:mod:`reach_icr.icr.growth_kernel`)."""
     from . import growth_kernel
 
-    obj = wrench_set.obj
-    accepted, tests_run = growth_kernel.grow(
-        frozen(wrench_set.wrenches, float), frozen(obj.neighbor_indptr, np.int64),
-        frozen(obj.neighbor_indices, np.int64), frozen(g, np.int64), frozen(hull.normals, float),
-        frozen(hull.incidence, bool), frozen(hull.owner, np.int64), frozen(hull.vertices, np.int64), float(r),
-        growth_kernel.TEST_CODES[test], frozen(np.zeros((0, 0), bool) if mask is None else mask, bool),
+    W, indptr, indices = _object_arrays(wrench_set)
+    ptr, members, tests_run = growth_kernel.grow(
+        W, indptr, indices, _writable(g, np.int64), _writable(hull.normals, float),
+        _writable(hull.incidence, bool), _writable(hull.owner, np.int64), _writable(hull.vertices, np.int64),
+        float(r), growth_kernel.TEST_CODES[test], _NO_MASK if mask is None else frozen(mask, bool),
         _CERTIFICATE_SLACK * max(1.0, float(np.abs(hull.wrenches).max())),
     )
-    return tuple(np.flatnonzero(row) for row in accepted), int(tests_run)
+    return tuple(members[ptr[i]:ptr[i + 1]] for i in range(len(g))), int(tests_run)
+
+
+_NO_MASK = frozen(np.zeros((0, 0), bool), bool)
+_kernel_arrays: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _object_arrays(wrench_set: WrenchSet) -> tuple:
+    """The object's wrenches and neighbour graph as the kernel takes them (read-only views, made
+    once per wrench set: they follow in-place edits of the arrays)."""
+    arrays = _kernel_arrays.get(wrench_set)
+    if arrays is None:
+        obj = wrench_set.obj
+        arrays = (frozen(wrench_set.wrenches, float), frozen(obj.neighbor_indptr, np.int64),
+                  frozen(obj.neighbor_indices, np.int64))
+        _kernel_arrays[wrench_set] = arrays
+    return arrays
+
+
+def _writable(a, dtype) -> np.ndarray:
+    """``a`` as a C-contiguous writable ``dtype`` array (the hull's arrays already are; a copy
+    otherwise): the kernel's one signature for the arrays of each grasp."""
+    if type(a) is np.ndarray and a.dtype == dtype:
+        flags = a.flags
+        if flags.c_contiguous and flags.writeable:
+            return a
+    return np.array(a, dtype=dtype, order="C")
 
 
 # ---------------------------------------------------------------------------------------------
