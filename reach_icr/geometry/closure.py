@@ -193,7 +193,8 @@ class GraspHull:
     offsets: np.ndarray
     """``(F,)`` float: facet plane offsets ``b_k``, with ``a_k . x <= b_k`` inside."""
     incidence: np.ndarray
-    """``(F, k)`` bool: wrench lies on the facet's plane (within tolerance)."""
+    """``(F, k)`` bool: wrench lies on the facet's plane (within tolerance); stored one row per
+    wrench (``incidence.T`` is C-contiguous)."""
     vertices: np.ndarray
     """``(V,)`` int: indices of the wrenches that are hull vertices (extreme points)."""
     qhull_s: float = 0.0
@@ -252,8 +253,8 @@ def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> G
     key_scale = max(facet_tol, 1e-12)
     if numba_enabled():
         try:
-            normals, offsets, incidence, vertices, quality, scale, qhull_s = _compiled_facets(wr, facet_tol,
-                                                                                             key_scale)
+            normals, offsets, incT, vertices, quality, scale, qhull_s = _compiled_facets(wr, facet_tol, key_scale)
+            incidence = incT.T  # (F, k), stored one row per wrench
         except QhullError as exc:
             return _hull_error(wr, own, exc)
     else:
@@ -266,7 +267,7 @@ def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> G
         eq = eq[_distinct_rows(np.round(eq / key_scale / 1e3))]
         normals, offsets = np.ascontiguousarray(eq[:, :w]), -eq[:, w]
         dist = wr @ normals.T - offsets  # (k, F), <= 0 inside
-        incidence = np.ascontiguousarray((np.abs(dist) <= facet_tol * max(scale, 1.0)).T)
+        incidence = (np.abs(dist) <= facet_tol * max(scale, 1.0)).T  # (F, k), one row per wrench in memory
         vertices = np.unique(simplices)
         quality = float(offsets.min())
     fc = quality > facet_tol * max(scale, 1.0)
@@ -297,7 +298,7 @@ def _hull_error(wr, own, exc: Exception) -> GraspHull:
 
 
 def _compiled_facets(pts: np.ndarray, tol: float, key_scale: float):
-    """``(normals, offsets, incidence, vertices, quality, scale, qhull_s)``: the distinct facets of the
+    """``(normals, offsets, incT, vertices, quality, scale, qhull_s)``: the distinct facets of the
     hull of ``pts``, as :func:`_hull_facets` and the numpy bookkeeping of :func:`grasp_hull` give
     them, with one compiled call per Qhull build (:func:`hull_kernel.grasp_facets`).
 

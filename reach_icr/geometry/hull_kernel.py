@@ -103,36 +103,53 @@ def _distinct(equations, key_scale, weights):
 @numba.njit(cache=True, nogil=True)
 def _extreme(pts, simplices, equations, margin):
     """Every listed vertex is the unique maximizer, by more than ``margin``, of the sum of its
-    facets' normals (``closure._vertices_extreme``)."""
+    facets' normals (``closure._vertices_extreme``; per vertex the facets are summed in index
+    order, as ``np.bincount`` does, in registers)."""
     n, d = pts.shape
-    U = np.zeros((n, d))
-    for f in range(equations.shape[0]):
-        for c in range(simplices.shape[1]):
-            p = simplices[f, c]
-            for e in range(d):
-                U[p, e] += equations[f, e]
-    flag = _vertex_flags(simplices, n)
-    u = np.empty(d)
+    F0, s = simplices.shape
+    count = np.zeros(n + 1, np.int64)
+    for f in range(F0):
+        for c in range(s):
+            count[simplices[f, c] + 1] += 1
     for v in range(n):
-        if not flag[v]:
+        count[v + 1] += count[v]
+    fill = count[:n].copy()
+    facets = np.empty(F0 * s, np.int64)
+    for f in range(F0):
+        for c in range(s):
+            p = simplices[f, c]
+            facets[fill[p]] = f
+            fill[p] += 1
+    u = np.empty(d)
+    ptsT = np.ascontiguousarray(pts.T)
+    acc = np.empty(n)
+    for v in range(n):
+        if count[v + 1] == count[v]:
             continue
+        for e in range(d):
+            u[e] = 0.0
+        for t in range(count[v], count[v + 1]):
+            f = facets[t]
+            for e in range(d):
+                u[e] += equations[f, e]
         norm = 0.0
         for e in range(d):
-            norm += U[v, e] * U[v, e]
+            norm += u[e] * u[e]
         norm = np.sqrt(norm)
-        for e in range(d):
-            u[e] = U[v, e] / norm
-        own = 0.0
-        for e in range(d):
-            own += u[e] * pts[v, e]
+        y = u[0] / norm
+        for i in range(n):  # u . x for every point (the loops over points vectorize)
+            acc[i] = 0.0 + y * ptsT[0, i]
+        for e in range(1, d):
+            y = u[e] / norm
+            for i in range(n):
+                acc[i] += y * ptsT[e, i]
+        own = acc[v]
+        acc[v] = -np.inf
+        bad = 0
         for i in range(n):
-            if i == v:
-                continue
-            s = 0.0
-            for e in range(d):
-                s += u[e] * pts[i, e]
-            if not own - s > margin:
-                return False
+            bad += not own - acc[i] > margin
+        if bad:
+            return False
     return True
 
 
@@ -191,16 +208,17 @@ def grasp_facets(wr, simplices, neighbors, equations, verify, tol, key_scale, we
         weights: int64 hash weights of the keys (one per equation column).
 
     Returns:
-        ``(ok, normals, offsets, incidence, vertices, quality, scale)``: whether the build
-        passed the check (always true without ``verify``; the facet outputs are empty when it
-        failed); the distinct facets (first occurrences, in order) as ``(F, w)`` unit normals
-        and ``(F,)`` offsets (``a . x <= b`` inside); the ``(F, k)`` bool incidence of those
-        facets; the sorted vertex indices; the smallest offset (``Q``); the largest wrench norm.
+        ``(ok, normals, offsets, incT, vertices, quality, scale)``: whether the build passed
+        the check (always true without ``verify``; the facet outputs are empty when it failed);
+        the distinct facets (first occurrences, in order) as ``(F, w)`` unit normals and
+        ``(F,)`` offsets (``a . x <= b`` inside); the ``(k, F)`` bool incidence of those facets,
+        one row per point; the sorted vertex indices; the smallest offset (``Q``); the largest
+        wrench norm.
     """
     k, w = wr.shape
     F0 = equations.shape[0]
     scale, big = _row_norm_max(wr)
-    none = (False, np.zeros((0, w)), np.zeros(0), np.zeros((0, k), np.bool_), np.zeros(0, np.int64), 0.0, scale)
+    none = (False, np.zeros((0, w)), np.zeros(0), np.zeros((k, 0), np.bool_), np.zeros(0, np.int64), 0.0, scale)
     margin = tol * big
     if verify:
         if F0 == 0:
@@ -213,7 +231,7 @@ def grasp_facets(wr, simplices, neighbors, equations, verify, tol, key_scale, we
     keep = _distinct(equations, key_scale, weights)
     F = keep.shape[0]
     ET = np.ascontiguousarray(equations.T)
-    incidence = np.empty((F, k), np.bool_)
+    incT = np.empty((k, F), np.bool_)
     acc = np.empty(F0)
     for j in range(k):  # the loops over facets vectorize
         _distances(wr, equations, j, ET, acc)
@@ -224,7 +242,7 @@ def grasp_facets(wr, simplices, neighbors, equations, verify, tol, key_scale, we
             if out:
                 return none
         for t in range(F):
-            incidence[t, j] = abs(acc[keep[t]]) <= inc_tol
+            incT[j, t] = abs(acc[keep[t]]) <= inc_tol
     if verify and not _extreme(wr, simplices, equations, margin):
         return none
     normals = np.empty((F, w))
@@ -237,4 +255,4 @@ def grasp_facets(wr, simplices, neighbors, equations, verify, tol, key_scale, we
         offsets[t] = -equations[f, w]
         quality = min(quality, offsets[t])
     flag = _vertex_flags(simplices, k)
-    return True, normals, offsets, incidence, np.flatnonzero(flag), quality, scale
+    return True, normals, offsets, incT, np.flatnonzero(flag), quality, scale

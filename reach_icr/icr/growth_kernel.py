@@ -33,18 +33,20 @@ TEST_CODES = {"paper": 0, "vertex": 1}
 
 
 @numba.njit(cache=True, nogil=True)
-def _finger_planes(normals, incidence, owner, finger):
-    """``AT (w, K)``: the facets touching ``finger`` (normals as columns; the ``paper`` test)."""
-    F, k = incidence.shape
+def _finger_planes(normals, incT, owner, finger):
+    """``AT (w, K)``: the facets touching ``finger`` (normals as columns; the ``paper`` test).
+    ``incT``: ``(k, F)`` incidence, one row per wrench."""
+    k, F = incT.shape
     w = normals.shape[1]
     touch = np.zeros(F, np.bool_)
+    for j in range(k):
+        if owner[j] == finger:
+            row = incT[j]
+            for f in range(F):  # vectorizes
+                touch[f] |= row[f]
     K = 0
     for f in range(F):
-        for j in range(k):
-            if owner[j] == finger and incidence[f, j]:
-                touch[f] = True
-                K += 1
-                break
+        K += touch[f]
     AT = np.empty((w, K))
     t = 0
     for f in range(F):
@@ -56,31 +58,33 @@ def _finger_planes(normals, incidence, owner, finger):
 
 
 @numba.njit(cache=True, nogil=True)
-def _vertex_blocks(normals, incidence, owner, vertices, finger):
+def _vertex_blocks(normals, incT, owner, vertices, finger):
     """``(B (V, w, L), lens (V,))``: per hull vertex ``v`` of ``finger``, the normals of its
     ``lens[v]`` incident facets as the columns ``B[v, :, :lens[v]]`` (facets in index order,
     padded to the longest, the padding never read), so that a wrench is checked against a
     vertex's facets in one vectorized pass (the loops start at 0: no index wraparound keeps them
     scalar)."""
-    F = incidence.shape[0]
+    F = incT.shape[1]
     w = normals.shape[1]
     V = 0
     L = 1
     for v in vertices:
         if owner[v] == finger:
             V += 1
+            row = incT[v]
             c = 0
             for f in range(F):
-                c += incidence[f, v]
+                c += row[f]
             L = max(L, c)
     B = np.empty((V, w, L))
     lens = np.zeros(V, np.int64)
     t = 0
     for v in vertices:
         if owner[v] == finger:
+            row = incT[v]
             e = 0
             for f in range(F):
-                if incidence[f, v]:
+                if row[f]:
                     for d in range(w):
                         B[t, d, e] = normals[f, d]
                     e += 1
@@ -132,16 +136,17 @@ def _vertex_test(W, p, s, nbrs, nn, slot, B, lens, r, slack, acc, killer, J, M, 
             q = nbrs[t]
             sq = slot[q]
             j = J[sq, v]
-            d = 0.0
-            for c in range(w):
-                x = W[p, j, c] - W[q, j, c]
-                d += x * x
-            d = np.sqrt(d)
-            if d <= M[sq, v] - slack:
-                J[s, v] = j
-                M[s, v] = M[sq, v] - d
-                settled = True
-                break
+            room = M[sq, v] - slack
+            if room >= 0.0:
+                d = 0.0
+                for c in range(w):
+                    x = W[p, j, c] - W[q, j, c]
+                    d += x * x
+                if d <= room * room:
+                    J[s, v] = j
+                    M[s, v] = M[sq, v] - np.sqrt(d)
+                    settled = True
+                    break
             if start < 0:
                 start = j
         if settled:
@@ -242,7 +247,7 @@ def _accepted_neighbours(indptr, indices, accepted, i, p, parent, nbrs):
 
 
 @numba.njit(cache=True, nogil=True)
-def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test, mask, slack):
+def grow(W, indptr, indices, grasp, normals, incT, owner, vertices, r, test, mask, slack):
     """Grow every finger's region.
 
     Args:
@@ -250,7 +255,7 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
         indptr, indices: CSR neighbour graph of the ``N`` points.
         grasp: ``(n,)`` initial contacts.
         normals: ``(F, w)`` outward unit facet normals of the grasp hull.
-        incidence: ``(F, n*m)`` bool: wrench lies on facet.
+        incT: ``(n*m, F)`` bool: wrench lies on facet (the hull's incidence, one row per wrench).
         owner: ``(n*m,)`` finger of each hull wrench.
         vertices: hull vertices (wrench indices).
         r: ``alpha * Q0``.
@@ -286,11 +291,11 @@ def grow(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, test
     total = 0
     for i in range(n):
         if test == 0:
-            AT = _finger_planes(normals, incidence, owner, i)
+            AT = _finger_planes(normals, incT, owner, i)
             S = np.empty((m, AT.shape[1]))
             B, lens = np.empty((0, 1, 1)), np.zeros(0, np.int64)
         else:
-            B, lens = _vertex_blocks(normals, incidence, owner, vertices, i)
+            B, lens = _vertex_blocks(normals, incT, owner, vertices, i)
             AT, S = np.empty((1, 0)), np.empty((1, 0))
         acc = np.empty(B.shape[2])
         V = lens.shape[0]

@@ -81,12 +81,12 @@ def _grow_compiled(wrench_set: WrenchSet, g: np.ndarray, hull: GraspHull, r: flo
     """Regions and test count from the compiled kernel (:mod:`reach_icr.icr.growth_kernel`)."""
     from . import growth_kernel
 
-    W, indptr, indices = _object_arrays(wrench_set)
+    W, indptr, indices, big = _object_arrays(wrench_set)
     ptr, members, tests_run = growth_kernel.grow(
         W, indptr, indices, _writable(g, np.int64), _writable(hull.normals, float),
-        _writable(hull.incidence, bool), _writable(hull.owner, np.int64), _writable(hull.vertices, np.int64),
+        _writable(hull.incidence.T, bool), _writable(hull.owner, np.int64), _writable(hull.vertices, np.int64),
         float(r), growth_kernel.TEST_CODES[test], _NO_MASK if mask is None else frozen(mask, bool),
-        _CERTIFICATE_SLACK * max(1.0, float(np.abs(hull.wrenches).max())),
+        _CERTIFICATE_SLACK * big,
     )
     return tuple(members[ptr[i]:ptr[i + 1]] for i in range(len(g))), int(tests_run)
 
@@ -97,12 +97,14 @@ _kernel_arrays: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 def _object_arrays(wrench_set: WrenchSet) -> tuple:
     """The object's wrenches and neighbour graph as the kernel takes them (read-only views, made
-    once per wrench set: they follow in-place edits of the arrays)."""
+    once per wrench set), and ``max(1, |w|_max)`` over its wrenches (the scale of the rounding
+    the certificates leave room for)."""
     arrays = _kernel_arrays.get(wrench_set)
     if arrays is None:
         obj = wrench_set.obj
-        arrays = (frozen(wrench_set.wrenches, float), frozen(obj.neighbor_indptr, np.int64),
-                  frozen(obj.neighbor_indices, np.int64))
+        W = frozen(wrench_set.wrenches, float)
+        arrays = (W, frozen(obj.neighbor_indptr, np.int64), frozen(obj.neighbor_indices, np.int64),
+                  max(1.0, float(np.abs(W).max())) if W.size else 1.0)
         _kernel_arrays[wrench_set] = arrays
     return arrays
 
