@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["frozen", "numba_enabled", "reference_only", "warm_up"]
+__all__ = ["frozen", "numba_enabled", "reference_only", "warm_up", "writable"]
 
 _KERNEL_FILES = ("geometry/hull_kernel.py", "icr/growth_kernel.py")
 _override: list = []  # innermost :func:`reference_only` context wins
@@ -163,6 +163,17 @@ def frozen(a, dtype) -> np.ndarray:
         a = a.view()
         a.flags.writeable = False
     return a
+
+
+def writable(a, dtype) -> np.ndarray:
+    """``a`` as a C-contiguous writable ``dtype`` array: ``a`` itself when it is one (the arrays a
+    grasp's pipeline makes already are), else a copy. Cheaper than :func:`frozen` for arrays
+    made per call; a kernel argument takes one of the two, always the same."""
+    if type(a) is np.ndarray and a.dtype == dtype:
+        flags = a.flags
+        if flags.c_contiguous and flags.writeable:
+            return a
+    return np.array(a, dtype=dtype, order="C")
 
 
 @contextlib.contextmanager

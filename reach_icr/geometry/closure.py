@@ -22,7 +22,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from .. import defaults
-from ..jit import frozen, numba_enabled
+from ..jit import frozen, numba_enabled, writable
 from ..limits import BYTES_PER_FACET, check_memory, hull_facets
 from .lp import solve_blocks
 
@@ -229,7 +229,8 @@ def _distinct_rows(key: np.ndarray) -> np.ndarray:
 
 
 _HASH_WEIGHTS = np.random.default_rng(20240611).integers(1, 2**61, size=16, dtype=np.int64)
-_HASH_WEIGHTS_RO = frozen(_HASH_WEIGHTS, np.int64)  # the kernels' copy (read-only, one signature)
+#: The kernels' hash weights per wrench dimension ``w`` (read-only, one signature): ``w + 1`` of them.
+_HASH_KEYS = {w: frozen(_HASH_WEIGHTS[: w + 1], np.int64) for w in range(1, 15)}
 
 
 def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> GraspHull:
@@ -309,8 +310,10 @@ def _compiled_facets(pts: np.ndarray, tol: float, key_scale: float):
 
     if pts.shape[1] >= 4:  # sizes that would not fit are refused up front
         _check_hull_memory(pts)
-    pts = frozen(pts, float)
-    weights = _HASH_WEIGHTS_RO[: pts.shape[1] + 1]
+    pts = writable(pts, float)
+    weights = _HASH_KEYS.get(pts.shape[1])
+    if weights is None:
+        weights = frozen(_HASH_WEIGHTS[: pts.shape[1] + 1], np.int64)
     qhull_s = 0.0
     if pts.shape[1] >= 5 and len(pts) <= defaults.UNMERGED_HULL_MAX_POINTS:
         t = time.perf_counter()

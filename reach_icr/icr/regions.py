@@ -30,6 +30,7 @@ closure re-decided by linear programming.
 
 from __future__ import annotations
 
+import functools
 import time
 import weakref
 
@@ -39,7 +40,7 @@ from .. import defaults
 from ..errors import InvalidParameterError, NoGraspFoundError, NotForceClosureError
 from ..geometry.closure import GraspHull, grasp_hull, grasp_quality
 from ..geometry.wrenches import WrenchSet
-from ..jit import frozen, numba_enabled
+from ..jit import frozen, numba_enabled, writable
 from .audit import Audit, audit_regions
 from .choices import INCLUSION_TESTS
 from .growth_reference import finger_planes, gather_neighbors, grow_reference
@@ -83,8 +84,8 @@ def _grow_compiled(wrench_set: WrenchSet, g: np.ndarray, hull: GraspHull, r: flo
 
     W, indptr, indices, big = _object_arrays(wrench_set)
     ptr, members, tests_run = growth_kernel.grow(
-        W, indptr, indices, _writable(g, np.int64), _writable(hull.normals, float),
-        _writable(hull.incidence.T, bool), _writable(hull.owner, np.int64), _writable(hull.vertices, np.int64),
+        W, indptr, indices, writable(g, np.int64), writable(hull.normals, float),
+        writable(hull.incidence.T, bool), frozen(hull.owner, np.int64), writable(hull.vertices, np.int64),
         float(r), growth_kernel.TEST_CODES[test], _NO_MASK if mask is None else frozen(mask, bool),
         _CERTIFICATE_SLACK * big,
     )
@@ -109,14 +110,10 @@ def _object_arrays(wrench_set: WrenchSet) -> tuple:
     return arrays
 
 
-def _writable(a, dtype) -> np.ndarray:
-    """``a`` as a C-contiguous writable ``dtype`` array (the hull's arrays already are; a copy
-    otherwise): the kernel's one signature for the arrays of each grasp."""
-    if type(a) is np.ndarray and a.dtype == dtype:
-        flags = a.flags
-        if flags.c_contiguous and flags.writeable:
-            return a
-    return np.array(a, dtype=dtype, order="C")
+@functools.lru_cache(maxsize=64)
+def _owners(n: int, m: int) -> np.ndarray:
+    """``(n*m,)`` int64, read-only: the finger of each of a grasp's primitive wrenches."""
+    return frozen(np.repeat(np.arange(n), m), np.int64)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -201,7 +198,7 @@ def compute_icr(
             bad = int(np.flatnonzero(~mask[np.arange(n), g])[0])
             raise InvalidParameterError(f"initial contact {int(g[bad])} of finger {bad} is not in its candidate mask")
     t0 = time.perf_counter()
-    hull = grasp_hull(wrench_set.of(g), np.repeat(np.arange(n), m), facet_tol=facet_tol)
+    hull = grasp_hull(wrench_set.of(g), _owners(n, m), facet_tol=facet_tol)
     if not hull.force_closure:
         raise NotForceClosureError(
             f"initial grasp {g.tolist()} on '{obj.name}' is not force closure (Q = {hull.quality:.3g}: "
