@@ -53,10 +53,9 @@ from .stages import (
     PlanRun,
     clear_finger_pairs,
     confirm_regions,
-    filter_poses,
+    filter_and_probe,
     find_initial_grasp,
     grow_regions,
-    probe_attainability,
 )
 
 __all__ = [
@@ -202,12 +201,11 @@ def _search(run: PlanRun, poses) -> tuple[list[PlannedGrasp], str]:
         return [], (f"{hand.n_fingers} point contacts cannot hold a 3D object in force closure (point contacts "
                     "with friction resist no torque about the line through them); use soft contacts (--contact "
                     "soft) or a hand or finger subset with at least 3 fingers")
-    filtered = filter_poses(run, poses)
+    filtered, probed = filter_and_probe(run, poses)
     run.say(f"{len(poses)} palm poses: {run.tally.poses_clear} clear of the object; full filter on "
             f"{len(filtered)} with candidates for every finger")
     if not filtered:
         return [], _why_no_pose(run, len(poses))
-    probed = probe_attainability(run, filtered)
     run.say("attainability probe: best estimates "
             + ", ".join(f"pose {p.filtered.pose.index}: {p.estimate:.3g}" for p in probed[:4]))
     searched = _initial_grasps(run, probed)

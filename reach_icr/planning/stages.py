@@ -59,7 +59,9 @@ __all__ = [
     "PlanRun",
     "clear_finger_pairs",
     "confirm_regions",
+    "filter_and_probe",
     "filter_poses",
+    "filter_ranked",
     "find_initial_grasp",
     "grow_regions",
     "probe_attainability",
@@ -130,12 +132,22 @@ def _coarse_candidates(run: PlanRun, poses: list[PalmPose]) -> list[PoseCandidat
 def filter_poses(run: PlanRun, poses: list[PalmPose]) -> list[FilteredPose]:
     """Stage ``filter``: poses clear of the object, best coarse estimate first, with the full
     filter on them until ``probe_poses`` have candidates for every finger."""
-    sc, s = run.scene, run.scene.settings
-    out = []
     with run.timer.stage("filter", split_collision=True):
-        for cand in _coarse_candidates(run, poses):
-            if len(out) >= s.poses.probe_poses:
+        ranked = _coarse_candidates(run, poses)
+    return filter_ranked(run, ranked, run.scene.settings.poses.probe_poses)
+
+
+def filter_ranked(run: PlanRun, ranked: list[PoseCandidate], count: int,
+                  used: list | None = None) -> list[FilteredPose]:
+    """The full filter on the coarse-ranked poses ``ranked``, in order, until ``count`` have
+    candidates for every finger (``used``, when given, gets the number of poses filtered)."""
+    sc, s = run.scene, run.scene.settings
+    out, n = [], 0
+    with run.timer.stage("filter", split_collision=True):
+        for cand in ranked:
+            if len(out) >= count:
                 break
+            n += 1
             cm = candidate_mask(sc.hand, sc.workspace, sc.obj, cand.object_to_palm, tolerance=s.reach.tolerance,
                                 n_neighbours=s.reach.neighbours, n_seeds=s.ik.seeds)
             if np.any(cm.n_candidates == 0):
@@ -143,7 +155,39 @@ def filter_poses(run: PlanRun, poses: list[PalmPose]) -> list[FilteredPose]:
             run.tally.poses_reachable += 1
             run.tally.candidates += int(cm.n_candidates.sum())
             out.append(FilteredPose(cand.pose, cand.object_to_palm, cm, run.score.bound(cm.n_candidates)))
+    if used is not None:
+        used.append(n)
     return out
+
+
+#: The probe goes on down the coarse ranking, ``probe_poses`` at a time, until ``probe_poses``
+#: poses have an attainable probed point for every finger, or this many rounds were probed.
+PROBE_ROUNDS = 4
+
+
+def filter_and_probe(run: PlanRun, poses: list[PalmPose]) -> tuple[list[FilteredPose], list[ProbedPose]]:
+    """Stages ``filter`` and probe, interleaved: the coarse ranking (most reachable candidates
+    first) says little about attainability (the poses with the most candidates are those where
+    the object sits deepest in the hand, and there the fingers' links hit it), so the full
+    filter and the probe go on down the ranking, ``probe_poses`` poses at a time, until
+    ``probe_poses`` poses have a positive probe estimate (at most :data:`PROBE_ROUNDS` rounds).
+
+    Returns ``(filtered, probed)``: every filtered pose, and the probed ones best estimate first.
+    """
+    k = run.scene.settings.poses.probe_poses
+    with run.timer.stage("filter", split_collision=True):
+        ranked = _coarse_candidates(run, poses)
+    filtered, probed, pos = [], [], 0
+    for _ in range(PROBE_ROUNDS):
+        if pos >= len(ranked) or sum(p.estimate > 0 for p in probed) >= k:
+            break
+        used = []
+        chunk = filter_ranked(run, ranked[pos:], k, used)
+        pos += used[0]
+        filtered += chunk
+        probed += probe_attainability(run, chunk)
+    probed.sort(key=lambda p: (-p.estimate, p.filtered.pose.index))
+    return filtered, probed
 
 
 # ---------------------------------------------------------------------------------------------
