@@ -1,7 +1,8 @@
 """Optional compiled kernels (numba), with the numpy code as the reference and the fallback.
 
-The hot loops of region growth (:mod:`reach_icr.icr.growth_kernel`) and of the grasp hull's
-facet bookkeeping (:mod:`reach_icr.geometry.hull_kernel`) are written twice: as vectorized
+The hot loops of region growth (:mod:`reach_icr.icr.growth_kernel`), of the grasp hull's
+facet bookkeeping (:mod:`reach_icr.geometry.hull_kernel`) and of the fingertip IK
+(:mod:`reach_icr.hand.ik_kernel`, with Pinocchio in the loop as its reference) are written twice: as vectorized
 numpy (the reference, always available) and as numba kernels with an on-disk cache, which
 return the same results. :func:`numba_enabled` decides which one runs.
 
@@ -36,7 +37,7 @@ import numpy as np
 
 __all__ = ["frozen", "numba_enabled", "reference_only", "warm_up"]
 
-_KERNEL_FILES = ("geometry/hull_kernel.py", "icr/growth_kernel.py")
+_KERNEL_FILES = ("geometry/hull_kernel.py", "icr/growth_kernel.py", "hand/ik_kernel.py")
 _override: list = []  # innermost :func:`reference_only` context wins
 _state = {"ready": False, "checked": -1e9, "spawned": False}
 
@@ -143,6 +144,14 @@ def warm_up() -> float:
         for test in ("vertex", "paper"):
             compute_icr(ws, g, test=test)
             compute_icr(ws, g, test=test, candidate_mask=mask)
+        from .hand.ik import solve_tip_ik
+        from .hand.model import load_hand
+
+        hand = load_hand("planar3")
+        f = hand.fingers[0]
+        seeds = np.array([f.rest])
+        for normal in (None, np.array([1.0, 0.0, 0.0])):
+            solve_tip_ik(hand, f, np.array([0.05, 0.0, 0.0]), seeds, normal)
     except BaseException:
         _state["ready"] = False
         raise

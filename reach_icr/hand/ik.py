@@ -22,6 +22,7 @@ import pinocchio as pin
 
 from .. import defaults
 from ..errors import InvalidParameterError
+from ..jit import numba_enabled
 from ..settings import IKSettings
 from .model import Finger, Hand
 from .reach import CandidateMask, _finger_query, as_transform, surface_in_palm
@@ -84,7 +85,63 @@ class _IKProblem:
     cos_half: float
 
 
+def _measure(problem: _IKProblem, qf):
+    """``(tip error [m], cos of the pad angle)`` of finger joints ``qf``, by Pinocchio's forward kinematics."""
+    hand, finger, data, anti_normal_w = problem.hand, problem.finger, problem.data, problem.anti_normal_w
+    q_full = hand.rest_configuration.copy()
+    q_full[finger.q_indices] = qf
+    pin.framesForwardKinematics(hand.model, data, q_full)
+    M = data.oMf[finger.frame_id]
+    err = float(np.linalg.norm(problem.target_w - M.translation))
+    cos_pad = 1.0 if anti_normal_w is None else float((M.rotation @ finger.pad_direction) @ anti_normal_w)
+    return err, cos_pad
+
+
+_CHAINS: dict[int, tuple] = {}
+
+
+def _chain_of(hand: Hand, finger: Finger):
+    """The finger's compiled-IK chain (:func:`~reach_icr.hand.ik_kernel.finger_chain`), read once per
+    finger; ``None`` when the kernels do not run now or the chain is not supported."""
+    if not numba_enabled():
+        return None
+    hit = _CHAINS.get(id(finger))
+    if hit is None or hit[0] is not finger:
+        from .ik_kernel import finger_chain
+
+        chain = finger_chain(hand, finger)
+        # writable copies: one kernel signature for every call
+        hit = _CHAINS[id(finger)] = (finger, chain and (
+            (chain.fixed, chain.kind, chain.axis, chain.q_index, chain.tip),
+            np.array([finger.lower, finger.upper], dtype=float), np.array(finger.pad_direction, dtype=float)))
+    return hit[1]
+
+
 def _ik_run(problem: _IKProblem, q0, ik: IKSettings, align_pad: bool):
+    """One DLS run from ``q0``: ``(q, error [m], cos pad angle, iterations)``. The iterations run in
+    the compiled kernel when there is one for the finger (the same steps), else here with
+    Pinocchio; the returned error and pad angle are Pinocchio's in both cases."""
+    compiled = _chain_of(problem.hand, problem.finger)
+    if compiled is None:
+        return _ik_run_reference(problem, q0, ik, align_pad)
+    from .ik_kernel import ik_run
+
+    chain, limits, pad = compiled
+    anti = problem.anti_normal_w
+    fparams = np.array([problem.cos_half, ik.tolerance, ik.damping * ik.damping, ik.max_step, _PAD_GAIN,
+                        _PAD_DAMPING])
+    iparams = np.array([ik.max_iterations, _STALL_WINDOW, anti is not None, align_pad], dtype=np.int64)
+    qf, _, _, it = ik_run(chain, limits, pad, np.array(q0, dtype=float), problem.target_w,
+                          _ZERO3 if anti is None else anti, fparams, iparams)
+    err, cos_pad = _measure(problem, qf)
+    return qf, err, cos_pad, it
+
+
+_ZERO3 = np.zeros(3)
+
+
+def _ik_run_reference(problem: _IKProblem, q0, ik: IKSettings, align_pad: bool):
+    """:func:`_ik_run` with Pinocchio in the loop (the reference of the compiled kernel)."""
     hand, finger, data = problem.hand, problem.finger, problem.data
     target_w, anti_normal_w, cos_half = problem.target_w, problem.anti_normal_w, problem.cos_half
     tol, max_iters, damping, max_step = ik.tolerance, ik.max_iterations, ik.damping, ik.max_step
@@ -135,13 +192,7 @@ def _ik_run(problem: _IKProblem, q0, ik: IKSettings, align_pad: bool):
         if step > max_step:
             dq *= max_step / step
         qf = np.clip(qf + dq, lo, hi)
-    q_full[idx] = qf
-    pin.framesForwardKinematics(model, data, q_full)
-    M = data.oMf[fid]
-    err = float(np.linalg.norm(target_w - M.translation))
-    cos_pad = (
-        1.0 if anti_normal_w is None else float((M.rotation @ finger.pad_direction) @ anti_normal_w)
-    )
+    err, cos_pad = _measure(problem, qf)
     return qf, err, cos_pad, it
 
 

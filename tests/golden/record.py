@@ -73,7 +73,13 @@ def database_case(tmp: Path) -> dict:
 
 
 def compute(name: str, tmp: Path) -> dict:
-    """Re-run one golden case by name."""
+    """Re-run one golden case by name, with the compiled kernels (``reach_icr.jit``): the compiled
+    fingertip IK rounds differently from its Pinocchio reference (last bits of the joint values),
+    and the pre-grasp's damped step amplifies that to ~1e-9, so recording and comparison must take
+    the same path whether or not the kernels were ready when the process started."""
+    from reach_icr import jit
+
+    jit.warm_up()
     if name in PLAN_CASES:
         return plan_case(PLAN_CASES[name], tmp)
     if name == "database_small":
