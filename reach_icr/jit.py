@@ -36,7 +36,7 @@ import numpy as np
 
 __all__ = ["frozen", "numba_enabled", "reference_only", "warm_up"]
 
-_KERNEL_FILES = ("geometry/hull_kernel.py", "icr/growth_kernel.py")
+_KERNEL_FILES = ("geometry/hull_kernel.py", "icr/growth_kernel.py", "icr/convex_kernel.py")
 _override: list = []  # innermost :func:`reference_only` context wins
 _state = {"ready": False, "checked": -1e9, "spawned": False}
 
@@ -140,7 +140,7 @@ def warm_up() -> float:
         grasp_hull(ws.of(g))
         grasp_quality(ws.of(g))
         mask = np.ones((3, ws.obj.n_points), bool)
-        for test in ("vertex", "paper"):
+        for test in ("vertex", "paper", "convex"):
             compute_icr(ws, g, test=test)
             compute_icr(ws, g, test=test, candidate_mask=mask)
     except BaseException:

@@ -1,9 +1,9 @@
 """The numpy reference of region growth: Algorithm 1 in breadth-first waves, three inclusion tests.
 
 This is the implementation the compiled kernel (:mod:`reach_icr.icr.growth_kernel`) is checked
-against point for point (``tests/test_growth_kernel.py``), the fallback without numba, and the
-only implementation of the ``convex`` test (its LP has no compiled counterpart). The tests are
-those of :mod:`reach_icr.icr.regions`:
+against point for point (``tests/test_growth_kernel.py``; the ``convex`` test's kernel,
+:mod:`reach_icr.icr.convex_kernel`, in ``tests/test_convex_kernel.py``), and the fallback without
+numba. The tests are those of :mod:`reach_icr.icr.regions`:
 
 - ``paper``: for every facet touching finger ``i``, some primitive wrench lies beyond it;
 - ``vertex``: for every hull vertex of finger ``i``, one wrench lies beyond all its facets;

@@ -70,7 +70,7 @@ def check_alpha(alpha) -> float:
     return a
 
 
-_KERNEL_TESTS = ("paper", "vertex")
+_KERNEL_TESTS = ("paper", "vertex", "convex")
 #: Relative room the kernel's inherited vertex certificates keep for rounding (a margin's
 #: float error is below 1e-14 of the wrench scale).
 _CERTIFICATE_SLACK = 1e-11
@@ -80,6 +80,10 @@ def _grow_compiled(wrench_set: WrenchSet, g: np.ndarray, hull: GraspHull, r: flo
     """Regions and test count from the compiled kernel (:mod:`reach_icr.icr.growth_kernel`)."""
     from . import growth_kernel
 
+    if test == "convex":  # its own kernel: stages and LPs of growth_reference's convex test
+        from . import convex_kernel
+
+        return convex_kernel.grow(wrench_set, g, hull, r, mask)
     obj = wrench_set.obj
     accepted, tests_run = growth_kernel.grow(
         frozen(wrench_set.wrenches, float), frozen(obj.neighbor_indptr, np.int64),
