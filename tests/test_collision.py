@@ -174,3 +174,50 @@ def test_planar_fingertip_against_contour():
     assert cc.finger_free("middle", q, above(0.135))  # sinks 0.015 < tip tolerance 0.02
     assert cc.finger_free("middle", q, above(0.16))  # clear
     assert not cc.finger_free("middle", q, translation([0.0, 1.5, 0.0]))  # links inside
+
+
+def _brute_force_hit(cc, geoms, q_full, T):
+    """Every geometry through FCL (no bounding-sphere skip) plus the centre-inside test, from
+    Pinocchio's frames: what the checker must decide."""
+    import fcl
+    import pinocchio as pin
+
+    hand = cc.hand
+    data = hand.model.createData()
+    pin.framesForwardKinematics(hand.model, data, q_full)
+    palm_in_object = np.linalg.inv(T)
+    obj_tm = cc._object
+    pts, nrm = cc._obj_points, cc._obj_normals
+    hit = False
+    for g in geoms:
+        M = palm_in_object @ hand.world_to_palm @ data.oMf[g.frame_id].homogeneous @ g.origin_in_link
+        g.fcl_object.setTransform(fcl.Transform(M[:3, :3], M[:3, 3]))
+        hit |= bool(fcl.collide(g.fcl_object, obj_tm, fcl.CollisionRequest(), fcl.CollisionResult()))
+        c = M[:3, 3]
+        j = int(np.argmin(np.linalg.norm(pts - c, axis=1)))
+        hit |= bool((c - pts[j]) @ nrm[j] < 0)
+    return hit
+
+
+def test_finger_free_matches_brute_force(allegro):
+    """finger_free and static_free (bounding-sphere prefilter, remembered pose inverse) decide as
+    every geometry tested by FCL would, over random configurations at poses near the bottle."""
+    obj = get_object("bottle")
+    cc = CollisionChecker(allegro, obj)
+    rng = np.random.default_rng(4)
+    R = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])
+    n_hit = n = 0
+    for k in range(4):
+        T = np.eye(4)
+        T[:3, :3] = R
+        T[:3, 3] = np.array([0.06 + 0.01 * k, 0.0, 0.03]) - R @ np.array([0.0, 0.0, 0.08])
+        static = [g for g in cc.geometries if g.finger is None or g.finger not in allegro.finger_names]
+        assert cc.static_free(T) == (not _brute_force_hit(cc, static, allegro.rest_configuration.copy(), T))
+        for f in allegro.fingers:
+            for _ in range(15):
+                q = rng.uniform(f.lower, f.upper)
+                want = not _brute_force_hit(cc, cc.model.by_finger[f.name], allegro.configuration({f.name: q}), T)
+                assert cc.finger_free(f, q, T) == want
+                n_hit += not want
+                n += 1
+    assert 0 < n_hit < n

@@ -140,35 +140,59 @@ class CollisionChecker:
         self._obj_tree = cKDTree(pts)
         self._obj_center = pts.mean(axis=0)
         self._obj_radius = float(np.max(np.linalg.norm(verts - self._obj_center, axis=1)))
+        self._last_pose: tuple = (None, None)
+        self._bound_cache: dict = {}
         self._n_obj = self._n_obj_rej = self._n_pair = self._n_pair_rej = self._n_fcl = 0
         self._time = 0.0
 
     # -- object tests --------------------------------------------------------------------------
-    def _against_object(self, geoms, poses_in_palm, palm_in_object) -> bool:
-        """True when any geometry penetrates the object beyond its tolerance."""
-        centers = []
-        for g, P in zip(geoms, poses_in_palm, strict=True):
-            M = palm_in_object @ P
-            c = M[:3, 3]
-            centers.append(c)
-            if self._planar and abs(c[2]) > 10.0 * self._obj_radius:
-                continue
-            if np.linalg.norm(c - self._obj_center) > self._obj_radius + g.bound_radius:
-                continue
-            g.fcl_object.setTransform(fcl.Transform(M[:3, :3], c))
+    def _palm_in_object(self, transform_object_to_palm) -> np.ndarray:
+        """``(4, 4)`` inverse of the palm pose (checked), remembered for the last pose given (a
+        confirmation checks many configurations at one pose)."""
+        key = None
+        if isinstance(transform_object_to_palm, np.ndarray) and transform_object_to_palm.shape == (4, 4):
+            key = transform_object_to_palm.tobytes()
+            if key == self._last_pose[0]:
+                return self._last_pose[1]
+        M = np.linalg.inv(as_transform(transform_object_to_palm))
+        if key is not None:
+            self._last_pose = (key, M)
+        return M
+
+    def _object_poses(self, geoms, q_full, palm_in_object) -> np.ndarray:
+        """``(g, 4, 4)`` object-frame poses of ``geoms`` at hand configuration ``q_full``."""
+        links = self.hand.frames_in_palm(q_full, [g.frame_id for g in geoms], self.model._data)
+        return palm_in_object @ np.array([L @ g.origin_in_link for L, g in zip(links, geoms, strict=True)])
+
+    def _bounds(self, geoms) -> np.ndarray:
+        key = tuple(id(g) for g in geoms)
+        b = self._bound_cache.get(key)
+        if b is None:
+            b = self._bound_cache[key] = np.array([g.bound_radius for g in geoms], dtype=float)
+        return b
+
+    def _against_object(self, geoms, poses_in_object) -> bool:
+        """True when any geometry (at ``(g, 4, 4)`` object-frame poses) penetrates the object
+        beyond its tolerance: its eroded core touches the surface (FCL; only geometries whose
+        bounding sphere meets the object's are tested) or its centre lies inside the object."""
+        if not len(geoms):
+            return False
+        c = poses_in_object[:, :3, 3]
+        near = np.linalg.norm(c - self._obj_center, axis=1) <= self._obj_radius + self._bounds(geoms)
+        if self._planar:
+            near &= np.abs(c[:, 2]) <= 10.0 * self._obj_radius
+        for i in np.flatnonzero(near):
+            g, M = geoms[i], poses_in_object[i]
+            g.fcl_object.setTransform(fcl.Transform(M[:3, :3], M[:3, 3]))
             self._n_fcl += 1
             if fcl.collide(g.fcl_object, self._object, self._request, fcl.CollisionResult()):
                 return True
-        if centers:
-            c = np.asarray(centers)
-            if self._planar:
-                c = c.copy()
-                c[:, 2] = 0.0
-            _, nn = self._obj_tree.query(c)
-            sd = np.einsum("ij,ij->i", c - self._obj_points[nn], self._obj_normals[nn])
-            if np.any(sd < 0):
-                return True
-        return False
+        if self._planar:
+            c = c.copy()
+            c[:, 2] = 0.0
+        _, nn = self._obj_tree.query(c)
+        sd = np.einsum("ij,ij->i", c - self._obj_points[nn], self._obj_normals[nn])
+        return bool(np.any(sd < 0))
 
     def _count_object_check(self, hit: bool, t0: float) -> bool:
         self._n_obj += 1
@@ -191,9 +215,10 @@ class CollisionChecker:
         t0 = time.perf_counter()
         f = self.hand.finger(finger) if isinstance(finger, str) else finger
         geoms = self.model.by_finger[f.name]
-        palm_in_object = np.linalg.inv(as_transform(transform_object_to_palm))
-        poses = self.model.poses_in_palm(self.hand.configuration({f.name: q_finger}), geoms)
-        return self._count_object_check(self._against_object(geoms, poses, palm_in_object), t0)
+        q = self.hand.rest_configuration.copy()
+        q[f.q_indices] = np.asarray(q_finger, dtype=float).reshape(f.n_joints)
+        poses = self._object_poses(geoms, q, self._palm_in_object(transform_object_to_palm))
+        return self._count_object_check(self._against_object(geoms, poses), t0)
 
     def link_hits(self, finger_q: dict | None, transform_object_to_palm) -> dict[str, bool]:
         """Per collision element: does it penetrate the object beyond its tolerance?
@@ -206,13 +231,13 @@ class CollisionChecker:
             ``{"<link>#<element index>": hit}`` over every hand geometry (for diagnostics and
             drawing; not counted as checks).
         """
-        T = as_transform(transform_object_to_palm)
-        poses = self.model.poses_in_palm(self.hand.configuration(finger_q), self.geometries)
+        poses = self._object_poses(self.geometries, self.hand.configuration(finger_q),
+                                   self._palm_in_object(transform_object_to_palm))
         out, seen = {}, {}
-        for g, P in zip(self.geometries, poses, strict=True):
+        for i, g in enumerate(self.geometries):
             k = seen.get(g.link, 0)
             seen[g.link] = k + 1
-            out[f"{g.link}#{k}"] = self._against_object([g], [P], np.linalg.inv(T))
+            out[f"{g.link}#{k}"] = self._against_object([g], poses[i:i + 1])
         return out
 
     def finger_free_batch(self, finger: Finger | str, configurations, transform_object_to_palm):
@@ -224,9 +249,9 @@ class CollisionChecker:
     def static_free(self, transform_object_to_palm) -> bool:
         """Whether the palm and the unselected fingers (at rest) stay clear of the object."""
         t0 = time.perf_counter()
-        T = as_transform(transform_object_to_palm)
-        poses = self.model.poses_in_palm(self.hand.rest_configuration.copy(), self._static)
-        return self._count_object_check(self._against_object(self._static, poses, np.linalg.inv(T)), t0)
+        poses = self._object_poses(self._static, self.hand.rest_configuration.copy(),
+                                   self._palm_in_object(transform_object_to_palm))
+        return self._count_object_check(self._against_object(self._static, poses), t0)
 
     # -- finger-finger tests -------------------------------------------------------------------
     @property

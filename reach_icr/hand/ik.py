@@ -8,6 +8,11 @@ order). A solution is accepted when the tip point is within ``ik_tolerance`` of 
 the pad normal is within the pad cone. Seeds are the nearest workspace samples that pass the pad
 test; each seed tried counts as one IK call.
 
+The iterations run in a compiled kernel on the finger's chain (:mod:`reach_icr.hand.ik_kernel`)
+when the kernels are ready, else with Pinocchio in the loop (:mod:`reach_icr.hand.ik_reference`,
+the kernel's reference); either way each run's result is measured by Pinocchio's forward
+kinematics, which decides success.
+
 Frames are those of :mod:`reach_icr.hand.reach`: targets and normals in the palm frame, palm
 poses as ``transform_object_to_palm``.
 """
@@ -18,12 +23,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from .. import defaults
 from ..errors import InvalidParameterError
 from ..jit import numba_enabled
 from ..settings import IKSettings
+from .ik_reference import PAD_DAMPING, PAD_GAIN, STALL_WINDOW, IKProblem, ik_run_reference, measure
 from .model import Finger, Hand
 from .reach import CandidateMask, _finger_query, as_transform, surface_in_palm
 from .workspace import FingerWorkspace, HandWorkspace
@@ -49,54 +54,6 @@ class IKSolution:
     """DLS iterations over all seeds."""
 
 
-def _dls_step(J, J6, e, pad_w, anti_normal_w, lam2, align):
-    """One DLS step on the free joints: position first, pad alignment in its null space."""
-    k = J.shape[1]
-    eye3 = np.eye(3)
-    JJt = J @ J.T + lam2 * eye3
-    dq = J.T @ np.linalg.solve(JJt, e)
-    if align:
-        e2 = np.cross(pad_w, anti_normal_w)
-        J2 = (eye3 - np.outer(pad_w, pad_w)) @ J6[3:]
-        N = np.eye(k) - J.T @ np.linalg.solve(JJt, J)
-        A = J2 @ N
-        r2 = _PAD_GAIN * e2 - J2 @ dq
-        dq = dq + N @ (A.T @ np.linalg.solve(A @ A.T + _PAD_DAMPING * eye3, r2))
-    return dq
-
-
-#: Gain of the pad alignment task, and its damping [-].
-_PAD_GAIN = 0.5
-_PAD_DAMPING = 1e-2
-#: Position-only IK stops when the error fell by less than 0.1 % of the tolerance over this
-#: many iterations.
-_STALL_WINDOW = 8
-
-
-@dataclass(frozen=True, eq=False)
-class _IKProblem:
-    """One tip target of one finger, in Pinocchio's world frame."""
-
-    hand: Hand
-    finger: Finger
-    data: object
-    target_w: np.ndarray
-    anti_normal_w: np.ndarray | None
-    cos_half: float
-
-
-def _measure(problem: _IKProblem, qf):
-    """``(tip error [m], cos of the pad angle)`` of finger joints ``qf``, by Pinocchio's forward kinematics."""
-    hand, finger, data, anti_normal_w = problem.hand, problem.finger, problem.data, problem.anti_normal_w
-    q_full = hand.rest_configuration.copy()
-    q_full[finger.q_indices] = qf
-    pin.framesForwardKinematics(hand.model, data, q_full)
-    M = data.oMf[finger.frame_id]
-    err = float(np.linalg.norm(problem.target_w - M.translation))
-    cos_pad = 1.0 if anti_normal_w is None else float((M.rotation @ finger.pad_direction) @ anti_normal_w)
-    return err, cos_pad
-
-
 _CHAINS: dict[int, tuple] = {}
 
 
@@ -117,83 +74,78 @@ def _chain_of(hand: Hand, finger: Finger):
     return hit[1]
 
 
-def _ik_run(problem: _IKProblem, q0, ik: IKSettings, align_pad: bool):
-    """One DLS run from ``q0``: ``(q, error [m], cos pad angle, iterations)``. The iterations run in
-    the compiled kernel when there is one for the finger (the same steps), else here with
-    Pinocchio; the returned error and pad angle are Pinocchio's in both cases."""
-    compiled = _chain_of(problem.hand, problem.finger)
-    if compiled is None:
-        return _ik_run_reference(problem, q0, ik, align_pad)
-    from .ik_kernel import ik_run
-
-    chain, limits, pad = compiled
-    anti = problem.anti_normal_w
-    fparams = np.array([problem.cos_half, ik.tolerance, ik.damping * ik.damping, ik.max_step, _PAD_GAIN,
-                        _PAD_DAMPING])
-    iparams = np.array([ik.max_iterations, _STALL_WINDOW, anti is not None, align_pad], dtype=np.int64)
-    qf, _, _, it = ik_run(chain, limits, pad, np.array(q0, dtype=float), problem.target_w,
-                          _ZERO3 if anti is None else anti, fparams, iparams)
-    err, cos_pad = _measure(problem, qf)
-    return qf, err, cos_pad, it
-
-
 _ZERO3 = np.zeros(3)
 
 
-def _ik_run_reference(problem: _IKProblem, q0, ik: IKSettings, align_pad: bool):
-    """:func:`_ik_run` with Pinocchio in the loop (the reference of the compiled kernel)."""
-    hand, finger, data = problem.hand, problem.finger, problem.data
-    target_w, anti_normal_w, cos_half = problem.target_w, problem.anti_normal_w, problem.cos_half
-    tol, max_iters, damping, max_step = ik.tolerance, ik.max_iterations, ik.damping, ik.max_step
-    model = hand.model
-    fid = finger.frame_id
-    idx = finger.q_indices
-    lo, hi = finger.lower, finger.upper
-    q_full = hand.rest_configuration.copy()
-    qf = np.clip(np.asarray(q0, dtype=float), lo, hi)
-    lam2 = damping * damping
-    # aim the pad a little inside its cone so the result is not on the cone's edge
-    cos_aim = np.cos(0.8 * np.arccos(np.clip(cos_half, -1.0, 1.0)))
-    history: list[float] = []
-    it = 0
-    for it in range(1, max_iters + 1):  # noqa: B007
-        q_full[idx] = qf
-        pin.computeJointJacobians(model, data, q_full)
-        pin.updateFramePlacement(model, data, fid)
-        M = data.oMf[fid]
-        e = target_w - M.translation
-        err = float(np.linalg.norm(e))
-        pad_w = M.rotation @ finger.pad_direction
-        cos_pad = 1.0 if anti_normal_w is None else float(pad_w @ anti_normal_w)
-        if err < tol and cos_pad >= cos_half:
-            break
-        if not align_pad or anti_normal_w is None:
-            # position only: stop when stalled (target out of reach, limits hit)
-            history.append(err)
-            if len(history) > _STALL_WINDOW and history[-_STALL_WINDOW - 1] - err < 1e-3 * tol:
-                break
-            if err < tol:
-                break
-        # (6, nv); a one-joint model (the Franka hand with its mimic) comes back as a 1-D array
-        J6 = np.asarray(pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)).reshape(6, -1)[:, idx]
-        align = align_pad and anti_normal_w is not None and cos_pad < cos_aim
-        free = np.ones(len(idx), dtype=bool)
-        for _ in range(2):  # active set: drop joints pushed against their limits
-            Jf = J6[:, free]
-            dq = np.zeros(len(idx))
-            dq[free] = _dls_step(Jf[:3], Jf, e, pad_w, anti_normal_w, lam2, align)
-            blocked = free & (((qf <= lo) & (dq < 0)) | ((qf >= hi) & (dq > 0)))
-            if not blocked.any():
-                break
-            free &= ~blocked
-            if not free.any():
-                break
-        step = np.max(np.abs(dq))
-        if step > max_step:
-            dq *= max_step / step
-        qf = np.clip(qf + dq, lo, hi)
-    err, cos_pad = _measure(problem, qf)
+def _problem(hand: Hand, f: Finger, target_in_palm, normal_in_palm, data, ik: IKSettings) -> IKProblem:
+    """One target in Pinocchio's world frame, with the compiled kernel's arguments when it runs."""
+    Tpw = hand.palm_in_world
+    target_w = Tpw[:3, :3] @ np.asarray(target_in_palm, dtype=float).reshape(3) + Tpw[:3, 3]
+    anti_n = None
+    if normal_in_palm is not None:
+        nw = Tpw[:3, :3] @ np.asarray(normal_in_palm, dtype=float).reshape(3)
+        anti_n = -nw / np.linalg.norm(nw)
+    cos_half = f.cos_pad_half_angle - 1e-12 if anti_n is not None else -np.inf
+    chain = _chain_of(hand, f)
+    compiled = None
+    if chain is not None:
+        fparams = np.array([cos_half, ik.tolerance, ik.damping * ik.damping, ik.max_step, PAD_GAIN, PAD_DAMPING])
+        iparams = [np.array([ik.max_iterations, STALL_WINDOW, anti_n is not None, align], dtype=np.int64)
+                   for align in (False, True)]
+        compiled = (*chain, target_w, _ZERO3 if anti_n is None else anti_n, fparams, iparams)
+    return IKProblem(hand, f, data, target_w, anti_n, cos_half, compiled)
+
+
+def _ik_run(problem: IKProblem, q0, ik: IKSettings, align_pad: bool):
+    """One DLS run from ``q0``: ``(q, error [m], cos pad angle, iterations)``. The iterations run in
+    the compiled kernel when there is one for the finger (the same steps), else with Pinocchio in the
+    loop (:func:`~reach_icr.hand.ik_reference.ik_run_reference`); the returned error and pad angle are
+    Pinocchio's in both cases."""
+    if problem.compiled is None:
+        return ik_run_reference(problem, q0, ik, align_pad)
+    from .ik_kernel import ik_run
+
+    chain, limits, pad, target_w, anti, fparams, iparams = problem.compiled
+    qf, _, _, it = ik_run(chain, limits, pad, np.array(q0, dtype=float), target_w, anti, fparams,
+                          iparams[int(align_pad)])
+    err, cos_pad = measure(problem, qf)
     return qf, err, cos_pad, it
+
+
+def _solve(problem: IKProblem, seeds: np.ndarray, ik: IKSettings, align_pad: bool) -> IKSolution:
+    """:func:`solve_tip_ik` on a prepared problem, ``seeds`` ``(S, k)``."""
+    tol, cos_half, has_normal = ik.tolerance, problem.cos_half, problem.anti_normal_w is not None
+    best = None
+    total_it = 0
+    calls = 0
+    for s in seeds:
+        calls += 1
+        # phase 1: position only; phase 2 (when the pad misses its cone): turn the pad in the
+        # null space of the position task, from the phase-1 result
+        qf, err, cos_pad, it = _ik_run(problem, s, ik, False)
+        total_it += it
+        if align_pad and has_normal and err < tol and cos_pad < cos_half:
+            q2, err2, cos2, it2 = _ik_run(problem, qf, ik, True)
+            total_it += it2
+            if err2 < tol and cos2 >= cos_half:
+                qf, err, cos_pad = q2, err2, cos2
+        ok = err < tol and cos_pad >= cos_half
+        score = (not ok, err)
+        if best is None or score < best[0]:
+            best = (score, qf, err, cos_pad, ok)
+        if ok:
+            break
+    _, qf, err, cos_pad, ok = best
+    qf = qf.copy()
+    qf.setflags(write=False)
+    return IKSolution(
+        q=qf,
+        success=bool(ok),
+        position_error=err,
+        pad_angle=float(np.arccos(np.clip(cos_pad, -1.0, 1.0))) if has_normal else 0.0,
+        n_calls=calls,
+        iterations=total_it,
+    )
 
 
 def solve_tip_ik(
@@ -229,46 +181,8 @@ def solve_tip_ik(
     seeds = np.asarray(seeds, dtype=float).reshape(-1, f.n_joints)
     if len(seeds) == 0:
         raise InvalidParameterError("solve_tip_ik needs at least one seed")
-    Tpw = hand.palm_in_world
-    target_w = Tpw[:3, :3] @ np.asarray(target_in_palm, dtype=float).reshape(3) + Tpw[:3, 3]
-    anti_n = None
-    if normal_in_palm is not None:
-        nw = Tpw[:3, :3] @ np.asarray(normal_in_palm, dtype=float).reshape(3)
-        anti_n = -nw / np.linalg.norm(nw)
-    cos_half = f.cos_pad_half_angle - 1e-12 if anti_n is not None else -np.inf
     ik = IKSettings() if ik is None else ik
-    problem = _IKProblem(hand, f, data, target_w, anti_n, cos_half)
-    best = None
-    total_it = 0
-    calls = 0
-    for s in seeds:
-        calls += 1
-        # phase 1: position only; phase 2 (when the pad misses its cone): turn the pad in the
-        # null space of the position task, from the phase-1 result
-        qf, err, cos_pad, it = _ik_run(problem, s, ik, False)
-        total_it += it
-        if align_pad and anti_n is not None and err < ik.tolerance and cos_pad < cos_half:
-            q2, err2, cos2, it2 = _ik_run(problem, qf, ik, True)
-            total_it += it2
-            if err2 < ik.tolerance and cos2 >= cos_half:
-                qf, err, cos_pad = q2, err2, cos2
-        ok = err < ik.tolerance and cos_pad >= cos_half
-        score = (not ok, err)
-        if best is None or score < best[0]:
-            best = (score, qf, err, cos_pad, ok)
-        if ok:
-            break
-    _, qf, err, cos_pad, ok = best
-    qf = qf.copy()
-    qf.setflags(write=False)
-    return IKSolution(
-        q=qf,
-        success=bool(ok),
-        position_error=err,
-        pad_angle=float(np.arccos(np.clip(cos_pad, -1.0, 1.0))) if anti_n is not None else 0.0,
-        n_calls=calls,
-        iterations=total_it,
-    )
+    return _solve(_problem(hand, f, target_in_palm, normal_in_palm, data, ik), seeds, ik, align_pad)
 
 
 @dataclass(frozen=True, eq=False)
@@ -402,8 +316,10 @@ def confirm_points(
     extra = None if extra_seeds is None else np.asarray(extra_seeds, dtype=float).reshape(n, -1, f.n_joints)
     T = as_transform(transform_object_to_palm) if checker is not None else None
     for i, seeds_i in enumerate(_seeds_per_point(ws, pad_seeds, near, n_seeds, extra)):
-        def solve(seeds, i=i):
-            return solve_tip_ik(hand, f, targets[i], seeds, normals[i], ik, True, data)
+        problem = _problem(hand, f, targets[i], normals[i], data, ik)
+
+        def solve(seeds, problem=problem):
+            return _solve(problem, seeds, ik, True)
 
         if checker is None:
             sol = solve(seeds_i)

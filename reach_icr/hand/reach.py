@@ -77,14 +77,21 @@ def as_transform(pose) -> np.ndarray:
         else:
             raise InvalidParameterError(f"a pose must be a 4x4 (or 2D 3x3) matrix, got {A.shape}")
     R = T[:3, :3]
+    # np.allclose's tests (|a - b| <= 1e-8 + 1e-5 |b|) written out: this runs once per collision check
     if (
-        not np.all(np.isfinite(T))
-        or not np.allclose(R @ R.T, np.eye(3), atol=1e-8)
-        or np.linalg.det(R) < 0
-        or not np.allclose(T[3], [0, 0, 0, 1])
+        not np.isfinite(T).all()
+        or not (np.abs(R @ R.T - _EYE3) <= _ORTHO_TOL).all()
+        or np.dot(np.cross(R[0], R[1]), R[2]) < 0
+        or not (np.abs(T[3] - _LAST_ROW) <= _LAST_ROW_TOL).all()
     ):
         raise InvalidParameterError("a pose must be a finite rigid transform (proper rotation)")
     return T
+
+
+_EYE3 = np.eye(3)
+_ORTHO_TOL = 1e-8 + 1e-5 * _EYE3
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+_LAST_ROW_TOL = 1e-8 + 1e-5 * _LAST_ROW
 
 
 def palm_pose_inverse(transform) -> np.ndarray:
