@@ -315,3 +315,29 @@ def test_object_command_reproduces_the_sampled_points(tmp_path):
     assert d["mesh_sha256"] == direct.source_sha256 and d["n_points"] == direct.n_points
     bad = subprocess.run([*cmd[:-2], "--spacing", "-2"], capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "--spacing" in bad.stderr
+
+
+def test_a_file_loaded_twice_is_the_same_model_until_it_changes(tmp_path):
+    path = tmp_path / "box.stl"
+    trimesh.creation.box((0.06, 0.05, 0.04)).export(path)
+    first = objects.load_mesh(path, surface="sampled", spacing=0.004)
+    assert objects.load_mesh(path, surface="sampled", spacing=0.004) is first
+    other = objects.load_mesh(path, surface="sampled", spacing=0.005)  # other options: another model
+    assert other is not first and other.n_points < first.n_points
+    trimesh.creation.box((0.08, 0.05, 0.04)).export(path)  # the file changed: loaded anew
+    changed = objects.load_mesh(path, surface="sampled", spacing=0.004)
+    assert changed.source_sha256 != first.source_sha256
+    assert np.isclose(np.ptp(changed.points[:, 0]), 0.08, rtol=0.02)
+
+
+def test_plan_names_the_scale_once_for_a_millimetre_file(tmp_path):
+    import subprocess
+    import sys
+
+    path = tmp_path / "mm.stl"
+    trimesh.creation.box((60.0, 50.0, 40.0)).export(path)  # a 6 cm box written in millimetres
+    p = subprocess.run([sys.executable, "-m", "reach_icr", "plan", str(path), "--hand", "allegro", "--quiet",
+                        "--json", str(tmp_path / "p.json")], capture_output=True, text=True, timeout=600)
+    assert p.returncode != 0 and not (tmp_path / "p.json").exists()
+    assert p.stderr.count("--object-scale") == 2, p.stderr  # the warning once, and the size error
+    assert "too large" in p.stderr.splitlines()[-1]

@@ -106,8 +106,6 @@ def load_mesh(path, name: str | None = None, strict: bool = False, **options) ->
         NonFiniteInputError, DegenerateMeshError, NotWatertightError, SeparatePartsError: see
             :func:`from_trimesh`.
     """
-    import trimesh
-
     p = Path(path)
     label = name or p.stem
     if p.is_dir():
@@ -117,24 +115,47 @@ def load_mesh(path, name: str | None = None, strict: bool = False, **options) ->
     if p.stat().st_size == 0:
         raise MeshLoadError(f"mesh file '{path}' is empty")
     data = p.read_bytes()
+    sha256 = hashlib.sha256(data).hexdigest()
+    key = (str(p.resolve()), sha256, label, strict, tuple(sorted(options.items())))
+    if key in _LOADED:  # the same file, bytes and options: the same (frozen) model, warned once
+        _LOADED[key] = _LOADED.pop(key)  # most recently used last
+        return _LOADED[key]
+    obj = _load_bytes(p, data, label, strict, options)
+    obj = replace(obj, source_sha256=sha256)
+    _LOADED[key] = obj
+    while len(_LOADED) > _LOADED_MAX:
+        _LOADED.pop(next(iter(_LOADED)))
+    return obj
+
+
+#: Models of the last files loaded, keyed by the file's path and SHA-256, the name and the
+#: options: a plan loads its object in the command line and in the planner, a sampled surface
+#: costs about a second of CPU, and its warnings (repairs, scale) are said once. Models are
+#: frozen (read-only arrays), so sharing one is safe.
+_LOADED: dict = {}
+_LOADED_MAX = 4
+
+
+def _load_bytes(p: Path, data: bytes, label: str, strict: bool, options: dict) -> SurfaceModel:
+    """The surface model of the file ``p`` whose bytes are ``data`` (no SHA-256 yet)."""
+    import trimesh
+
     from .point_cloud import from_point_cloud, read_cloud_file
 
     cloud = read_cloud_file(p)  # a .ply of points with normals, or an .xyz table: docs/point-clouds.md
     if cloud is not None:
         obj = from_point_cloud(*cloud, name=label)
         scale = _check_scale(options.get("scale", 1.0))
-        obj = obj if scale == 1.0 else obj.moved(scale=scale)
-        return replace(obj, source_sha256=hashlib.sha256(data).hexdigest())
+        return obj if scale == 1.0 else obj.moved(scale=scale)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             mesh = trimesh.load(str(p), force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for bad files
-        raise MeshLoadError(f"cannot read mesh file '{path}': {exc}") from None
+        raise MeshLoadError(f"cannot read mesh file '{p}': {exc}") from None
     if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
-        raise MeshLoadError(f"file '{path}' holds no triangle mesh")
-    obj = from_trimesh(mesh, name=label, strict=strict, **options)
-    return replace(obj, source_sha256=hashlib.sha256(data).hexdigest())
+        raise MeshLoadError(f"file '{p}' holds no triangle mesh")
+    return from_trimesh(mesh, name=label, strict=strict, **options)
 
 
 # ---------------------------------------------------------------------------------------------
