@@ -93,13 +93,18 @@ def _margins(W, p, AT, S):
 
 
 @numba.njit(cache=True, nogil=True)
-def _single(S, m, r, vidx, a, b):
-    """Stage 1: one wrench lies beyond every facet ``vidx[a:b]``."""
+def _single(S, m, r, vidx, a, b, kill):
+    """Stage 1: one wrench lies beyond every facet ``vidx[a:b]``. ``kill[j]``: the facet position
+    that ruled wrench ``j`` out last time (neighbouring points fail alike), tried first."""
     for j in range(m):
+        e0 = kill[j]
+        if e0 >= a and not S[j, vidx[e0]] >= r:
+            continue
         good = True
         for e in range(a, b):
             if not S[j, vidx[e]] >= r:
                 good = False
+                kill[j] = e
                 break
         if good:
             return True
@@ -122,27 +127,41 @@ def _reachable(S, m, r, vidx, a, b):
 
 
 @numba.njit(cache=True, nogil=True)
-def _pair_serves(S, m, r, vidx, a, b):
-    """Stage 3: ``theta w_i + (1 - theta) w_j`` for some wrench pair lies beyond ``vidx[a:b]``
-    (the reference's closed form, the same floats)."""
+def _pair_interval(S, r, i, j, k, lo, hi):
+    """The interval of ``theta`` with ``theta g_i + (1 - theta) g_j >= 0`` on facet ``k``, cut
+    from ``[lo, hi]``; ``lo > hi`` when empty (the reference's closed form, the same floats)."""
+    g1 = S[i, k] - r
+    g2 = S[j, k] - r
+    d = g1 - g2
+    if d > 0:
+        lo = max(lo, -g2 / d)
+    elif d < 0:
+        hi = min(hi, -g2 / d)
+    elif not g2 >= 0:
+        return 1.0, 0.0
+    return lo, hi
+
+
+@numba.njit(cache=True, nogil=True)
+def _pair_serves(S, m, r, vidx, a, b, kill):
+    """Stage 3: ``theta w_i + (1 - theta) w_j`` for some wrench pair lies beyond ``vidx[a:b]``.
+    ``kill[p]``: the facet position that ruled pair ``p`` out last time, tried first."""
+    p = -1
     for i in range(m):
         for j in range(i + 1, m):
+            p += 1
+            e0 = kill[p]
+            if e0 >= a:
+                lo, hi = _pair_interval(S, r, i, j, vidx[e0], 0.0, 1.0)
+                if lo > hi:
+                    continue
             lo, hi = 0.0, 1.0
-            flat_ok = True
-            for e in range(a, b):
-                k = vidx[e]
-                g1 = S[i, k] - r
-                g2 = S[j, k] - r
-                d = g1 - g2
-                if d > 0:
-                    lo = max(lo, -g2 / d)
-                elif d < 0:
-                    hi = min(hi, -g2 / d)
-                elif not g2 >= 0:
-                    flat_ok = False
-                if not flat_ok or lo > hi:  # lo only grows, hi only shrinks: settled
+            for e in range(a, b):  # lo only grows, hi only shrinks: settled once lo > hi
+                lo, hi = _pair_interval(S, r, i, j, vidx[e], lo, hi)
+                if lo > hi:
+                    kill[p] = e
                     break
-            if flat_ok and lo <= hi:
+            if lo <= hi:
                 return True
     return False
 
@@ -377,7 +396,7 @@ def _add_all(vidx, a, b, cols, t, inset):
 
 
 @numba.njit(cache=True, nogil=True)
-def _classify(S, m, r, vptr, vidx, tau, served, ws):
+def _classify(S, m, r, vptr, vidx, tau, served, ws, kill1, kill3):
     """Status of one point whose margins are ``S``: the five stages, every vertex's cheap stages
     before any game (a point ruled out by stage 2 or 4 is not passed through, whatever its LPs).
     ``ws``: the workspaces ``(G, cols, key, T, basis, lam, q, inset)``."""
@@ -385,7 +404,7 @@ def _classify(S, m, r, vptr, vidx, tau, served, ws):
     V = vptr.shape[0] - 1
     left = 0
     for v in range(V):
-        served[v] = _single(S, m, r, vidx, vptr[v], vptr[v + 1])
+        served[v] = _single(S, m, r, vidx, vptr[v], vptr[v + 1], kill1[v])
         left += not served[v]
     if left == 0:
         return ACCEPTED
@@ -393,7 +412,7 @@ def _classify(S, m, r, vptr, vidx, tau, served, ws):
         if not served[v] and not _reachable(S, m, r, vidx, vptr[v], vptr[v + 1]):
             return DEAD
     for v in range(V):
-        if not served[v] and m >= 2 and _pair_serves(S, m, r, vidx, vptr[v], vptr[v + 1]):
+        if not served[v] and m >= 2 and _pair_serves(S, m, r, vidx, vptr[v], vptr[v + 1], kill3[v]):
             served[v] = True
     for v in range(V):
         if not served[v]:
@@ -467,6 +486,8 @@ def grow_convex(W, indptr, indices, grasp, normals, incidence, owner, vertices, 
         served = np.zeros(max(V, 1), np.bool_)
         ws = (np.empty((m, K)), np.empty(K, np.int64), np.empty(K), np.empty((m + 1, K + m + 1)),
               np.empty(m, np.int64), np.empty(m), np.empty(K), np.zeros(K, np.bool_))
+        kill1 = np.full((max(V, 1), m), -1, np.int64)  # per vertex: stage 1's last rejecting facets
+        kill3 = np.full((max(V, 1), max(m * (m - 1) // 2, 1)), -1, np.int64)  # and stage 3's
         head, tail = 0, 1
         queue[0] = grasp[i]
         marked[grasp[i]] = i + 1
@@ -479,7 +500,7 @@ def grow_convex(W, indptr, indices, grasp, normals, incidence, owner, vertices, 
                 continue
             tests += 1
             _margins(W, p, AT, S)
-            st = _classify(S, m, r, vptr, vidx, tau, served, ws)
+            st = _classify(S, m, r, vptr, vidx, tau, served, ws, kill1, kill3)
             status[i, p] = st
             ambiguous |= st == AMBIGUOUS
             rejected |= st == PASSED
