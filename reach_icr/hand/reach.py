@@ -176,8 +176,8 @@ def _finger_query(
     n = len(targets)
     mask = np.zeros(n, dtype=bool)
     seeds = np.full((n, n_seeds), -1, dtype=np.int64)
-    lo = ws.tip_in_palm.min(axis=0) - tolerance
-    hi = ws.tip_in_palm.max(axis=0) + tolerance
+    lo, hi = ws.tip_bounds
+    lo, hi = lo - tolerance, hi + tolerance
     inside = np.flatnonzero(np.all((targets >= lo) & (targets <= hi), axis=1))
     if inside.size == 0:
         return mask, seeds

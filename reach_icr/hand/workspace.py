@@ -18,6 +18,7 @@ Files are written atomically (temporary file + rename).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -78,6 +79,11 @@ class FingerWorkspace:
     def n_samples(self) -> int:
         """Number of samples ``M``."""
         return int(self.q.shape[0])
+
+    @functools.cached_property
+    def tip_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``((3,), (3,))`` float [m]: the tip samples' bounding box (lower, upper corner), palm frame."""
+        return self.tip_in_palm.min(axis=0), self.tip_in_palm.max(axis=0)
 
 
 @dataclass(frozen=True, eq=False)
