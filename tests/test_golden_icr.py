@@ -37,13 +37,15 @@ def test_golden_files_cover_every_case(golden_icr, golden_extension):
 
 @pytest.mark.parametrize("key", _params(gc.icr_keys(), _ICR_FAST, gc.icr_key_str))
 def test_icr_matches_golden(key, golden_icr):
-    assert not gc.differences(golden_icr[gc.icr_key_str(key)], gc.icr_case(*key))
+    k = gc.icr_key_str(key)
+    assert not gc.golden_differences(k, golden_icr[k], gc.icr_case(*key))
 
 
 @pytest.mark.parametrize(
     "key", _params(gc.audit_keys(), {k for k in gc.audit_keys() if k[3] in gc.AUDIT_FAST_SEEDS}, gc.icr_key_str))
 def test_audit_matches_golden(key):
-    assert not gc.differences(gc.load("audit")[gc.icr_key_str(key)], gc.audit_case(*key))
+    k = gc.icr_key_str(key)
+    assert not gc.golden_differences(k, gc.load("audit")[k], gc.audit_case(*key))
 
 
 _EXT_FAST = {gc.EXTENSION_CASES[i] for i in gc.EXTENSION_FAST}
@@ -51,7 +53,8 @@ _EXT_FAST = {gc.EXTENSION_CASES[i] for i in gc.EXTENSION_FAST}
 
 @pytest.mark.parametrize("case", _params(gc.EXTENSION_CASES, _EXT_FAST, gc.extension_key_str))
 def test_extension_matches_golden(case, golden_extension):
-    assert not gc.differences(golden_extension[gc.extension_key_str(case)], gc.extension_case(case))
+    k = gc.extension_key_str(case)
+    assert not gc.golden_differences(k, golden_extension[k], gc.extension_case(case))
 
 
 def test_table1_rows_match_golden_fast():
@@ -80,3 +83,14 @@ def test_runs_encoding_round_trips():
     back = np.concatenate([np.arange(s, e) for s, e in gc.runs(a)])
     assert np.array_equal(back, a)
     assert gc.runs([]) == []
+
+
+def test_rounding_sensitive_cases_still_compare_everything_else():
+    old = {"grasp": [1, 2, 3], "quality": 0.5, "sizes": [51, 29, 1], "volume": 1479, "regions": [[[0, 29]]]}
+    moved = {**old, "sizes": [51, 28, 1], "volume": 1428, "regions": [[[0, 28]]]}
+    key = next(iter(gc.ROUNDING_SENSITIVE))
+    assert gc.golden_differences(key, old, moved) == []
+    assert gc.golden_differences("box/other", old, moved) != []  # any other key: exact
+    assert gc.golden_differences(key, old, {**moved, "volume": 1300}) == [
+        "$.volume: 1479 became 1300 (more than 5%)"]
+    assert gc.golden_differences(key, old, {**moved, "grasp": [1, 2, 4]}) == ["$.grasp[2]: 3 became 4"]
