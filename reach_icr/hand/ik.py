@@ -291,11 +291,13 @@ def confirm_points(
     f = hand.finger(finger) if isinstance(finger, str) else finger
     ws = workspace.of(f)
     idx = np.array(request.indices, dtype=np.int64).reshape(-1)
-    pts, nrm = surface_in_palm(surface, transform_object_to_palm)
-    if idx.size and (idx.min() < 0 or idx.max() >= len(pts)):
-        raise InvalidParameterError(f"point indices must lie in 0..{len(pts) - 1}")
-    targets = pts[idx] + f.tip_radius * nrm[idx]
-    normals = nrm[idx]
+    all_pts, all_nrm = (surface.points, surface.normals) if hasattr(surface, "points") else surface
+    n_all = len(all_pts)
+    if idx.size and (idx.min() < 0 or idx.max() >= n_all):
+        raise InvalidParameterError(f"point indices must lie in 0..{n_all - 1}")
+    # only the requested points move to the palm frame (a confirmation asks for a few of thousands)
+    pts, normals = surface_in_palm((np.asarray(all_pts)[idx], np.asarray(all_nrm)[idx]), transform_object_to_palm)
+    targets = pts + f.tip_radius * normals
     if candidates is not None and f.name in candidates.fingers:
         row = candidates.fingers.index(f.name)
         pad_seeds = candidates.seed_samples[row, idx, :n_seeds]
