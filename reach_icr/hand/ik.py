@@ -75,6 +75,7 @@ def _chain_of(hand: Hand, finger: Finger):
 
 
 _ZERO3 = np.zeros(3)
+_PARAMS: dict = {}  # the kernel's (fparams, iparams) per (cos_half, has normal, IKSettings)
 
 
 def _problem(hand: Hand, f: Finger, target_in_palm, normal_in_palm, data, ik: IKSettings) -> IKProblem:
@@ -89,10 +90,14 @@ def _problem(hand: Hand, f: Finger, target_in_palm, normal_in_palm, data, ik: IK
     chain = _chain_of(hand, f)
     compiled = None
     if chain is not None:
-        fparams = np.array([cos_half, ik.tolerance, ik.damping * ik.damping, ik.max_step, PAD_GAIN, PAD_DAMPING])
-        iparams = [np.array([ik.max_iterations, STALL_WINDOW, anti_n is not None, align], dtype=np.int64)
-                   for align in (False, True)]
-        compiled = (*chain, target_w, _ZERO3 if anti_n is None else anti_n, fparams, iparams)
+        key = (cos_half, anti_n is not None, ik)
+        params = _PARAMS.get(key)
+        if params is None:
+            fparams = np.array([cos_half, ik.tolerance, ik.damping * ik.damping, ik.max_step, PAD_GAIN, PAD_DAMPING])
+            iparams = [np.array([ik.max_iterations, STALL_WINDOW, anti_n is not None, align], dtype=np.int64)
+                       for align in (False, True)]
+            params = _PARAMS[key] = (fparams, iparams)
+        compiled = (*chain, target_w, _ZERO3 if anti_n is None else anti_n, *params)
     return IKProblem(hand, f, data, target_w, anti_n, cos_half, compiled)
 
 

@@ -129,49 +129,78 @@ def chain_pose(chain: FingerChain, q_finger) -> np.ndarray:
 
 
 @numba.njit(cache=True, nogil=True)
+def _mul44(A, B, out):
+    """``out = A @ B`` for rigid (4, 4) matrices (last row 0 0 0 1), ``out`` distinct from both."""
+    for r in range(3):
+        for c in range(4):
+            out[r, c] = A[r, 0] * B[0, c] + A[r, 1] * B[1, c] + A[r, 2] * B[2, c]
+        out[r, 3] += A[r, 3]
+    out[3, 0] = out[3, 1] = out[3, 2] = 0.0
+    out[3, 3] = 1.0
+
+
+@numba.njit(cache=True, nogil=True)
 def _fk(fixed, kind, axis, q_index, tip, q, J):
     """Tip pose (4, 4) in the world; fills ``J`` (6, k) (linear, angular; world axes at the tip point)."""
-    M = np.eye(4)
     s = kind.shape[0]
+    M = np.eye(4)
+    W = np.empty((4, 4))
+    G = np.eye(4)
     origins = np.zeros((s, 3))
     axes_w = np.zeros((s, 3))
     for i in range(s):
-        M = M @ fixed[i]
+        _mul44(M, fixed[i], W)
+        M, W = W, M
         if kind[i] == _FIXED:
             continue
         a = axis[i]
-        aw = np.zeros(3)
         for r in range(3):
-            aw[r] = M[r, 0] * a[0] + M[r, 1] * a[1] + M[r, 2] * a[2]
-        origins[i] = M[:3, 3]
-        axes_w[i] = aw
-        x = a * q[q_index[i]]
-        G = np.eye(4)
+            axes_w[i, r] = M[r, 0] * a[0] + M[r, 1] * a[1] + M[r, 2] * a[2]
+            origins[i, r] = M[r, 3]
+        qi = q[q_index[i]]
+        x0, x1, x2 = a[0] * qi, a[1] * qi, a[2] * qi
+        for r in range(3):
+            for c in range(4):
+                G[r, c] = 1.0 if r == c else 0.0
         if kind[i] == _REVOLUTE:
-            th = np.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
-            if th > 0.0:
-                u = x / th
-                K = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-                G[:3, :3] = np.eye(3) + np.sin(th) * K + (1.0 - np.cos(th)) * (K @ K)
+            th = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+            if th > 0.0:  # Rodrigues: I + sin K + (1 - cos) K^2, K = [u]x
+                u0, u1, u2 = x0 / th, x1 / th, x2 / th
+                sn, cs = np.sin(th), 1.0 - np.cos(th)
+                G[0, 0] = 1.0 - cs * (u1 * u1 + u2 * u2)
+                G[1, 1] = 1.0 - cs * (u0 * u0 + u2 * u2)
+                G[2, 2] = 1.0 - cs * (u0 * u0 + u1 * u1)
+                G[0, 1] = -sn * u2 + cs * u0 * u1
+                G[1, 0] = sn * u2 + cs * u0 * u1
+                G[0, 2] = sn * u1 + cs * u0 * u2
+                G[2, 0] = -sn * u1 + cs * u0 * u2
+                G[1, 2] = -sn * u0 + cs * u1 * u2
+                G[2, 1] = sn * u0 + cs * u1 * u2
         else:
-            G[:3, 3] = x
-        M = M @ G
-    T = M @ tip
+            G[0, 3], G[1, 3], G[2, 3] = x0, x1, x2
+        _mul44(M, G, W)
+        M, W = W, M
+    T = np.empty((4, 4))
+    _mul44(M, tip, T)
     J[:, :] = 0.0
-    p = T[:3, 3]
+    p0, p1, p2 = T[0, 3], T[1, 3], T[2, 3]
     for i in range(s):
         if kind[i] == _FIXED:
             continue
         c = q_index[i]
-        aw = axes_w[i]
+        w0, w1, w2 = axes_w[i, 0], axes_w[i, 1], axes_w[i, 2]
         if kind[i] == _REVOLUTE:
-            r = p - origins[i]
-            J[0, c] += aw[1] * r[2] - aw[2] * r[1]
-            J[1, c] += aw[2] * r[0] - aw[0] * r[2]
-            J[2, c] += aw[0] * r[1] - aw[1] * r[0]
-            J[3:, c] += aw
+            r0, r1, r2 = p0 - origins[i, 0], p1 - origins[i, 1], p2 - origins[i, 2]
+            J[0, c] += w1 * r2 - w2 * r1
+            J[1, c] += w2 * r0 - w0 * r2
+            J[2, c] += w0 * r1 - w1 * r0
+            J[3, c] += w0
+            J[4, c] += w1
+            J[5, c] += w2
         else:
-            J[:3, c] += aw
+            J[0, c] += w0
+            J[1, c] += w1
+            J[2, c] += w2
     return T
 
 
@@ -181,22 +210,68 @@ IPARAMS = ("max_iterations", "stall_window", "has_normal", "align_pad")
 
 
 @numba.njit(cache=True, nogil=True)
+def _inv3(A, out):
+    """``out = A^-1`` for a (3, 3) matrix (adjugate over determinant; ours are damped, SPD)."""
+    c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
+    c01 = A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]
+    c02 = A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]
+    det = A[0, 0] * c00 + A[0, 1] * c01 + A[0, 2] * c02
+    out[0, 0] = c00 / det
+    out[1, 0] = c01 / det
+    out[2, 0] = c02 / det
+    out[0, 1] = (A[0, 2] * A[2, 1] - A[0, 1] * A[2, 2]) / det
+    out[1, 1] = (A[0, 0] * A[2, 2] - A[0, 2] * A[2, 0]) / det
+    out[2, 1] = (A[0, 1] * A[2, 0] - A[0, 0] * A[2, 1]) / det
+    out[0, 2] = (A[0, 1] * A[1, 2] - A[0, 2] * A[1, 1]) / det
+    out[1, 2] = (A[0, 2] * A[1, 0] - A[0, 0] * A[1, 2]) / det
+    out[2, 2] = (A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]) / det
+
+
+@numba.njit(cache=True, nogil=True)
 def _dls_step(J6, e, pad_w, anti, align, fparams):
-    """``reach_icr.hand.ik._dls_step`` on the free columns ``J6`` (6, k)."""
+    """``reach_icr.hand.ik_reference._dls_step`` on ``J6`` (6, k), whose columns of joints held at
+    their limits are zero (the same step as dropping them: zero columns get no motion and leave
+    ``J J^T`` and the null-space projector's other entries unchanged)."""
     lam2, pad_gain, pad_damping = fparams[2], fparams[4], fparams[5]
-    J = np.ascontiguousarray(J6[:3])
-    k = J.shape[1]
-    eye3 = np.eye(3)
-    JJt = J @ J.T + lam2 * eye3
-    dq = J.T @ np.linalg.solve(JJt, e)
-    if align:
-        e2 = np.cross(pad_w, anti)
-        J2 = (eye3 - np.outer(pad_w, pad_w)) @ np.ascontiguousarray(J6[3:])
-        N = np.eye(k) - J.T @ np.linalg.solve(JJt, J)
-        A = J2 @ N
-        r2 = pad_gain * e2 - J2 @ dq
-        dq = dq + N @ (A.T @ np.linalg.solve(A @ A.T + pad_damping * eye3, r2))
-    return dq
+    k = J6.shape[1]
+    S = np.empty((3, 3))
+    Si = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            acc = lam2 if r == c else 0.0
+            for j in range(k):
+                acc += J6[r, j] * J6[c, j]
+            S[r, c] = acc
+    _inv3(S, Si)
+    y = Si @ e
+    dq = np.zeros(k)
+    for j in range(k):
+        dq[j] = J6[0, j] * y[0] + J6[1, j] * y[1] + J6[2, j] * y[2]
+    if not align:
+        return dq
+    e2 = np.cross(pad_w, anti)
+    J2 = np.zeros((3, k))  # (I - pad pad^T) J_angular
+    for j in range(k):
+        d = pad_w[0] * J6[3, j] + pad_w[1] * J6[4, j] + pad_w[2] * J6[5, j]
+        for r in range(3):
+            J2[r, j] = J6[3 + r, j] - pad_w[r] * d
+    W = Si @ np.ascontiguousarray(J6[:3])  # (3, k)
+    N = np.eye(k)
+    for a in range(k):
+        for b in range(k):
+            N[a, b] -= J6[0, a] * W[0, b] + J6[1, a] * W[1, b] + J6[2, a] * W[2, b]
+    A = J2 @ N
+    r2 = pad_gain * e2 - J2 @ dq
+    for r in range(3):
+        for c in range(3):
+            acc = pad_damping if r == c else 0.0
+            for j in range(k):
+                acc += A[r, j] * A[c, j]
+            S[r, c] = acc
+    _inv3(S, Si)
+    z = Si @ r2
+    t = A.T @ z
+    return dq + N @ t
 
 
 @numba.njit(cache=True, nogil=True)
@@ -206,20 +281,17 @@ def _step(J6, qf, limits, e, pad_w, anti, align, fparams):
     lo, hi = limits[0], limits[1]
     k = qf.shape[0]
     free = np.ones(k, np.bool_)
+    Jf = J6.copy()
     dq = np.zeros(k)
     for _ in range(2):
-        cols = np.nonzero(free)[0]
-        Jf = np.empty((6, cols.shape[0]))
-        for c in range(cols.shape[0]):
-            Jf[:, c] = J6[:, cols[c]]
-        dq = np.zeros(k)
-        dqf = _dls_step(Jf, e, pad_w, anti, align, fparams)
-        for c in range(cols.shape[0]):
-            dq[cols[c]] = dqf[c]
+        dq = _dls_step(Jf, e, pad_w, anti, align, fparams)
         blocked = free & (((qf <= lo) & (dq < 0)) | ((qf >= hi) & (dq > 0)))
         if not blocked.any():
             break
         free &= ~blocked
+        for j in range(k):
+            if blocked[j]:
+                Jf[:, j] = 0.0
         if not free.any():
             break
     return dq

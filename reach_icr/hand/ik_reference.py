@@ -49,8 +49,8 @@ def measure(problem: IKProblem, qf):
     hand, finger, data, anti_normal_w = problem.hand, problem.finger, problem.data, problem.anti_normal_w
     q_full = hand.rest_configuration.copy()
     q_full[finger.q_indices] = qf
-    pin.framesForwardKinematics(hand.model, data, q_full)
-    M = data.oMf[finger.frame_id]
+    pin.forwardKinematics(hand.model, data, q_full)
+    M = pin.updateFramePlacement(hand.model, data, finger.frame_id)
     err = float(np.linalg.norm(problem.target_w - M.translation))
     cos_pad = 1.0 if anti_normal_w is None else float((M.rotation @ finger.pad_direction) @ anti_normal_w)
     return err, cos_pad
