@@ -37,7 +37,8 @@ import numpy as np
 
 __all__ = ["frozen", "numba_enabled", "reference_only", "warm_up"]
 
-_KERNEL_FILES = ("geometry/hull_kernel.py", "icr/growth_kernel.py", "icr/convex_kernel.py", "hand/ik_kernel.py")
+_KERNEL_FILES = ("geometry/hull_kernel.py", "icr/growth_kernel.py", "icr/convex_kernel.py", "hand/ik_kernel.py",
+                 "icr/extension/kernels.py")
 _override: list = []  # innermost :func:`reference_only` context wins
 _state = {"ready": False, "checked": -1e9, "spawned": False}
 
@@ -144,6 +145,9 @@ def warm_up() -> float:
         for test in ("vertex", "paper", "convex"):
             compute_icr(ws, g, test=test)
             compute_icr(ws, g, test=test, candidate_mask=mask)
+        from .icr.extension.kernels import warm_up as warm_extension
+
+        warm_extension()
         from .hand.ik import solve_tip_ik
         from .hand.model import load_hand
 

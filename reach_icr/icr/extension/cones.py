@@ -12,6 +12,7 @@ from scipy.spatial import ConvexHull, QhullError
 from ... import defaults
 from ...geometry.closure import convex_hull
 from ...geometry.lp import solve_blocks
+from ...jit import frozen, numba_enabled
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,6 +37,11 @@ class _Cone:
         if self.kind == "full":
             return inspan & (nx > self.tol) if strict else inspan
         lim = self.tol * np.maximum(nx, 1e-300)
+        if numba_enabled():  # compiled, the same verdicts
+            from .kernels import in_cone
+
+            return in_cone(frozen(Y, float), frozen(self.normals, float), frozen(lim, float), frozen(inspan, bool),
+                           bool(strict))
         alive = inspan.copy()  # facets in chunks; a row outside one facet is settled
         F, s0, step = len(self.normals), 0, _CONTAINS_FIRST
         while s0 < F:

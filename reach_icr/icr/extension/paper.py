@@ -86,6 +86,7 @@ import time
 import numpy as np
 
 from ... import defaults
+from ...jit import frozen, numba_enabled
 from ..regions import gather_neighbors
 from .cones import _memo_cone
 from .planes import _finger_planes, _FingerPlanes, _frontier
@@ -100,7 +101,22 @@ def _m_masks(W_reg: np.ndarray, fp: _FingerPlanes, r: float):
     """Per wrench of ``W_reg (P, m, w)``: ``(level 1, level 2)`` membership of Eq. 1, ``(P, m)`` bool each.
 
     A wrench is in level 1 when ``a_k . w >= r`` for every plane ``k``, in level 2 when that holds
-    for every plane of some group (hull vertex). Planes are checked a chunk at a time on the
+    for every plane of some group (hull vertex). Compiled (:func:`.kernels.beyond_groups`) when
+    numba runs, else :func:`_m_masks_numpy`."""
+    if not numba_enabled():
+        return _m_masks_numpy(W_reg, fp, r)
+    from .kernels import beyond_groups
+
+    P, m, w = W_reg.shape
+    lens = np.array([len(c) for c in fp.v_lists], np.int64)
+    lvl1, lvl2 = beyond_groups(frozen(W_reg.reshape(-1, w), float), frozen(fp.normals, float), float(r),
+                               frozen(fp.v_cols, np.int64), frozen(fp.v_starts, np.int64),
+                               frozen(fp.v_starts + lens, np.int64))
+    return lvl1.reshape(P, m), lvl2.reshape(P, m)
+
+
+def _m_masks_numpy(W_reg: np.ndarray, fp: _FingerPlanes, r: float):
+    """:func:`_m_masks` in numpy (the reference): planes are checked a chunk at a time on the
     wrenches that passed all earlier ones (most fail within the first chunk)."""
     P, m, w = W_reg.shape
     X = W_reg.reshape(-1, w)
