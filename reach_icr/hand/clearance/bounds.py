@@ -61,15 +61,9 @@ def link_bounds(poses: np.ndarray, elements) -> LinkBounds:
 def active_pairs(a: LinkBounds, b: LinkBounds, margin: float, skipped) -> list[tuple[int, int]]:
     """Element pairs ``(ga, gb)`` whose swept boxes, grown by ``margin``, meet (and which
     ``skipped(ga, gb)`` does not exempt); empty: the regions are cleared by region bounds."""
-    out = []
-    for ga in range(len(a.radii)):
-        for gb in range(len(b.radii)):
-            if skipped(ga, gb):
-                continue
-            gap = np.maximum(a.lower[ga] - b.upper[gb], b.lower[gb] - a.upper[ga])
-            if np.all(gap < margin):
-                out.append((ga, gb))
-    return out
+    gap = np.maximum(a.lower[:, None, :] - b.upper[None, :, :], b.lower[None, :, :] - a.upper[:, None, :])
+    meet = np.all(gap < margin, axis=2)  # (Ga, Gb), every pair at once
+    return [(int(ga), int(gb)) for ga, gb in zip(*np.nonzero(meet), strict=True) if not skipped(int(ga), int(gb))]
 
 
 def near_pairs(a: LinkBounds, b: LinkBounds, active, margin: float) -> list[tuple[int, int, np.ndarray]]:

@@ -139,8 +139,10 @@ def _greedy_keep(model, regions, check, initial_rows, neighbours, weigh_size=Fal
             return None
         keep[a][i] = False
     edges = [tuple(e) for e in check.pair_conflicts.tolist()]
+    changed = range(hand.n_fingers)
     while True:
-        for a in range(hand.n_fingers):
+        # a kept set is already its own component: only the finger that lost a point changes
+        for a in changed:
             keep[a] = _component(indptr, indices, regions[a], keep[a], regions[a][initial_rows[a]])
         edges = [e for e in edges if keep[e[0]][e[1]] and keep[e[2]][e[3]]]
         if not edges:
@@ -158,6 +160,7 @@ def _greedy_keep(model, regions, check, initial_rows, neighbours, weigh_size=Fal
         else:
             a, i = max(deg, key=lambda n: (deg[n], sizes[n[0]], -n[0], -n[1]))
         keep[a][i] = False
+        changed = (a,)
 
 
 def _log_volume(keep) -> float:
