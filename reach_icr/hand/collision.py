@@ -50,6 +50,7 @@ from dataclasses import dataclass
 
 import fcl
 import numpy as np
+import pinocchio as pin
 from scipy.spatial import cKDTree
 
 from .. import defaults
@@ -141,7 +142,7 @@ class CollisionChecker:
         self._obj_center = pts.mean(axis=0)
         self._obj_radius = float(np.max(np.linalg.norm(verts - self._obj_center, axis=1)))
         self._last_pose: tuple = (None, None)
-        self._bound_cache: dict = {}
+        self._geom_cache: dict = {}
         self._n_obj = self._n_obj_rej = self._n_pair = self._n_pair_rej = self._n_fcl = 0
         self._time = 0.0
 
@@ -160,16 +161,32 @@ class CollisionChecker:
         return M
 
     def _object_poses(self, geoms, q_full, palm_in_object) -> np.ndarray:
-        """``(g, 4, 4)`` object-frame poses of ``geoms`` at hand configuration ``q_full``."""
-        links = self.hand.frames_in_palm(q_full, [g.frame_id for g in geoms], self.model._data)
-        return palm_in_object @ np.array([L @ g.origin_in_link for L, g in zip(links, geoms, strict=True)])
+        """``(g, 4, 4)`` object-frame poses of ``geoms`` at hand configuration ``q_full``:
+        ``palm_in_object @ world_to_palm @ link_in_world @ origin_in_link`` (Pinocchio frames)."""
+        model, data = self.hand.model, self.model._data
+        pin.forwardKinematics(model, data, q_full)
+        links = np.array([pin.updateFramePlacement(model, data, fid).homogeneous for fid in self._frames(geoms)[0]])
+        return (palm_in_object @ self.hand.world_to_palm) @ links[self._frames(geoms)[1]] @ self._origins(geoms)
+
+    def _cached(self, geoms, what, build):
+        key = (what, *(id(g) for g in geoms))
+        v = self._geom_cache.get(key)
+        if v is None:
+            v = self._geom_cache[key] = build()
+        return v
 
     def _bounds(self, geoms) -> np.ndarray:
-        key = tuple(id(g) for g in geoms)
-        b = self._bound_cache.get(key)
-        if b is None:
-            b = self._bound_cache[key] = np.array([g.bound_radius for g in geoms], dtype=float)
-        return b
+        return self._cached(geoms, "bounds", lambda: np.array([g.bound_radius for g in geoms], dtype=float))
+
+    def _origins(self, geoms) -> np.ndarray:
+        return self._cached(geoms, "origins", lambda: np.array([g.origin_in_link for g in geoms]).reshape(-1, 4, 4))
+
+    def _frames(self, geoms) -> tuple[list[int], np.ndarray]:
+        """The distinct link frames of ``geoms`` and, per geometry, its frame's position in that list."""
+        def build():
+            ids = sorted({g.frame_id for g in geoms})
+            return ids, np.array([ids.index(g.frame_id) for g in geoms], dtype=np.int64)
+        return self._cached(geoms, "frames", build)
 
     def _against_object(self, geoms, poses_in_object) -> bool:
         """True when any geometry (at ``(g, 4, 4)`` object-frame poses) penetrates the object
