@@ -1,7 +1,8 @@
 """Optional compiled kernels (numba), with the numpy code as the reference and the fallback.
 
-The hot loops of region growth (:mod:`reach_icr.icr.growth_kernel`) and of the grasp hull's
-facet bookkeeping (:mod:`reach_icr.geometry.hull_kernel`) are written twice: as vectorized
+The hot loops of region growth (:mod:`reach_icr.icr.growth_kernel`), of the grasp hull's
+facet bookkeeping (:mod:`reach_icr.geometry.hull_kernel`) and of the fingertip IK
+(:mod:`reach_icr.hand.ik_kernel`, with Pinocchio in the loop as its reference) are written twice: as vectorized
 numpy (the reference, always available) and as numba kernels with an on-disk cache, which
 return the same results. :func:`numba_enabled` decides which one runs.
 
@@ -36,7 +37,8 @@ import numpy as np
 
 __all__ = ["frozen", "numba_enabled", "reference_only", "warm_up", "writable"]
 
-_KERNEL_FILES = ("geometry/hull_kernel.py", "icr/growth_kernel.py")
+_KERNEL_FILES = ("geometry/hull_kernel.py", "icr/growth_kernel.py", "icr/convex_kernel.py", "hand/ik_kernel.py",
+                 "icr/extension/kernels.py")
 _override: list = []  # innermost :func:`reference_only` context wins
 _state = {"ready": False, "checked": -1e9, "spawned": False}
 
@@ -140,9 +142,20 @@ def warm_up() -> float:
         grasp_hull(ws.of(g))
         grasp_quality(ws.of(g))
         mask = np.ones((3, ws.obj.n_points), bool)
-        for test in ("vertex", "paper"):
+        for test in ("vertex", "paper", "convex"):
             compute_icr(ws, g, test=test)
             compute_icr(ws, g, test=test, candidate_mask=mask)
+        from .icr.extension.kernels import warm_up as warm_extension
+
+        warm_extension()
+        from .hand.ik import solve_tip_ik
+        from .hand.model import load_hand
+
+        hand = load_hand("planar3")
+        f = hand.fingers[0]
+        seeds = np.array([f.rest])
+        for normal in (None, np.array([1.0, 0.0, 0.0])):
+            solve_tip_ik(hand, f, np.array([0.05, 0.0, 0.0]), seeds, normal)
     except BaseException:
         _state["ready"] = False
         raise
