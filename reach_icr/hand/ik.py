@@ -75,6 +75,7 @@ def _chain_of(hand: Hand, finger: Finger):
 
 
 _ZERO3 = np.zeros(3)
+_PARAMS: dict = {}  # the kernel's (fparams, iparams) per (cos_half, has normal, IKSettings)
 
 
 def _problem(hand: Hand, f: Finger, target_in_palm, normal_in_palm, data, ik: IKSettings) -> IKProblem:
@@ -89,10 +90,14 @@ def _problem(hand: Hand, f: Finger, target_in_palm, normal_in_palm, data, ik: IK
     chain = _chain_of(hand, f)
     compiled = None
     if chain is not None:
-        fparams = np.array([cos_half, ik.tolerance, ik.damping * ik.damping, ik.max_step, PAD_GAIN, PAD_DAMPING])
-        iparams = [np.array([ik.max_iterations, STALL_WINDOW, anti_n is not None, align], dtype=np.int64)
-                   for align in (False, True)]
-        compiled = (*chain, target_w, _ZERO3 if anti_n is None else anti_n, fparams, iparams)
+        key = (cos_half, anti_n is not None, ik)
+        params = _PARAMS.get(key)
+        if params is None:
+            fparams = np.array([cos_half, ik.tolerance, ik.damping * ik.damping, ik.max_step, PAD_GAIN, PAD_DAMPING])
+            iparams = [np.array([ik.max_iterations, STALL_WINDOW, anti_n is not None, align], dtype=np.int64)
+                       for align in (False, True)]
+            params = _PARAMS[key] = (fparams, iparams)
+        compiled = (*chain, target_w, _ZERO3 if anti_n is None else anti_n, *params)
     return IKProblem(hand, f, data, target_w, anti_n, cos_half, compiled)
 
 
@@ -291,11 +296,13 @@ def confirm_points(
     f = hand.finger(finger) if isinstance(finger, str) else finger
     ws = workspace.of(f)
     idx = np.array(request.indices, dtype=np.int64).reshape(-1)
-    pts, nrm = surface_in_palm(surface, transform_object_to_palm)
-    if idx.size and (idx.min() < 0 or idx.max() >= len(pts)):
-        raise InvalidParameterError(f"point indices must lie in 0..{len(pts) - 1}")
-    targets = pts[idx] + f.tip_radius * nrm[idx]
-    normals = nrm[idx]
+    all_pts, all_nrm = (surface.points, surface.normals) if hasattr(surface, "points") else surface
+    n_all = len(all_pts)
+    if idx.size and (idx.min() < 0 or idx.max() >= n_all):
+        raise InvalidParameterError(f"point indices must lie in 0..{n_all - 1}")
+    # only the requested points move to the palm frame (a confirmation asks for a few of thousands)
+    pts, normals = surface_in_palm((np.asarray(all_pts)[idx], np.asarray(all_nrm)[idx]), transform_object_to_palm)
+    targets = pts + f.tip_radius * normals
     if candidates is not None and f.name in candidates.fingers:
         row = candidates.fingers.index(f.name)
         pad_seeds = candidates.seed_samples[row, idx, :n_seeds]
