@@ -43,7 +43,10 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
     merged build is returned. Sets of more than ``UNMERGED_HULL_MAX_POINTS`` points (mostly
     interior, where the check costs more than it saves) go to the merged build directly.
     Other Qhull options, measured on the grasps of ``reach-icr bench icr``'s cells (``Q3 Q5 Q8``,
-    ``Q10``, ``Q11``, ``Q12``, ``Pp``, ``QbB``, ``Qs``, ``C-0``) are no faster than ``Q0``.
+    ``Q10``, ``Q11``, ``Q12``, ``Pp``, ``QbB``, ``Qs``, ``C-0``) are no faster than ``Q0``; on
+    Table II's box 3f sets (54 wrenches, 6 edges x 3 layers; 30 grasps, load 9) ``Q0`` took
+    2.3 ms and failed on 5 of 30, ``QJ`` 6.5 ms, ``Qx`` 18 ms, ``Q0 QbB`` failed on 13, and
+    ``Q0 Po`` aborts the process inside Qhull (never use it).
 
     Raises:
         QhullError: the default build fails too (degenerate input).

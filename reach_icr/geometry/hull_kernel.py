@@ -170,25 +170,24 @@ def _row_norm_max(wr):
 
 
 @numba.njit(cache=True, nogil=True)
-def _distances(wr, equations, j, ET, acc):
-    """``acc[f] = a_f . wr_j + eq[f, w]`` for every facet ``f`` (``ET``: the equations as columns;
-    summed over the coordinates in order, then the offset)."""
+def _distances(wr, j, ET, cols, acc):
+    """``acc[f] = a_f . wr_j + b'_f`` for the first ``cols`` planes ``ET[:, f]`` (equations as
+    columns; summed over the coordinates in order, then the offset)."""
     w = wr.shape[1]
-    F0 = equations.shape[0]
     if w == 6:
         y0, y1, y2, y3, y4, y5 = wr[j, 0], wr[j, 1], wr[j, 2], wr[j, 3], wr[j, 4], wr[j, 5]
-        for f in range(F0):
+        for f in range(cols):
             acc[f] = (((((0.0 + ET[0, f] * y0) + ET[1, f] * y1) + ET[2, f] * y2) + ET[3, f] * y3) + ET[4, f] * y4
                       + ET[5, f] * y5) + ET[6, f]
     else:
         y = wr[j, 0]
-        for f in range(F0):
+        for f in range(cols):
             acc[f] = 0.0 + ET[0, f] * y
         for c in range(1, w):
             y = wr[j, c]
-            for f in range(F0):
+            for f in range(cols):
                 acc[f] += ET[c, f] * y
-        for f in range(F0):
+        for f in range(cols):
             acc[f] += ET[w, f]
 
 
@@ -230,11 +229,24 @@ def grasp_facets(wr, simplices, neighbors, equations, verify, tol, key_scale, we
     inc_tol = tol * max(scale, 1.0)
     keep = _distinct(equations, key_scale, weights)
     F = keep.shape[0]
-    ET = np.ascontiguousarray(equations.T)
+    # the distinct facets' planes as columns, then the copies' (checked by the verification only)
+    ET = np.empty((w + 1, F0))
+    kept = np.zeros(F0, np.bool_)
+    for t in range(F):
+        kept[keep[t]] = True
+        for c in range(w + 1):
+            ET[c, t] = equations[keep[t], c]
+    t = F
+    for f in range(F0):
+        if not kept[f]:
+            for c in range(w + 1):
+                ET[c, t] = equations[f, c]
+            t += 1
     incT = np.empty((k, F), np.bool_)
     acc = np.empty(F0)
+    cols = F0 if verify else F
     for j in range(k):  # the loops over facets vectorize
-        _distances(wr, equations, j, ET, acc)
+        _distances(wr, j, ET, cols, acc)
         if verify:
             out = 0
             for f in range(F0):
@@ -242,7 +254,7 @@ def grasp_facets(wr, simplices, neighbors, equations, verify, tol, key_scale, we
             if out:
                 return none
         for t in range(F):
-            incT[j, t] = abs(acc[keep[t]]) <= inc_tol
+            incT[j, t] = abs(acc[t]) <= inc_tol
     if verify and not _extreme(wr, simplices, equations, margin):
         return none
     normals = np.empty((F, w))
