@@ -67,29 +67,28 @@ def _vertex_blocks(normals, incT, owner, vertices, finger):
     F = incT.shape[1]
     w = normals.shape[1]
     V = 0
-    L = 1
     for v in vertices:
-        if owner[v] == finger:
-            V += 1
-            row = incT[v]
-            c = 0
-            for f in range(F):
-                c += row[f]
-            L = max(L, c)
-    B = np.empty((V, w, L))
+        V += owner[v] == finger
+    idx = np.empty((V, F), np.int64)  # per vertex its facets, compacted without branches
     lens = np.zeros(V, np.int64)
+    L = 1
     t = 0
     for v in vertices:
         if owner[v] == finger:
             row = incT[v]
             e = 0
             for f in range(F):
-                if row[f]:
-                    for d in range(w):
-                        B[t, d, e] = normals[f, d]
-                    e += 1
+                idx[t, e] = f
+                e += row[f]
             lens[t] = e
+            L = max(L, e)
             t += 1
+    B = np.empty((V, w, L))
+    for t in range(V):
+        for e in range(lens[t]):
+            f = idx[t, e]
+            for d in range(w):
+                B[t, d, e] = normals[f, d]
     return B, lens
 
 
