@@ -449,7 +449,7 @@ def _component(indptr, indices, seed, status, region, queue):
 
 
 @numba.njit(cache=True, nogil=True)
-def grow_convex(W, indptr, indices, grasp, normals, incidence, owner, vertices, r, mask, tau):
+def grow_convex(W, indptr, indices, grasp, normals, incT, owner, vertices, r, mask, tau):
     """Grow every finger's region with the ``convex`` test.
 
     Args:
@@ -457,7 +457,7 @@ def grow_convex(W, indptr, indices, grasp, normals, incidence, owner, vertices, 
         indptr, indices: CSR neighbour graph of the ``N`` points.
         grasp: ``(n,)`` initial contacts.
         normals: ``(F, w)`` outward unit facet normals of the grasp hull.
-        incidence: ``(F, n*m)`` bool: wrench lies on facet.
+        incT: ``(n*m, F)`` bool: wrench lies on facet (the hull's incidence, one row per wrench).
         owner: ``(n*m,)`` finger of each hull wrench.
         vertices: hull vertices (wrench indices).
         r: the threshold ``alpha * Q0``.
@@ -476,7 +476,6 @@ def grow_convex(W, indptr, indices, grasp, normals, incidence, owner, vertices, 
     region = np.zeros((n, N), np.bool_)
     marked = np.zeros(N, np.int64)
     queue = np.empty(N, np.int64)
-    incT = np.ascontiguousarray(incidence.T)
     tests = 0
     for i in range(n):
         AT, vptr, vidx = _finger_planes(normals, incT, owner, vertices, i)
@@ -546,7 +545,7 @@ def grow(wrench_set, g: np.ndarray, hull, r: float, mask) -> tuple:
     ip, ix = frozen(obj.neighbor_indptr, np.int64), frozen(obj.neighbor_indices, np.int64)
     tau = GAME_MARGIN * max(1.0, float(np.abs(hull.wrenches).max()))
     status, region, tests = grow_convex(
-        W, ip, ix, frozen(g, np.int64), frozen(hull.normals, float), frozen(hull.incidence, bool),
+        W, ip, ix, frozen(g, np.int64), frozen(hull.normals, float), frozen(hull.incidence.T, bool),
         frozen(hull.owner, np.int64), frozen(hull.vertices, np.int64), float(r),
         frozen(np.zeros((0, 0), bool) if mask is None else mask, bool), float(tau))
     regions = []
