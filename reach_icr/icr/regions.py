@@ -30,7 +30,9 @@ closure re-decided by linear programming.
 
 from __future__ import annotations
 
+import functools
 import time
+import weakref
 
 import numpy as np
 
@@ -38,7 +40,7 @@ from .. import defaults
 from ..errors import InvalidParameterError, NoGraspFoundError, NotForceClosureError
 from ..geometry.closure import GraspHull, grasp_hull, grasp_quality
 from ..geometry.wrenches import WrenchSet
-from ..jit import frozen, numba_enabled
+from ..jit import frozen, numba_enabled, writable
 from .audit import Audit, audit_regions
 from .choices import INCLUSION_TESTS
 from .growth_reference import finger_planes, gather_neighbors, grow_reference
@@ -84,15 +86,38 @@ def _grow_compiled(wrench_set: WrenchSet, g: np.ndarray, hull: GraspHull, r: flo
         from . import convex_kernel
 
         return convex_kernel.grow(wrench_set, g, hull, r, mask)
-    obj = wrench_set.obj
-    accepted, tests_run = growth_kernel.grow(
-        frozen(wrench_set.wrenches, float), frozen(obj.neighbor_indptr, np.int64),
-        frozen(obj.neighbor_indices, np.int64), frozen(g, np.int64), frozen(hull.normals, float),
-        frozen(hull.incidence, bool), frozen(hull.owner, np.int64), frozen(hull.vertices, np.int64), float(r),
-        growth_kernel.TEST_CODES[test], frozen(np.zeros((0, 0), bool) if mask is None else mask, bool),
-        _CERTIFICATE_SLACK * max(1.0, float(np.abs(hull.wrenches).max())),
+    W, indptr, indices, big = _object_arrays(wrench_set)
+    ptr, members, tests_run = growth_kernel.grow(
+        W, indptr, indices, writable(g, np.int64), writable(hull.normals, float),
+        writable(hull.incidence.T, bool), frozen(hull.owner, np.int64), writable(hull.vertices, np.int64),
+        float(r), growth_kernel.TEST_CODES[test], _NO_MASK if mask is None else frozen(mask, bool),
+        _CERTIFICATE_SLACK * big,
     )
-    return tuple(np.flatnonzero(row) for row in accepted), int(tests_run)
+    return tuple(members[ptr[i]:ptr[i + 1]] for i in range(len(g))), int(tests_run)
+
+
+_NO_MASK = frozen(np.zeros((0, 0), bool), bool)
+_kernel_arrays: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _object_arrays(wrench_set: WrenchSet) -> tuple:
+    """The object's wrenches and neighbour graph as the kernel takes them (read-only views, made
+    once per wrench set), and ``max(1, |w|_max)`` over its wrenches (the scale of the rounding
+    the certificates leave room for)."""
+    arrays = _kernel_arrays.get(wrench_set)
+    if arrays is None:
+        obj = wrench_set.obj
+        W = frozen(wrench_set.wrenches, float)
+        arrays = (W, frozen(obj.neighbor_indptr, np.int64), frozen(obj.neighbor_indices, np.int64),
+                  max(1.0, float(np.abs(W).max())) if W.size else 1.0)
+        _kernel_arrays[wrench_set] = arrays
+    return arrays
+
+
+@functools.lru_cache(maxsize=64)
+def _owners(n: int, m: int) -> np.ndarray:
+    """``(n*m,)`` int64, read-only: the finger of each of a grasp's primitive wrenches."""
+    return frozen(np.repeat(np.arange(n), m), np.int64)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -177,7 +202,7 @@ def compute_icr(
             bad = int(np.flatnonzero(~mask[np.arange(n), g])[0])
             raise InvalidParameterError(f"initial contact {int(g[bad])} of finger {bad} is not in its candidate mask")
     t0 = time.perf_counter()
-    hull = grasp_hull(wrench_set.of(g), np.repeat(np.arange(n), m), facet_tol=facet_tol)
+    hull = grasp_hull(wrench_set.of(g), _owners(n, m), facet_tol=facet_tol)
     if not hull.force_closure:
         raise NotForceClosureError(
             f"initial grasp {g.tolist()} on '{obj.name}' is not force closure (Q = {hull.quality:.3g}: "
