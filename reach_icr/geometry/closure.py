@@ -252,7 +252,7 @@ def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> G
     own = np.zeros(k, np.int64) if owner is None else np.asarray(owner, np.int64)
     if k < w + 1:
         return _empty(wr, own, f"{k} primitive wrenches cannot enclose the origin in {w}D (need > {w})")
-    if not math.isfinite(float(np.einsum("ij,ij->", wr, wr))) and not np.all(np.isfinite(wr)):
+    if not math.isfinite(float(wr.sum())) and not np.all(np.isfinite(wr)):  # a NaN or inf entry makes the sum one
         return _empty(wr, own, "wrenches contain NaN or infinity")
     key_scale = max(facet_tol, 1e-12)
     if numba_enabled():
