@@ -3,6 +3,7 @@ its small game solver agrees with HiGHS."""
 
 import numpy as np
 import pytest
+from kernel_cases import CELLS, PLANAR
 from scipy.optimize import linprog
 
 from reach_icr import jit
@@ -12,14 +13,6 @@ from reach_icr.icr import regions
 
 pytest.importorskip("numba", reason="numba not installed: the numpy reference is the only path")
 from reach_icr.icr import convex_kernel
-
-CELLS = [  # the four cells of issue 13: object, mu, fingers (7 wrenches per contact)
-    ("parallelepiped", 0.2, 3),
-    ("parallelepiped", 0.2, 4),
-    ("bottle", 0.6, 3),
-    ("bottle", 0.6, 4),
-]
-PLANAR = [("ellipse", 0.45, 2), ("ellipse", 0.45, 3), ("polar", 0.45, 3), ("polar", 0.45, 4), ("circle", 0.3, 3)]
 
 
 def _same(ws, grasp, alpha=0.5, mask=None):

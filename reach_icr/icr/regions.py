@@ -17,7 +17,10 @@ graph from the initial contact ``p_i``, through accepted points only. A point is
     like ``vertex``, but a *convex combination* of the point's primitive wrenches may serve each
     vertex. Sound for the same reason (the combination lies in the placement's hull) and never
     smaller than ``vertex``. Decided exactly: single wrenches and pairs in closed form, the
-    rest by one block-diagonal HiGHS LP per growth wave, whose solution is re-checked.
+    rest by a small matrix game per (point, vertex), solved in the compiled kernel
+    (:mod:`~reach_icr.icr.convex_kernel`: dense simplex, certificates re-checked with a margin)
+    and, for games too close to call or without numba, by the reference's block-diagonal HiGHS
+    LP (``docs/soundness.md``).
 
 The proofs use only that a placement's hull contains each placed point's primitive wrenches, so
 they hold for any finite primitive set per point, whatever the contact model (point or soft,
