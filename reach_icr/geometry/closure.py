@@ -155,26 +155,43 @@ def _hull_facets(pts: np.ndarray, tol: float):
     Raises:
         QhullError: the merged build fails too.
     """
-    qhull_s = 0.0
     if pts.ndim == 2 and pts.shape[1] >= 4:  # sizes that would not fit are refused up front
         _check_hull_memory(pts)
-    if pts.shape[1] >= 5 and len(pts) <= defaults.UNMERGED_HULL_MAX_POINTS:
-        t = time.perf_counter()
-        try:
-            simplices, neighbors, equations = _qhull_facets(pts, "Q0")
-        except QhullError:
-            simplices = None
-        qhull_s += time.perf_counter() - t
-        if simplices is not None:
-            margin = tol * max(float(np.abs(pts).max()), 1.0)
-            if _unmerged_is_hull(pts, simplices, neighbors, equations, margin):
-                return simplices, equations, qhull_s
+    unmerged, qhull_s = _unmerged_build(pts)
+    if unmerged is not None:
+        simplices, neighbors, equations = unmerged
+        margin = tol * max(float(np.abs(pts).max()), 1.0)
+        if _unmerged_is_hull(pts, simplices, neighbors, equations, margin):
+            return simplices, equations, qhull_s
+    (simplices, _, equations), merged_s = _merged_build(pts)
+    return simplices, equations, qhull_s + merged_s
+
+
+def _unmerged_build(pts: np.ndarray):
+    """Qhull's unmerged build (``Q0``) of ``pts`` where it is tried (5D and up, at most
+    ``UNMERGED_HULL_MAX_POINTS`` points): ``((simplices, neighbors, equations) or None, seconds
+    in Qhull)``; ``None`` when not tried or Qhull refused it. Whether it is the hull is the
+    caller's check."""
+    if pts.shape[1] < 5 or len(pts) > defaults.UNMERGED_HULL_MAX_POINTS:
+        return None, 0.0
     t = time.perf_counter()
     try:
-        simplices, _, equations = _qhull_facets(pts, "Qx" if pts.shape[1] >= 5 else "")
-    finally:
-        qhull_s += time.perf_counter() - t
-    return simplices, equations, qhull_s
+        facets = _qhull_facets(pts, "Q0")
+    except QhullError:
+        facets = None
+    return facets, time.perf_counter() - t
+
+
+def _merged_build(pts: np.ndarray):
+    """Qhull's merged build of ``pts`` (``Qx`` from 5D): ``((simplices, neighbors, equations),
+    seconds in Qhull)``.
+
+    Raises:
+        QhullError: degenerate input.
+    """
+    t = time.perf_counter()
+    facets = _qhull_facets(pts, "Qx" if pts.shape[1] >= 5 else "")
+    return facets, time.perf_counter() - t
 
 
 @dataclass(frozen=True, eq=False)
@@ -317,27 +334,14 @@ def _compiled_facets(pts: np.ndarray, tol: float, key_scale: float):
     weights = _HASH_KEYS.get(pts.shape[1])
     if weights is None:
         weights = frozen(_HASH_WEIGHTS[: pts.shape[1] + 1], np.int64)
-    qhull_s = 0.0
-    if pts.shape[1] >= 5 and len(pts) <= defaults.UNMERGED_HULL_MAX_POINTS:
-        t = time.perf_counter()
-        try:
-            simplices, neighbors, equations = _qhull_facets(pts, "Q0")
-        except QhullError:
-            simplices = None
-        qhull_s += time.perf_counter() - t
-        if simplices is not None:
-            ok, *facets = hull_kernel.grasp_facets(
-                pts, simplices, neighbors, equations, True, float(tol), float(key_scale), weights)
-            if ok:
-                return (*facets, qhull_s)
-    t = time.perf_counter()
-    try:
-        simplices, neighbors, equations = _qhull_facets(pts, "Qx" if pts.shape[1] >= 5 else "")
-    finally:
-        qhull_s += time.perf_counter() - t
-    _, *facets = hull_kernel.grasp_facets(
-        pts, simplices, neighbors, equations, False, float(tol), float(key_scale), weights)
-    return (*facets, qhull_s)
+    unmerged, qhull_s = _unmerged_build(pts)
+    if unmerged is not None:
+        ok, *facets = hull_kernel.grasp_facets(pts, *unmerged, True, float(tol), float(key_scale), weights)
+        if ok:
+            return (*facets, qhull_s)
+    merged, merged_s = _merged_build(pts)
+    _, *facets = hull_kernel.grasp_facets(pts, *merged, False, float(tol), float(key_scale), weights)
+    return (*facets, qhull_s + merged_s)
 
 
 def _rank_reason(wr: np.ndarray, scale: float) -> str:

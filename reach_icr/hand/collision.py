@@ -164,29 +164,24 @@ class CollisionChecker:
         """``(g, 4, 4)`` object-frame poses of ``geoms`` at hand configuration ``q_full``:
         ``palm_in_object @ world_to_palm @ link_in_world @ origin_in_link`` (Pinocchio frames)."""
         model, data = self.hand.model, self.model._data
+        frame_ids, frame_of, origins, _ = self._geom_arrays(geoms)
         pin.forwardKinematics(model, data, q_full)
-        links = np.array([pin.updateFramePlacement(model, data, fid).homogeneous for fid in self._frames(geoms)[0]])
-        return (palm_in_object @ self.hand.world_to_palm) @ links[self._frames(geoms)[1]] @ self._origins(geoms)
+        links = np.array([pin.updateFramePlacement(model, data, fid).homogeneous for fid in frame_ids])
+        return (palm_in_object @ self.hand.world_to_palm) @ links[frame_of] @ origins
 
-    def _cached(self, geoms, what, build):
-        key = (what, *(id(g) for g in geoms))
-        v = self._geom_cache.get(key)
-        if v is None:
-            v = self._geom_cache[key] = build()
-        return v
-
-    def _bounds(self, geoms) -> np.ndarray:
-        return self._cached(geoms, "bounds", lambda: np.array([g.bound_radius for g in geoms], dtype=float))
-
-    def _origins(self, geoms) -> np.ndarray:
-        return self._cached(geoms, "origins", lambda: np.array([g.origin_in_link for g in geoms]).reshape(-1, 4, 4))
-
-    def _frames(self, geoms) -> tuple[list[int], np.ndarray]:
-        """The distinct link frames of ``geoms`` and, per geometry, its frame's position in that list."""
-        def build():
+    def _geom_arrays(self, geoms) -> tuple:
+        """``(frame_ids, frame_of (g,), origins (g, 4, 4), bound_radii (g,))`` of a geometry list,
+        built once per list: its distinct link frames, each geometry's position in them, its
+        origin in its link and its bounding radius [m]."""
+        key = tuple(id(g) for g in geoms)
+        arrays = self._geom_cache.get(key)
+        if arrays is None:
             ids = sorted({g.frame_id for g in geoms})
-            return ids, np.array([ids.index(g.frame_id) for g in geoms], dtype=np.int64)
-        return self._cached(geoms, "frames", build)
+            arrays = self._geom_cache[key] = (
+                ids, np.array([ids.index(g.frame_id) for g in geoms], dtype=np.int64),
+                np.array([g.origin_in_link for g in geoms]).reshape(-1, 4, 4),
+                np.array([g.bound_radius for g in geoms], dtype=float))
+        return arrays
 
     def _against_object(self, geoms, poses_in_object) -> bool:
         """True when any geometry (at ``(g, 4, 4)`` object-frame poses) penetrates the object
@@ -195,7 +190,7 @@ class CollisionChecker:
         if not len(geoms):
             return False
         c = poses_in_object[:, :3, 3]
-        near = np.linalg.norm(c - self._obj_center, axis=1) <= self._obj_radius + self._bounds(geoms)
+        near = np.linalg.norm(c - self._obj_center, axis=1) <= self._obj_radius + self._geom_arrays(geoms)[3]
         if self._planar:
             near &= np.abs(c[:, 2]) <= 10.0 * self._obj_radius
         for i in np.flatnonzero(near):
@@ -232,9 +227,8 @@ class CollisionChecker:
         t0 = time.perf_counter()
         f = self.hand.finger(finger) if isinstance(finger, str) else finger
         geoms = self.model.by_finger[f.name]
-        q = self.hand.rest_configuration.copy()
-        q[f.q_indices] = np.asarray(q_finger, dtype=float).reshape(f.n_joints)
-        poses = self._object_poses(geoms, q, self._palm_in_object(transform_object_to_palm))
+        poses = self._object_poses(geoms, self.hand.configuration({f.name: q_finger}),
+                                   self._palm_in_object(transform_object_to_palm))
         return self._count_object_check(self._against_object(geoms, poses), t0)
 
     def link_hits(self, finger_q: dict | None, transform_object_to_palm) -> dict[str, bool]:

@@ -228,6 +228,18 @@ def _inv3(A, out):
 
 
 @numba.njit(cache=True, nogil=True)
+def _damped_gram3(A, damping, S):
+    """``S = A[:3] A[:3]^T + damping I`` (3x3), summed over the columns in order."""
+    k = A.shape[1]
+    for r in range(3):
+        for c in range(3):
+            acc = damping if r == c else 0.0
+            for j in range(k):
+                acc += A[r, j] * A[c, j]
+            S[r, c] = acc
+
+
+@numba.njit(cache=True, nogil=True)
 def _dls_step(J6, e, pad_w, anti, align, fparams):
     """``reach_icr.hand.ik_reference._dls_step`` on ``J6`` (6, k), whose columns of joints held at
     their limits are zero (the same step as dropping them: zero columns get no motion and leave
@@ -236,12 +248,7 @@ def _dls_step(J6, e, pad_w, anti, align, fparams):
     k = J6.shape[1]
     S = np.empty((3, 3))
     Si = np.empty((3, 3))
-    for r in range(3):
-        for c in range(3):
-            acc = lam2 if r == c else 0.0
-            for j in range(k):
-                acc += J6[r, j] * J6[c, j]
-            S[r, c] = acc
+    _damped_gram3(J6, lam2, S)
     _inv3(S, Si)
     y = Si @ e
     dq = np.zeros(k)
@@ -262,12 +269,7 @@ def _dls_step(J6, e, pad_w, anti, align, fparams):
             N[a, b] -= J6[0, a] * W[0, b] + J6[1, a] * W[1, b] + J6[2, a] * W[2, b]
     A = J2 @ N
     r2 = pad_gain * e2 - J2 @ dq
-    for r in range(3):
-        for c in range(3):
-            acc = pad_damping if r == c else 0.0
-            for j in range(k):
-                acc += A[r, j] * A[c, j]
-            S[r, c] = acc
+    _damped_gram3(A, pad_damping, S)
     _inv3(S, Si)
     z = Si @ r2
     t = A.T @ z

@@ -526,28 +526,26 @@ def grow_convex(W, indptr, indices, grasp, normals, incT, owner, vertices, r, ma
 GAME_MARGIN = 1e-6
 
 
-def grow(wrench_set, g: np.ndarray, hull, r: float, mask) -> tuple:
+def grow(arrays: tuple, g: np.ndarray, hull, r: float, mask: np.ndarray) -> tuple:
     """Regions and the count of inclusion tests, as ``grow_reference(..., "convex", ...)`` returns
     them: the compiled search, then the reference's own HiGHS LP for the points whose game was
     ambiguous (usually none).
 
     Args:
-        wrench_set: primitive wrenches of the object.
+        arrays: ``(W (N, m, w), indptr, indices)``: the object's wrenches and neighbour graph as
+            the kernels take them (``regions._object_arrays``, made once per wrench set).
         g: ``(n,)`` initial contacts.
         hull: the grasp's :class:`~reach_icr.geometry.closure.GraspHull`.
         r: the threshold ``alpha * Q0`` (with the audit's relative slack taken off).
-        mask: ``(n, N)`` candidate mask, or ``None``.
+        mask: ``(n, N)`` read-only bool candidate mask, or ``(0, 0)`` for none.
     """
     from ..jit import frozen
 
-    obj = wrench_set.obj
-    W = frozen(wrench_set.wrenches, float)
-    ip, ix = frozen(obj.neighbor_indptr, np.int64), frozen(obj.neighbor_indices, np.int64)
+    W, ip, ix = arrays
     tau = GAME_MARGIN * max(1.0, float(np.abs(hull.wrenches).max()))
     status, region, tests = grow_convex(
         W, ip, ix, frozen(g, np.int64), frozen(hull.normals, float), frozen(hull.incidence.T, bool),
-        frozen(hull.owner, np.int64), frozen(hull.vertices, np.int64), float(r),
-        frozen(np.zeros((0, 0), bool) if mask is None else mask, bool), float(tau))
+        frozen(hull.owner, np.int64), frozen(hull.vertices, np.int64), float(r), mask, float(tau))
     regions = []
     for i in range(len(g)):
         todo = np.flatnonzero(status[i] == AMBIGUOUS)

@@ -85,15 +85,16 @@ def _grow_compiled(wrench_set: WrenchSet, g: np.ndarray, hull: GraspHull, r: flo
     """Regions and test count from the compiled kernel (:mod:`reach_icr.icr.growth_kernel`)."""
     from . import growth_kernel
 
+    W, indptr, indices, big = _object_arrays(wrench_set)
+    mask = _NO_MASK if mask is None else frozen(mask, bool)
     if test == "convex":  # its own kernel: stages and LPs of growth_reference's convex test
         from . import convex_kernel
 
-        return convex_kernel.grow(wrench_set, g, hull, r, mask)
-    W, indptr, indices, big = _object_arrays(wrench_set)
+        return convex_kernel.grow((W, indptr, indices), g, hull, r, mask)
     ptr, members, tests_run = growth_kernel.grow(
         W, indptr, indices, writable(g, np.int64), writable(hull.normals, float),
         writable(hull.incidence.T, bool), frozen(hull.owner, np.int64), writable(hull.vertices, np.int64),
-        float(r), growth_kernel.TEST_CODES[test], _NO_MASK if mask is None else frozen(mask, bool),
+        float(r), growth_kernel.TEST_CODES[test], mask,
         _CERTIFICATE_SLACK * big,
     )
     return tuple(members[ptr[i]:ptr[i + 1]] for i in range(len(g))), int(tests_run)

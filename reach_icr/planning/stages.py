@@ -137,17 +137,17 @@ def filter_poses(run: PlanRun, poses: list[PalmPose]) -> list[FilteredPose]:
     return filter_ranked(run, ranked, run.scene.settings.poses.probe_poses)
 
 
-def filter_ranked(run: PlanRun, ranked: list[PoseCandidate], count: int,
-                  used: list | None = None) -> list[FilteredPose]:
-    """The full filter on the coarse-ranked poses ``ranked``, in order, until ``count`` have
-    candidates for every finger (``used``, when given, gets the number of poses filtered)."""
+def filter_ranked(run: PlanRun, ranked, count: int) -> list[FilteredPose]:
+    """The full filter on the coarse-ranked poses ``ranked`` (a list or an iterator, consumed in
+    order and no further than needed), until ``count`` have candidates for every finger."""
     sc, s = run.scene, run.scene.settings
-    out, n = [], 0
+    out = []
+    ranked = iter(ranked)
     with run.timer.stage("filter", split_collision=True):
-        for cand in ranked:
-            if len(out) >= count:
+        while len(out) < count:
+            cand = next(ranked, None)
+            if cand is None:
                 break
-            n += 1
             cm = candidate_mask(sc.hand, sc.workspace, sc.obj, cand.object_to_palm, tolerance=s.reach.tolerance,
                                 n_neighbours=s.reach.neighbours, n_seeds=s.ik.seeds)
             if np.any(cm.n_candidates == 0):
@@ -155,8 +155,6 @@ def filter_ranked(run: PlanRun, ranked: list[PoseCandidate], count: int,
             run.tally.poses_reachable += 1
             run.tally.candidates += int(cm.n_candidates.sum())
             out.append(FilteredPose(cand.pose, cand.object_to_palm, cm, run.score.bound(cm.n_candidates)))
-    if used is not None:
-        used.append(n)
     return out
 
 
@@ -177,15 +175,15 @@ def filter_and_probe(run: PlanRun, poses: list[PalmPose]) -> tuple[list[Filtered
     k = run.scene.settings.poses.probe_poses
     with run.timer.stage("filter", split_collision=True):
         ranked = _coarse_candidates(run, poses)
-    filtered, probed, pos = [], [], 0
+    filtered, probed, rest = [], [], iter(ranked)
     for _ in range(PROBE_ROUNDS):
-        if pos >= len(ranked) or sum(p.estimate > 0 for p in probed) >= k:
+        if sum(p.estimate > 0 for p in probed) >= k:
             break
-        used = []
-        chunk = filter_ranked(run, ranked[pos:], k, used)
-        pos += used[0]
+        chunk = filter_ranked(run, rest, k)
         filtered += chunk
         probed += probe_attainability(run, chunk)
+        if len(chunk) < k:  # the ranking ran out
+            break
     probed.sort(key=lambda p: (-p.estimate, p.filtered.pose.index))
     return filtered, probed
 
