@@ -230,6 +230,9 @@ PLAN_LOCAL_STEPS: int = 60
 #: Initial grasp, fallback when the search's contacts keep failing IK/collision: candidates per
 #: finger confirmed at once before searching among the confirmed points only.
 PLAN_ATTAINED_POINTS: int = 32
+#: Initial grasp: search among confirmed points only (planning/attained.py), skipping the search
+#: over the filter's candidates.
+PLAN_ATTAINED_FIRST: bool = False
 #: Initial grasp: force-closure grasps per pose tried for IK/collision confirmation.
 PLAN_GRASP_TRIES: int = 12
 #: Size check: the object is too large when its thinnest part plus two tip radii exceeds

@@ -233,6 +233,8 @@ class GraspSearch(SettingsGroup):
     attained_points: int = setting(defaults.PLAN_ATTAINED_POINTS, "count",
                                    "fallback search: candidates per finger confirmed at once", integer(1),
                                    "attained_points")
+    attained_first: bool = setting(defaults.PLAN_ATTAINED_FIRST, "-", "search among confirmed points only "
+                                   "(skip the search over the candidates)", flag, "attained_first")
 
 
 @dataclass(frozen=True)

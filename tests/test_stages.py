@@ -8,6 +8,7 @@ from reach_icr.planning.scene import PlanningScene, StageTimer, Tally
 from reach_icr.planning.stages import (
     PROBE_ROUNDS,
     PlanRun,
+    ProbeRounds,
     _coarse_candidates,
     filter_and_probe,
     filter_ranked,
@@ -53,3 +54,21 @@ def test_probe_goes_on_down_the_ranking_until_enough_positive_poses(bottle_run, 
     want = sorted(((i, by_index[i]) for i in order[:n]), key=lambda t: (-t[1], t[0]))
     assert _key(probed) == want
     assert np.all(np.diff([p.estimate for p in probed]) <= 0)
+
+
+def test_probe_rounds_go_down_the_whole_ranking(bottle_run):
+    """The anytime search's further rounds: disjoint, in the ranking's order, until it runs out."""
+    run = bottle_run(probe_poses=3)
+    poses = palm_poses(run.scene.hand, run.scene.workspace, run.scene.obj, run.scene.settings.poses)
+    rounds = ProbeRounds(run, poses)
+    seen = []
+    while not rounds.done:
+        chunk = rounds.next()
+        assert len(chunk) <= 3
+        assert np.all(np.diff([p.estimate for p in chunk]) <= 0)
+        seen += [p.filtered.pose.index for p in chunk]
+    assert rounds.next() == []
+    ref_run = bottle_run(probe_poses=3)
+    every = filter_ranked(ref_run, _coarse_candidates(ref_run, poses), len(poses))
+    assert [fp.pose.index for fp in rounds.filtered] == [fp.pose.index for fp in every]
+    assert sorted(seen) == sorted(fp.pose.index for fp in every)

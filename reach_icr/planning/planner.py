@@ -51,9 +51,9 @@ from .results import FingerResult, PlannedGrasp, PlanResult, _ro
 from .scene import PlanningScene, Progress, StageTimer, Tally, load_surface
 from .stages import (
     PlanRun,
+    ProbeRounds,
     clear_finger_pairs,
     confirm_regions,
-    filter_and_probe,
     find_initial_grasp,
     grow_regions,
 )
@@ -78,32 +78,46 @@ def _why_no_pose(run: PlanRun, n_poses: int) -> str:
 
 
 def _why_no_grasp(run: PlanRun) -> str:
+    """The grasp-search stage's reason, with its numbers."""
     t = run.tally
-    refused = ", ".join(f"{n} {k}" for n, k in run.refused.items())
-    worst = max(run.refused, key=run.refused.get)
-    return (f"no force-closure grasp that the hand can attain at the {t.poses_searched} palm poses searched "
-            f"(of {t.poses_reachable} with reachable candidates, {t.poses_clear} clear of the object): the grasp "
-            f"search found force-closure grasps among the candidates at {run.fc_poses} of them; IK or collision "
-            f"with the object refused contacts of {refused}; finger-finger contact refused {run.pair_refused} "
-            f"attained grasps. The {worst} is the most limiting finger: try other stand-offs (--standoffs), "
-            "more approach directions (--directions), another finger subset, or a larger pose budget")
+    refused = ", ".join(f"{k} {n} of {run.tried[k]}" for k, n in run.refused.items())
+    rate = {k: n / max(run.tried[k], 1) for k, n in run.refused.items()}
+    worst = max(rate, key=rate.get)
+    return (f"grasp search: no force-closure grasp that the hand can attain at the {t.poses_searched} palm poses "
+            f"searched (of {t.poses_reachable} with reachable candidates for every finger, {t.poses_clear} clear of "
+            f"the object, {t.poses} generated): force-closure grasps among the candidates at {run.fc_poses} of "
+            f"them; IK or collision with the object refused contacts of {refused}; at {run.pair_blocked} poses no "
+            f"combination of confirmed contacts kept the fingers apart, and finger-finger contact refused "
+            f"{run.pair_refused} attained grasps. The {worst} is the most limiting finger ({100 * rate[worst]:.0f}% "
+            "of its contacts refused): try other stand-offs (--standoffs), more approach directions "
+            "(--directions), another finger subset (--fingers), or a longer anytime search "
+            "(--setting search_time=SECONDS)")
 
 
-def _initial_grasps(run: PlanRun, probed) -> list[InitialGrasp]:
+def _initial_grasps(run: PlanRun, probed, rounds=None) -> list[InitialGrasp]:
     """Initial grasp and regions for the probed poses: the best ``pose_budget`` by estimate
     (skipping those whose probe found a finger with no attainable point), then, anytime, the
-    other probed poses (those skipped last) while none has given a grasp and this search has run
-    less than ``search_time`` seconds of CPU time (the process's, so that a busy machine does not
-    cut the search short); returned best bound first."""
+    other probed poses (those skipped last), and further rounds of the filter and probe down the
+    coarse ranking (``rounds``, a :class:`~reach_icr.planning.stages.ProbeRounds`), while none
+    has given a grasp and this search has run less than ``search_time`` seconds of CPU time (the
+    process's, so that a busy machine does not cut the search short); returned best bound first."""
     budget, t_max = run.scene.settings.poses.pose_budget, run.scene.settings.poses.search_time
     first = [pp for pp in probed[:budget] if pp.estimate > 0]
-    rest = [pp for pp in probed[budget:] if pp.estimate > 0] + [pp for pp in probed if pp.estimate <= 0]
+    queue = [pp for pp in probed[budget:] if pp.estimate > 0] + [pp for pp in probed if pp.estimate <= 0]
     out = []
     t0 = time.process_time()
-    for k, pp in enumerate(first + rest):
-        if k >= len(first) and (out or time.process_time() - t0 > t_max):
-            break
+    for pp in first:
         ig = _initial_grasp_at(run, pp)
+        if ig is not None:
+            out.append(ig)
+    while not out and time.process_time() - t0 <= t_max:
+        if not queue:
+            more = [] if rounds is None else rounds.next()
+            if not more:
+                break
+            queue = [pp for pp in more if pp.estimate > 0] + [pp for pp in more if pp.estimate <= 0]
+            continue
+        ig = _initial_grasp_at(run, queue.pop(0))
         if ig is not None:
             out.append(ig)
     out.sort(key=lambda ig: (-ig.bound, ig.filtered.pose.index))
@@ -201,14 +215,16 @@ def _search(run: PlanRun, poses) -> tuple[list[PlannedGrasp], str]:
         return [], (f"{hand.n_fingers} point contacts cannot hold a 3D object in force closure (point contacts "
                     "with friction resist no torque about the line through them); use soft contacts (--contact "
                     "soft) or a hand or finger subset with at least 3 fingers")
-    filtered, probed = filter_and_probe(run, poses)
+    rounds = ProbeRounds(run, poses)
+    probed = rounds.first()
+    filtered = rounds.filtered
     run.say(f"{len(poses)} palm poses: {run.tally.poses_clear} clear of the object; full filter on "
             f"{len(filtered)} with candidates for every finger")
     if not filtered:
         return [], _why_no_pose(run, len(poses))
     run.say("attainability probe: best estimates "
             + ", ".join(f"pose {p.filtered.pose.index}: {p.estimate:.3g}" for p in probed[:4]))
-    searched = _initial_grasps(run, probed)
+    searched = _initial_grasps(run, probed, rounds)
     if not searched:
         return [], _why_no_grasp(run)
     return _confirm_and_rank(run, searched), ""

@@ -97,8 +97,8 @@ class AttainedGrasp:
     """Per finger, ``(k,)`` joint values at the contact [rad or m]."""
     mask: np.ndarray
     """``(n, N)`` bool: the candidate mask less the contacts found unattainable (shrunk)."""
-
-
+    icr: ICRResult | None = None
+    """Its regions grown within :attr:`mask`, when the search that found it grew them already."""
 
 
 @dataclass(frozen=True, eq=False)

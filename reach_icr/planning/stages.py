@@ -3,12 +3,15 @@
 1. :func:`filter_poses`: palm and resting fingers against the object (FCL), a coarse
    reachability filter on every few surface points to rank the poses, then the full filter
    (:func:`~reach_icr.hand.reach.candidate_mask`) on the best ``probe_poses``:
-   :class:`PalmPose` -> :class:`PoseCandidate` -> :class:`FilteredPose`.
+   :class:`PalmPose` -> :class:`PoseCandidate` -> :class:`FilteredPose`; :class:`ProbeRounds`
+   runs it with the probe, a round at a time down the ranking.
 2. :func:`probe_attainability`: IK + collision on a few candidates per finger:
    :class:`FilteredPose` -> :class:`ProbedPose` carrying an :class:`Attainability` memo.
 3. :func:`find_initial_grasp` and :func:`grow_regions`: the best search result whose contacts
-   are attainable, then :func:`~reach_icr.icr.regions.compute_icr` with the mask:
-   :class:`ProbedPose` -> :class:`InitialGrasp`.
+   are attainable (or, when the search keeps landing on refused contacts or touching fingers,
+   the best force-closure grasp among confirmed points whose fingers are pairwise free:
+   :mod:`~reach_icr.planning.attained`), then :func:`~reach_icr.icr.regions.compute_icr` with
+   the mask: :class:`ProbedPose` -> :class:`InitialGrasp`.
 4. :func:`confirm_regions`: optional extension, then IK + collision for every region point:
    :class:`InitialGrasp` -> :class:`ConfirmedRegions`.
 5. :func:`clear_finger_pairs`: every pair of points of two fingers, and every point against the
@@ -40,6 +43,7 @@ from ..hand.ik import ConfirmRequest, IKBatch, confirm_points
 from ..hand.reach import candidate_mask
 from ..icr.extension import extend_icr
 from ..icr.regions import compute_icr
+from .attained import search_attained
 from .grasps import search_grasps
 from .poses import PalmPose
 from .records import (
@@ -57,6 +61,7 @@ from .scoring import get_score
 
 __all__ = [
     "PlanRun",
+    "ProbeRounds",
     "clear_finger_pairs",
     "confirm_regions",
     "filter_and_probe",
@@ -82,10 +87,14 @@ class PlanRun:
             self.clearance = clearance_model(scene.hand, scene.settings.collision.finger_clearance, scene.settings.seed)
         self.refused = dict.fromkeys(scene.hand.finger_names, 0)
         """Per finger: contacts of searched grasps (or fallback candidates) that IK/collision refused."""
+        self.tried = dict.fromkeys(scene.hand.finger_names, 0)
+        """Per finger: contacts of searched grasps (or fallback candidates) given to IK/collision."""
         self.fc_poses = 0
         """Searched poses where the search found a force-closure grasp among the candidates."""
         self.pair_refused = 0
         """Attained grasps refused for finger-finger or finger-palm contact."""
+        self.pair_blocked = 0
+        """Poses where no combination of confirmed points (one per finger) kept the fingers apart."""
 
     def confirm(self, T, finger, indices, cm, extra_seeds=None) -> IKBatch:
         """IK + object collision for points of one finger; time split into ``ik`` and ``collision``."""
@@ -163,29 +172,52 @@ def filter_ranked(run: PlanRun, ranked, count: int) -> list[FilteredPose]:
 PROBE_ROUNDS = 4
 
 
-def filter_and_probe(run: PlanRun, poses: list[PalmPose]) -> tuple[list[FilteredPose], list[ProbedPose]]:
-    """Stages ``filter`` and probe, interleaved: the coarse ranking (most reachable candidates
-    first) says little about attainability (the poses with the most candidates are those where
-    the object sits deepest in the hand, and there the fingers' links hit it), so the full
-    filter and the probe go on down the ranking, ``probe_poses`` poses at a time, until
-    ``probe_poses`` poses have a positive probe estimate (at most :data:`PROBE_ROUNDS` rounds).
+class ProbeRounds:
+    """Stages ``filter`` and probe, a round at a time down the coarse ranking: the coarse ranking
+    (most reachable candidates first) says little about attainability (the poses with the most
+    candidates are those where the object sits deepest in the hand, and there the fingers' links
+    hit it), so the full filter and the probe go on down the ranking, ``probe_poses`` poses a
+    round (:meth:`next`); :meth:`first` runs the rounds every plan runs, and the anytime search
+    asks for more (:func:`~reach_icr.planning.planner.plan`)."""
 
-    Returns ``(filtered, probed)``: every filtered pose, and the probed ones best estimate first.
-    """
-    k = run.scene.settings.poses.probe_poses
-    with run.timer.stage("filter", split_collision=True):
-        ranked = _coarse_candidates(run, poses)
-    filtered, probed, rest = [], [], iter(ranked)
-    for _ in range(PROBE_ROUNDS):
-        if sum(p.estimate > 0 for p in probed) >= k:
-            break
-        chunk = filter_ranked(run, rest, k)
-        filtered += chunk
-        probed += probe_attainability(run, chunk)
-        if len(chunk) < k:  # the ranking ran out
-            break
-    probed.sort(key=lambda p: (-p.estimate, p.filtered.pose.index))
-    return filtered, probed
+    def __init__(self, run: PlanRun, poses: list[PalmPose]):
+        self.run = run
+        with run.timer.stage("filter", split_collision=True):
+            self._rest = iter(_coarse_candidates(run, poses))
+        self.filtered: list[FilteredPose] = []
+        """Every pose filtered so far, in the coarse ranking's order."""
+        self.done = False
+        """The ranking ran out."""
+
+    def next(self) -> list[ProbedPose]:
+        """One round: the next ``probe_poses`` poses with candidates for every finger, probed
+        (best estimate first; empty when the ranking ran out)."""
+        if self.done:
+            return []
+        k = self.run.scene.settings.poses.probe_poses
+        chunk = filter_ranked(self.run, self._rest, k)
+        self.filtered += chunk
+        self.done = len(chunk) < k
+        return probe_attainability(self.run, chunk)
+
+    def first(self) -> list[ProbedPose]:
+        """Rounds until ``probe_poses`` poses have a positive probe estimate (every finger with an
+        attainable probed point), at most :data:`PROBE_ROUNDS`; best estimate first."""
+        k, probed = self.run.scene.settings.poses.probe_poses, []
+        for _ in range(PROBE_ROUNDS):
+            if self.done or sum(p.estimate > 0 for p in probed) >= k:
+                break
+            probed += self.next()
+        probed.sort(key=lambda p: (-p.estimate, p.filtered.pose.index))
+        return probed
+
+
+def filter_and_probe(run: PlanRun, poses: list[PalmPose]) -> tuple[list[FilteredPose], list[ProbedPose]]:
+    """The rounds every plan runs (:meth:`ProbeRounds.first`): ``(filtered, probed)``, every
+    filtered pose and the probed ones best estimate first."""
+    rounds = ProbeRounds(run, poses)
+    probed = rounds.first()
+    return rounds.filtered, probed
 
 
 # ---------------------------------------------------------------------------------------------
@@ -224,6 +256,7 @@ def _attain(run: PlanRun, fp: FilteredPose, memo: Attainability, g: np.ndarray):
     qs = []
     for fi, (f, p) in enumerate(zip(run.scene.hand.fingers, g, strict=True)):
         key = (fi, int(p))
+        run.tried[f.name] += 1
         if key not in memo.known:
             b = run.confirm(fp.object_to_palm, f, [int(p)], fp.candidates)
             memo.known[key] = b.configurations[0] if b.success[0] else None
@@ -237,7 +270,8 @@ def _attain(run: PlanRun, fp: FilteredPose, memo: Attainability, g: np.ndarray):
 def find_initial_grasp(run: PlanRun, probed: ProbedPose, seed: int):
     """The best grasp whose contacts are IK-confirmed, clear of the object, and free of
     finger-finger contact; at most ``grasp_tries`` grasps are tried in all, then
-    :func:`search_attained` searches among confirmed points only.
+    :func:`search_attained` searches among confirmed points only (only it, with the
+    ``attained_first`` setting).
 
     Returns:
         An :class:`AttainedGrasp`, or ``None``.
@@ -245,8 +279,10 @@ def find_initial_grasp(run: PlanRun, probed: ProbedPose, seed: int):
     s, fp = run.scene.settings, probed.filtered
     memo = probed.attainability.copy()
     mask = shrink_mask(np.array(fp.candidates.mask, dtype=bool), memo)
-    good = memo.attained(run.scene.hand.n_fingers)
     tried, tried_keys, fc = 0, set(), False
+    if s.grasp.attained_first:
+        return search_attained(run, probed, memo, mask, seed)
+    good = memo.attained(run.scene.hand.n_fingers)
     for round_ in range(s.grasp.grasp_tries):
         with run.timer.stage("initial_grasp"):
             grasps = search_grasps(run.scene.wrenches, mask, seed=seed + round_, search=s.grasp,
@@ -276,52 +312,14 @@ def find_initial_grasp(run: PlanRun, probed: ProbedPose, seed: int):
     return search_attained(run, probed, memo, mask, seed, fc)
 
 
-def search_attained(run: PlanRun, probed: ProbedPose, memo: Attainability, mask: np.ndarray, seed: int,
-                    fc_counted: bool = False):
-    """The fallback of :func:`find_initial_grasp` when searching the filter's candidates keeps
-    landing on contacts that IK or collision refuse (a finger's links hitting the object is the
-    common cause): confirm ``attained_points`` candidates per finger at once (evenly spread over
-    its candidates), then search force-closure grasps among the confirmed points only, so every
-    grasp found is attainable; the first whose fingers are free of each other wins.
-
-    Returns:
-        An :class:`AttainedGrasp` (with ``mask``, the candidates less the refused points), or ``None``.
-    """
-    s, fp = run.scene.settings, probed.filtered
-    for fi, f in enumerate(run.scene.hand.fingers):
-        idx = np.flatnonzero(mask[fi])
-        idx = np.unique(idx[np.linspace(0, len(idx) - 1, min(len(idx), s.grasp.attained_points)).round().astype(int)])
-        idx = np.array([p for p in idx.tolist() if (fi, p) not in memo.known], np.int64)
-        if idx.size:
-            b = run.confirm(fp.object_to_palm, f, idx, fp.candidates)
-            for p, ok, q in zip(idx.tolist(), b.success, b.configurations, strict=True):
-                memo.known[(fi, p)] = np.asarray(q) if ok else None
-            run.refused[f.name] += int((~b.success).sum())
-    mask = shrink_mask(mask, memo)
-    attained = np.zeros_like(mask)
-    for fi, pts in enumerate(memo.attained(run.scene.hand.n_fingers)):
-        attained[fi, pts] = True
-    attained &= mask
-    if not attained.any(axis=1).all():
-        return None
-    with run.timer.stage("initial_grasp"):
-        grasps = search_grasps(run.scene.wrenches, attained, seed=seed, search=s.grasp, directions=run.scene.directions)
-    if grasps and not fc_counted:
-        run.fc_poses += 1
-    for _q, g in grasps[: s.grasp.grasp_tries]:
-        qs = [memo.known[(fi, int(p))] for fi, p in enumerate(g)]
-        if run.fingers_free(qs):
-            return AttainedGrasp(g, tuple(qs), mask)
-        run.pair_refused += 1
-    return None
-
-
 def grow_regions(run: PlanRun, probed: ProbedPose, found: AttainedGrasp) -> InitialGrasp:
     """Stage ``icr``: the initial regions of a found grasp within its shrunk mask."""
     s = run.scene.settings
-    with run.timer.stage("icr"):
-        icr = compute_icr(run.scene.wrenches, found.grasp, alpha=s.icr.alpha, test=s.icr.test,
-                          candidate_mask=found.mask)
+    icr = found.icr
+    if icr is None:
+        with run.timer.stage("icr"):
+            icr = compute_icr(run.scene.wrenches, found.grasp, alpha=s.icr.alpha, test=s.icr.test,
+                              candidate_mask=found.mask)
     bound = run.score.icr_bound(icr, s.icr.extend is not None, probed.filtered.bound)
     return InitialGrasp(probed.filtered, found.configurations, found.mask, icr, bound)
 
