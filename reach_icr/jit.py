@@ -1,7 +1,8 @@
 """Optional compiled kernels (numba), with the numpy code as the reference and the fallback.
 
-The hot loops of region growth (:mod:`reach_icr.icr.growth_kernel`), of the grasp hull's
-facet bookkeeping (:mod:`reach_icr.geometry.hull_kernel`) and of the fingertip IK
+The hot loops of region growth (:mod:`reach_icr.icr.growth_kernel`), of the initial-grasp
+search's climb (:mod:`reach_icr.planning.grasp_kernel`), of the grasp hull's facet bookkeeping
+(:mod:`reach_icr.geometry.hull_kernel`) and of the fingertip IK
 (:mod:`reach_icr.hand.ik_kernel`, with Pinocchio in the loop as its reference) are written twice: as vectorized
 numpy (the reference, always available) and as numba kernels with an on-disk cache, which
 return the same results. :func:`numba_enabled` decides which one runs.
@@ -38,7 +39,7 @@ import numpy as np
 __all__ = ["frozen", "numba_enabled", "reference_only", "warm_up", "writable"]
 
 _KERNEL_FILES = ("geometry/hull_kernel.py", "icr/growth_kernel.py", "icr/convex_kernel.py", "hand/ik_kernel.py",
-                 "icr/extension/kernels.py")
+                 "icr/extension/kernels.py", "planning/grasp_kernel.py")
 _override: list = []  # innermost :func:`reference_only` context wins
 _state = {"ready": False, "checked": -1e9, "spawned": False}
 
@@ -148,6 +149,9 @@ def warm_up() -> float:
         from .icr.extension.kernels import warm_up as warm_extension
 
         warm_extension()
+        from .planning.grasps import search_grasps
+
+        search_grasps(ws, mask)
         from .hand.ik import solve_tip_ik
         from .hand.model import load_hand
 

@@ -6,19 +6,34 @@ bound of ``Q`` that is exact in the limit, and separable per finger, so all move
 scored in one array operation). Seeded random restarts pick the starts; a local search on the
 surface neighbour graph (moves to points within ``rings`` rings, candidates only) climbs from
 each; the distinct end points are re-ranked by the exact ``Q`` (Qhull).
+
+What does not change between the calls of one plan is computed once per object and kept while
+the object lives: the support table ``H`` (every point's largest primitive wrench along every
+direction, :func:`support_table`) and the ring neighbourhoods (:func:`ring_table`). The climb and
+the start bounds run compiled (:mod:`reach_icr.planning.grasp_kernel`) when numba is enabled;
+the numpy code here is the reference, and both choose the same moves.
 """
 
 from __future__ import annotations
 
+import hashlib
+import weakref
+
 import numpy as np
+from scipy.sparse import csr_matrix, identity
 from scipy.stats import norm, qmc
 
 from .. import defaults
 from ..geometry.closure import grasp_quality
 from ..icr.regions import gather_neighbors
+from ..jit import numba_enabled
 from ..settings import GraspSearch
 
-__all__ = ["ring_neighbours", "search_directions", "search_grasps"]
+__all__ = ["ring_neighbours", "ring_table", "search_directions", "search_grasps", "support_table"]
+
+_SUPPORT: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # wrench set -> {directions key: H}
+_RINGS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # object -> {rings: (indptr, indices)}
+_CHUNK = 256  # points per product in support_table: (256, m, D) floats at a time
 
 
 def search_directions(w: int, n: int, seed: int) -> np.ndarray:
@@ -41,22 +56,53 @@ def ring_neighbours(obj, point: int, rings: int) -> np.ndarray:
     return np.setdiff1d(seen, [point])
 
 
+def ring_table(obj, rings: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(indptr (N + 1,), indices)``: CSR of every point's :func:`ring_neighbours` (sorted, the
+    point excluded), built once per object and ``rings`` (the pattern of ``(I + A)^rings``)."""
+    per = _RINGS.setdefault(obj, {})
+    if rings not in per:
+        n = obj.n_points
+        ip = np.asarray(obj.neighbor_indptr, np.int64)
+        A = csr_matrix((np.ones(len(obj.neighbor_indices), np.int64), np.asarray(obj.neighbor_indices), ip),
+                       shape=(n, n)) + identity(n, dtype=np.int64, format="csr")
+        R = A
+        for _ in range(rings - 1):
+            R = R @ A
+        R = R.tocoo()
+        off = R.row != R.col
+        R = csr_matrix((R.data[off], (R.row[off], R.col[off])), shape=(n, n))
+        R.sort_indices()
+        per[rings] = (R.indptr.astype(np.int64), R.indices.astype(np.int64))
+    return per[rings]
+
+
+def support_table(wrench_set, U: np.ndarray) -> np.ndarray:
+    """``(N, D)`` float: ``H[p, d] = max_j W[p, j] . U[d]``, the support function of every point's
+    primitive wrenches over the directions ``U``; computed once per wrench set and directions."""
+    per = _SUPPORT.setdefault(wrench_set, {})
+    key = (U.shape, hashlib.sha1(np.ascontiguousarray(U, float).tobytes()).hexdigest())
+    if key not in per:
+        W = wrench_set.wrenches
+        per.clear()  # one table per wrench set: the plan's directions
+        H = np.empty((len(W), len(U)))
+        for i in range(0, len(W), _CHUNK):
+            H[i:i + _CHUNK] = np.max(W[i:i + _CHUNK] @ U.T, axis=1)
+        H.setflags(write=False)
+        per[key] = H
+    return per[key]
+
+
 class _Support:
-    """Per finger, per candidate: the support function over the search directions."""
+    """Per finger: its candidates, and the support table of every point."""
 
     def __init__(self, wrench_set, mask: np.ndarray, U: np.ndarray):
-        n = mask.shape[0]
         self.mask = mask
-        self.cands = [np.flatnonzero(mask[f]) for f in range(n)]
-        W = wrench_set.wrenches
-        self.H = [np.max(W[c] @ U.T, axis=1) for c in self.cands]  # (C_f, D)
-        self.row = np.full((n, wrench_set.obj.n_points), -1, np.int64)
-        for f, c in enumerate(self.cands):
-            self.row[f, c] = np.arange(len(c))
+        self.cands = [np.flatnonzero(mask[f]) for f in range(mask.shape[0])]
+        self.table = support_table(wrench_set, U)  # (N, D)
 
     def of(self, f: int, points) -> np.ndarray:
         """Support rows of finger ``f`` at surface points ``points``."""
-        return self.H[f][self.row[f, points]]
+        return self.table[points]
 
 
 def _starts(sup: _Support, rng, samples: int, restarts: int, starts_from) -> list[np.ndarray]:
@@ -70,14 +116,19 @@ def _starts(sup: _Support, rng, samples: int, restarts: int, starts_from) -> lis
             ok = ok[sup.mask[f, ok]]
             if len(ok) == 0:
                 break
-            draws[:half, f] = sup.row[f, ok[rng.integers(0, len(ok), size=half)]]
+            draws[:half, f] = np.searchsorted(cands[f], ok[rng.integers(0, len(ok), size=half)])
     pts = np.column_stack([cands[f][draws[:, f]] for f in range(n)])
     distinct = np.array([len(set(p)) == n for p in pts.tolist()])
     draws, pts = draws[distinct], pts[distinct]
     if len(draws) == 0:
         return []
-    bound = np.max(np.stack([sup.H[f][draws[:, f]] for f in range(n)], axis=1), axis=1)  # (S, D)
-    order = np.argsort(-bound.min(axis=1), kind="stable")
+    if numba_enabled() and n >= 2:
+        from .grasp_kernel import start_bounds
+
+        bound = start_bounds(sup.table, np.ascontiguousarray(pts, np.int64))
+    else:
+        bound = np.max(np.stack([sup.table[pts[:, f]] for f in range(n)], axis=1), axis=1).min(axis=1)
+    order = np.argsort(-bound, kind="stable")
     starts, seen = [], set()
     for j in order:
         key = tuple(sorted(pts[j].tolist()))
@@ -155,16 +206,22 @@ def search_grasps(
     U = search_directions(wrench_set.wrench_dim, search.search_directions, seed) if directions is None else directions
     sup = _Support(wrench_set, mask, U)
     starts = _starts(sup, np.random.default_rng(seed), search.random_samples, search.restarts, starts_from)
-    cache: dict[int, np.ndarray] = {}
+    ring_ptr, ring_idx = ring_table(obj, search.local_rings)
+    compiled = numba_enabled() and mask.shape[0] >= 2
+    if compiled:
+        from .grasp_kernel import climb
+
+        mask_c = np.ascontiguousarray(mask)
 
     def neighbours(p: int) -> np.ndarray:
-        if p not in cache:
-            cache[p] = ring_neighbours(obj, p, search.local_rings)
-        return cache[p]
+        return ring_idx[ring_ptr[p]:ring_ptr[p + 1]]
 
     ends = {}
     for g in starts:
-        g = _climb(sup, neighbours, g, search.local_steps)
+        if compiled:
+            g = climb(sup.table, mask_c, ring_ptr, ring_idx, np.array(g, np.int64), search.local_steps)
+        else:
+            g = _climb(sup, neighbours, g, search.local_steps)
         ends.setdefault(tuple(g.tolist()), g.copy())
     out = []
     for g in ends.values():
