@@ -37,8 +37,13 @@ import numpy as np
 
 __all__ = ["frozen", "numba_enabled", "reference_only", "warm_up", "writable"]
 
-_KERNEL_FILES = ("geometry/hull_kernel.py", "icr/growth_kernel.py", "icr/convex_kernel.py", "hand/ik_kernel.py",
-                 "icr/extension/kernels.py")
+_KERNEL_FILES = ("geometry/hull_kernel.py", "icr/growth_kernel.py", "icr/convex_kernel.py", "icr/convex_stages.py",
+                 "icr/matrix_game.py", "hand/ik_kernel.py", "icr/extension/kernels.py")
+#: Kernel files whose compiled functions call one another's. numba's on-disk cache keys a function by its
+#: own file only (callees in other files are not tracked: numba PRs #8396 and #9563 are unmerged), so a
+#: caller's cached machine code would outlive an edit of its callee's file: :func:`warm_up` flushes the
+#: cache entries of every function of a group whose files changed before it compiles anything.
+KERNEL_GROUPS = (("icr/convex_kernel.py", "icr/convex_stages.py", "icr/matrix_game.py"),)
 _override: list = []  # innermost :func:`reference_only` context wins
 _state = {"ready": False, "checked": -1e9, "spawned": False}
 
@@ -59,21 +64,77 @@ def _available() -> bool:
     return _mode() != "off" and _numba_installed()
 
 
-def _stamp() -> Path:
+def _stamp_dir() -> Path:
     if os.environ.get("REACH_ICR_CACHE_DIR"):
         base = Path(os.environ["REACH_ICR_CACHE_DIR"])
     elif os.environ.get("XDG_CACHE_HOME"):
         base = Path(os.environ["XDG_CACHE_HOME"]) / "reach-icr"
     else:
         base = Path.home() / ".cache" / "reach-icr"
+    return base / "jit"
+
+
+def _sources_hash(files) -> str:
+    """Hash of the kernel ``files``' sources, numba's, numpy's and Python's versions and ``NUMBA_CACHE_DIR``."""
     h = hashlib.sha256()
     root = Path(__file__).parent
-    for name in _KERNEL_FILES:
+    for name in files:
         h.update((root / name).read_bytes())
     from importlib.metadata import version
 
     h.update(f"{version('numba')} {np.__version__} {sys.version} {os.environ.get('NUMBA_CACHE_DIR', '')}".encode())
-    return base / "jit" / f"kernels-{h.hexdigest()[:16]}.ready"
+    return h.hexdigest()[:16]
+
+
+def _stamp() -> Path:
+    return _stamp_dir() / f"kernels-{_sources_hash(_KERNEL_FILES)}.ready"
+
+
+def _group_dispatchers(group) -> list:
+    """The compiled functions defined in the modules of one of :data:`KERNEL_GROUPS`."""
+    import importlib
+
+    from numba.core.dispatcher import Dispatcher
+
+    out = []
+    for name in group:
+        mod = importlib.import_module(f"{__package__}.{name[:-3].replace('/', '.')}")
+        out += [d for d in vars(mod).values() if isinstance(d, Dispatcher) and d.py_func.__module__ == mod.__name__]
+    return out
+
+
+def _group_stamp(group) -> tuple[str, Path]:
+    """``(prefix, stamp)``: the stamp of a kernel group compiled from its present sources into this
+    checkout's numba cache; ``prefix`` names the group and that cache (numba's cache lives beside
+    the sources, or mirrors their path under ``NUMBA_CACHE_DIR``) without the sources' hash."""
+    where = f"{Path(__file__).resolve().parent} {os.environ.get('NUMBA_CACHE_DIR', '')} {' '.join(group)}"
+    prefix = f"group-{hashlib.sha256(where.encode()).hexdigest()[:12]}-"
+    return prefix, _stamp_dir() / f"{prefix}{_sources_hash(group)}.ok"
+
+
+def _flush_changed_groups() -> list:
+    """Empty numba's cache index of every function of each kernel group without a stamp for its
+    present sources (they changed since the group was last compiled into this cache), and drop the
+    group's older stamps; returns the new stamps, to be written once the kernels are compiled."""
+    stale = []
+    for group in KERNEL_GROUPS:
+        prefix, stamp = _group_stamp(group)
+        if stamp.exists():
+            continue
+        for d in _group_dispatchers(group):
+            try:
+                d._cache.flush()  # numba's FunctionCache: saves an empty index, so the next call compiles
+            except (AttributeError, OSError):
+                pass  # no cache (cache=False) or a read-only one: numba then compiles anyway
+        with contextlib.suppress(OSError):
+            for old in stamp.parent.glob(f"{prefix}*.ok"):
+                old.unlink(missing_ok=True)  # a revert to those sources must flush again
+        stale.append(stamp)
+    return stale
+
+
+def _groups_ready() -> bool:
+    return all(_group_stamp(group)[1].exists() for group in KERNEL_GROUPS)
 
 
 def numba_enabled() -> bool:
@@ -95,7 +156,7 @@ def numba_enabled() -> bool:
         return False
     _state["checked"] = now
     try:
-        if _stamp().exists():
+        if _stamp().exists() and _groups_ready():
             _state["ready"] = True
             return True
     except OSError:
@@ -132,6 +193,7 @@ def warm_up() -> float:
     t0 = time.perf_counter()
     _state["ready"] = True  # the calls below must take the compiled path
     try:
+        stale = _flush_changed_groups()
         from .geometry.closure import grasp_hull, grasp_quality  # lazy: these modules import jit (cycle)
         from .geometry.objects import get_object
         from .geometry.wrenches import primitive_wrenches
@@ -163,6 +225,9 @@ def warm_up() -> float:
         stamp = _stamp()
         stamp.parent.mkdir(parents=True, exist_ok=True)
         stamp.write_text(f"compiled in {time.perf_counter() - t0:.1f} s\n")
+        for group_stamp in stale:
+            group_stamp.parent.mkdir(parents=True, exist_ok=True)
+            group_stamp.write_text("compiled\n")
         stamp.with_suffix(".compiling").unlink(missing_ok=True)
     except OSError:
         pass

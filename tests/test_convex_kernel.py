@@ -12,7 +12,7 @@ from reach_icr.geometry.wrenches import primitive_wrenches
 from reach_icr.icr import regions
 
 pytest.importorskip("numba", reason="numba not installed: the numpy reference is the only path")
-from reach_icr.icr import convex_kernel
+from reach_icr.icr import convex_kernel, matrix_game
 
 
 def _same(ws, grasp, alpha=0.5, mask=None):
@@ -94,7 +94,7 @@ def test_solve_game_matches_highs(m, K):
         cols = rng.permutation(K).astype(np.int64)
         T, basis = np.empty((m + 1, K + m + 1)), np.empty(m, np.int64)
         lam, q = np.empty(m), np.empty(K)
-        assert convex_kernel.solve_game(G, cols, K, T, basis, lam, q)
+        assert matrix_game.solve_game(G, cols, K, T, basis, lam, q)
         v = _highs_value(G)
         Gc = G[:, cols]
         assert abs(lam.sum() - 1) < 1e-12 and abs(q.sum() - 1) < 1e-12
@@ -102,3 +102,50 @@ def test_solve_game_matches_highs(m, K):
         # lambda guarantees at least v, q holds every wrench to at most v: both strategies are optimal
         assert (lam @ Gc).min() == pytest.approx(v, abs=1e-9)
         assert (Gc @ q).max() == pytest.approx(v, abs=1e-9)
+
+
+def test_kernel_files_calling_each_other_share_a_cache_group():
+    """numba's cache does not track callees in other files: every kernel file that imports another
+    kernel file is in one of jit.KERNEL_GROUPS with it, so that an edit of either flushes both."""
+    import ast
+    from pathlib import Path
+
+    root = Path(jit.__file__).parent
+    kernels = set(jit._KERNEL_FILES)
+    for name in kernels:
+        tree = ast.parse((root / name).read_text())
+        here = Path(name).parent
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.level:
+                base = here
+                for _ in range(node.level - 1):
+                    base = base.parent
+                targets = [(base / (node.module or "").replace(".", "/")).as_posix() + ".py"]
+                targets += [(base / (node.module or "").replace(".", "/") / a.name).as_posix().lstrip("./") + ".py"
+                            for a in node.names]
+                for t in targets:
+                    t = t.lstrip("./")
+                    if t in kernels and t != name:
+                        assert any(name in g and t in g for g in jit.KERNEL_GROUPS), (name, t)
+
+
+def test_changed_group_flushes_every_cached_function_once(monkeypatch, tmp_path):
+    monkeypatch.setenv("REACH_ICR_CACHE_DIR", str(tmp_path))
+    group = jit.KERNEL_GROUPS[0]
+    flushed = []
+    dispatchers = jit._group_dispatchers(group)
+    assert {d.py_func.__name__ for d in dispatchers} >= {"grow_convex", "classify", "solve_game"}
+    for d in dispatchers:
+        monkeypatch.setattr(d._cache, "flush", lambda name=d.py_func.__name__: flushed.append(name))
+    prefix, stamp = jit._group_stamp(group)
+    old = stamp.parent / f"{prefix}0000.ok"
+    old.parent.mkdir(parents=True)
+    old.write_text("")
+    assert not jit._groups_ready()
+    assert jit._flush_changed_groups() == [stamp]
+    assert sorted(flushed) == sorted(d.py_func.__name__ for d in dispatchers)
+    assert not old.exists()  # returning to those sources later must flush again
+    stamp.write_text("")  # as warm_up writes it once compiled
+    assert jit._groups_ready()
+    flushed.clear()
+    assert jit._flush_changed_groups() == [] and not flushed

@@ -18,7 +18,8 @@ graph from the initial contact ``p_i``, through accepted points only. A point is
     vertex. Sound for the same reason (the combination lies in the placement's hull) and never
     smaller than ``vertex``. Decided exactly: single wrenches and pairs in closed form, the
     rest by a small matrix game per (point, vertex), solved in the compiled kernel
-    (:mod:`~reach_icr.icr.convex_kernel`: dense simplex, certificates re-checked with a margin)
+    (:mod:`~reach_icr.icr.convex_kernel`, its stages in :mod:`~reach_icr.icr.convex_stages`: dense
+    simplex of :mod:`~reach_icr.icr.matrix_game`, certificates re-checked with a margin)
     and, for games too close to call or without numba, by the reference's block-diagonal HiGHS
     LP (``docs/soundness.md``).
 
