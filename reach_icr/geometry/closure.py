@@ -68,12 +68,16 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
 
 
 _checked_sizes: dict = {}  # (points, dimension, memory budget setting) -> the estimate fitted
+try:  # the budget setting read straight from os.environ's own dict (os.environ.get costs 2 us per grasp)
+    _ENVIRON, _BUDGET_KEY = os.environ._data, os.environ.encodekey("REACH_ICR_MEMORY_BUDGET")
+except AttributeError:  # pragma: no cover - another os.environ
+    _ENVIRON, _BUDGET_KEY = os.environ, "REACH_ICR_MEMORY_BUDGET"
 
 
 def _check_hull_memory(pts: np.ndarray) -> None:
     """Refuse a hull whose facets would not fit the memory budget (once per size and budget
     setting: the check reads the environment and the machine's memory)."""
-    key = (len(pts), pts.shape[1], os.environ.get("REACH_ICR_MEMORY_BUDGET"))
+    key = (len(pts), pts.shape[1], _ENVIRON.get(_BUDGET_KEY))
     if key in _checked_sizes:
         return
     check_memory(hull_facets(len(pts), pts.shape[1]) * BYTES_PER_FACET,

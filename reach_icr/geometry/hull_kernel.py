@@ -104,43 +104,31 @@ def _distinct(equations, key_scale, weights):
 def _extreme(pts, simplices, equations, margin):
     """Every listed vertex is the unique maximizer, by more than ``margin``, of the sum of its
     facets' normals (``closure._vertices_extreme``; per vertex the facets are summed in index
-    order, as ``np.bincount`` does, in registers)."""
+    order, as ``np.bincount`` does: one pass over the facets adds each to its vertices' sums)."""
     n, d = pts.shape
     F0, s = simplices.shape
-    count = np.zeros(n + 1, np.int64)
+    U = np.zeros((n, d))
+    listed = np.zeros(n, np.bool_)
     for f in range(F0):
         for c in range(s):
-            count[simplices[f, c] + 1] += 1
-    for v in range(n):
-        count[v + 1] += count[v]
-    fill = count[:n].copy()
-    facets = np.empty(F0 * s, np.int64)
-    for f in range(F0):
-        for c in range(s):
-            p = simplices[f, c]
-            facets[fill[p]] = f
-            fill[p] += 1
-    u = np.empty(d)
+            v = simplices[f, c]
+            listed[v] = True
+            for e in range(d):
+                U[v, e] += equations[f, e]
     ptsT = np.ascontiguousarray(pts.T)
     acc = np.empty(n)
     for v in range(n):
-        if count[v + 1] == count[v]:
+        if not listed[v]:
             continue
-        for e in range(d):
-            u[e] = 0.0
-        for t in range(count[v], count[v + 1]):
-            f = facets[t]
-            for e in range(d):
-                u[e] += equations[f, e]
         norm = 0.0
         for e in range(d):
-            norm += u[e] * u[e]
+            norm += U[v, e] * U[v, e]
         norm = np.sqrt(norm)
-        y = u[0] / norm
+        y = U[v, 0] / norm
         for i in range(n):  # u . x for every point (the loops over points vectorize)
             acc[i] = 0.0 + y * ptsT[0, i]
         for e in range(1, d):
-            y = u[e] / norm
+            y = U[v, e] / norm
             for i in range(n):
                 acc[i] += y * ptsT[e, i]
         own = acc[v]

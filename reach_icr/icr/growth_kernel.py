@@ -58,14 +58,15 @@ def _finger_planes(normals, incT, owner, finger):
 
 
 @numba.njit(cache=True, nogil=True)
-def _vertex_blocks(normals, incT, owner, vertices, finger):
+def _vertex_blocks(NT, incT, owner, vertices, finger):
     """``(B (V, w, L), lens (V,))``: per hull vertex ``v`` of ``finger``, the normals of its
     ``lens[v]`` incident facets as the columns ``B[v, :, :lens[v]]`` (facets in index order,
     padded to the longest, the padding never read), so that a wrench is checked against a
     vertex's facets in one vectorized pass (the loops start at 0: no index wraparound keeps them
-    scalar)."""
+    scalar). ``NT``: the ``(w, F)`` facet normals as columns (each block row is gathered from one
+    contiguous row)."""
     F = incT.shape[1]
-    w = normals.shape[1]
+    w = NT.shape[0]
     V = 0
     for v in vertices:
         V += owner[v] == finger
@@ -85,10 +86,9 @@ def _vertex_blocks(normals, incT, owner, vertices, finger):
             t += 1
     B = np.empty((V, w, L))
     for t in range(V):
-        for e in range(lens[t]):
-            f = idx[t, e]
-            for d in range(w):
-                B[t, d, e] = normals[f, d]
+        for d in range(w):
+            for e in range(lens[t]):
+                B[t, d, e] = NT[d, idx[t, e]]
     return B, lens
 
 
@@ -288,13 +288,14 @@ def grow(W, indptr, indices, grasp, normals, incT, owner, vertices, r, test, mas
     members = np.empty(n * N, np.int64)  # the regions, finger after finger (CSR with ptr)
     ptr = np.zeros(n + 1, np.int64)
     total = 0
+    NT = np.ascontiguousarray(normals.T) if test != 0 else np.empty((1, 0))
     for i in range(n):
         if test == 0:
             AT = _finger_planes(normals, incT, owner, i)
             S = np.empty((m, AT.shape[1]))
             B, lens = np.empty((0, 1, 1)), np.zeros(0, np.int64)
         else:
-            B, lens = _vertex_blocks(normals, incT, owner, vertices, i)
+            B, lens = _vertex_blocks(NT, incT, owner, vertices, i)
             AT, S = np.empty((1, 0)), np.empty((1, 0))
         acc = np.empty(B.shape[2])
         V = lens.shape[0]
