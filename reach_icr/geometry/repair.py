@@ -106,9 +106,25 @@ def _drop_degenerate(v: np.ndarray, f: np.ndarray, name: str) -> np.ndarray:
     return f[~degenerate]
 
 
+def first_duplicates(v: np.ndarray) -> np.ndarray:
+    """``(V,)`` int: for each vertex, the first vertex with exactly its coordinates (itself when
+    unique). What ``np.unique(v, axis=0, return_index=True, return_inverse=True)`` gives as
+    ``first[inverse]``, by one stable lexicographic sort (``np.unique`` on rows sorts a structured
+    view: 2.8 s against 0.1 s for 250k vertices)."""
+    if len(v) == 0:
+        return np.zeros(0, np.int64)
+    order = np.lexsort(v.T[::-1])  # stable: equal rows keep their file order
+    s = v[order]
+    new = np.ones(len(v), bool)
+    new[1:] = np.any(s[1:] != s[:-1], axis=1)
+    rep = np.empty(len(v), np.int64)
+    rep[order] = order[new][np.cumsum(new) - 1]
+    return rep
+
+
 def _compact(f: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """``(used vertex indices in order, faces re-indexed over them)``."""
-    used = np.unique(f)
+    used = np.flatnonzero(np.bincount(f.ravel(), minlength=n))
     remap = -np.ones(n, dtype=np.int64)
     remap[used] = np.arange(len(used))
     return used, remap[f]
@@ -287,8 +303,7 @@ def clean_mesh(vertices, faces, name: str = "mesh", scale: float = 1.0) -> Clean
     n_file = len(v)
     referenced = np.zeros(n_file, bool)
     referenced[f.ravel()] = True
-    _, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
-    f = first[inverse.reshape(-1)][f]  # exact duplicates -> first occurrence
+    f = first_duplicates(v)[f]  # exact duplicates -> first occurrence
     f = _drop_degenerate(v, f, name)
     stray = int((~referenced).sum())
     if stray:

@@ -1,0 +1,38 @@
+"""Mesh repair's vectorised steps against numpy's own definitions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from reach_icr.geometry import repair
+
+
+def _with_duplicates(seed: int, n: int = 3000) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    v = rng.integers(-3, 4, size=(n, 3)).astype(float) * 0.5  # many exact repeats
+    v[rng.random(n) < 0.3] = rng.normal(size=(1, 3))  # one repeated row
+    v[rng.random(n) < 0.05, 0] = -0.0  # -0.0 equals 0.0 as np.unique compares rows
+    v[rng.random(n) < 0.05, 1] = 0.0
+    return v
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_first_duplicates_is_np_unique_first_occurrence(seed):
+    v = _with_duplicates(seed)
+    _, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
+    np.testing.assert_array_equal(repair.first_duplicates(v), first[inverse.reshape(-1)])
+
+
+def test_first_duplicates_of_unique_rows_is_identity():
+    v = np.random.default_rng(4).normal(size=(500, 3))
+    np.testing.assert_array_equal(repair.first_duplicates(v), np.arange(500))
+    assert repair.first_duplicates(np.zeros((0, 3))).shape == (0,)
+
+
+def test_compact_is_np_unique_of_the_faces():
+    rng = np.random.default_rng(3)
+    f = rng.integers(0, 400, size=(300, 3)) * 2  # every other vertex unused
+    used, fc = repair._compact(f, 800)
+    np.testing.assert_array_equal(used, np.unique(f))
+    np.testing.assert_array_equal(used[fc], f)
