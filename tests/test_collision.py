@@ -221,3 +221,86 @@ def test_finger_free_matches_brute_force(allegro):
                 n_hit += not want
                 n += 1
     assert 0 < n_hit < n
+
+
+@pytest.fixture(scope="module")
+def fine_ellipsoid(tmp_path_factory):
+    """An 8 x 6 x 5 cm ellipsoid of 21.8k faces: above sphere_probe.MIN_FACES."""
+    m = trimesh.creation.uv_sphere(radius=1.0, count=[100, 110])
+    m.apply_scale([0.04, 0.03, 0.025])
+    path = tmp_path_factory.mktemp("fine") / "ellipsoid.stl"
+    m.export(path)
+    return get_object(str(path), surface="sampled")
+
+
+def test_sphere_probe_matches_brute_force_and_fcl(fine_ellipsoid):
+    """Every ball near the surface: the probe's verdict is the brute-force one (closest point of
+    every face) always, and FCL's except within 1e-9 m of tangency."""
+    import fcl
+
+    from reach_icr.hand.sphere_probe import MIN_FACES, SphereProbe, closest_points
+
+    tm = fine_ellipsoid.to_trimesh()
+    v, f = np.asarray(tm.vertices), np.asarray(tm.faces)
+    assert len(f) >= MIN_FACES
+    probe = SphereProbe(v, f)
+    bvh = fcl.BVHModel()
+    bvh.beginModel(len(v), len(f))
+    bvh.addSubModel(v, f.astype(np.int32))
+    bvh.endModel()
+    obj = fcl.CollisionObject(bvh, fcl.Transform())
+    rng = np.random.default_rng(7)
+    tri = v[f]
+    idx = rng.choice(fine_ellipsoid.n_points, 400)
+    hits = 0
+    for k, i in enumerate(idx):
+        r = rng.uniform(0.003, 0.012)
+        c = fine_ellipsoid.points[i] + fine_ellipsoid.normals[i] * (r + rng.uniform(-0.003, 0.003) * (k % 4 != 0))
+        q = closest_points(c, tri)
+        d = float(np.sqrt(np.min(np.einsum("ij,ij->i", q - c, q - c))))
+        got = probe.sphere_hits(c, r)
+        assert got is (d <= r)
+        ball = fcl.CollisionObject(fcl.Sphere(r), fcl.Transform(c))
+        if abs(d - r) > 1e-9:
+            assert got is bool(fcl.collide(ball, obj, fcl.CollisionRequest(), fcl.CollisionResult()))
+        hits += got
+    assert 50 < hits < 350
+
+
+def test_sphere_probe_vertex_bound_holds():
+    """rho: no point of a face is farther than rho from the nearest vertex (random points on
+    random, also obtuse and sliver, triangles)."""
+    from scipy.spatial import cKDTree
+
+    from reach_icr.hand.sphere_probe import SphereProbe
+
+    rng = np.random.default_rng(2)
+    v = rng.normal(size=(60, 3))
+    f = np.array([rng.choice(60, 3, replace=False) for _ in range(200)])
+    probe = SphereProbe(v, f)
+    w = rng.dirichlet([0.5, 0.5, 0.5], size=(200, 50))  # (face, sample, vertex)
+    p = np.einsum("fsk,fkd->fsd", w, v[f]).reshape(-1, 3)
+    d, _ = cKDTree(v).query(p)
+    assert d.max() <= probe.rho
+
+
+def test_finger_free_on_a_fine_mesh_matches_brute_force(allegro, fine_ellipsoid):
+    """With the probe in place of FCL's sphere test, finger_free still decides as every geometry
+    through FCL would (random configurations, fingertips touching and missing the surface)."""
+    cc = CollisionChecker(allegro, fine_ellipsoid)
+    assert cc._spheres is not None
+    rng = np.random.default_rng(11)
+    R = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])
+    n_hit = n = 0
+    for k in range(4):
+        T = np.eye(4)
+        T[:3, :3] = R
+        T[:3, 3] = np.array([0.02 + 0.01 * k, 0.0, 0.0]) - R @ np.array([0.0, 0.0, 0.09])
+        for f in allegro.fingers:
+            for _ in range(12):
+                q = rng.uniform(f.lower, f.upper)
+                want = not _brute_force_hit(cc, cc.model.by_finger[f.name], allegro.configuration({f.name: q}), T)
+                assert cc.finger_free(f, q, T) == want
+                n_hit += not want
+                n += 1
+    assert 0 < n_hit < n

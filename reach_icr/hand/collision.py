@@ -8,7 +8,10 @@ cylinders become FCL primitives, meshes become FCL BVH models. Link poses come f
 forward kinematics of the hand model (the same model as the workspaces and the IK); a geometry's
 pose is ``palm -> link`` (Pinocchio) ``-> collision origin`` (URDF). The object is an FCL BVH
 model of ``SurfaceModel.to_trimesh()``; a 2D contour becomes the side wall of a prism, the contour
-extruded along ``z`` over ``|z| <= 10 rho``.
+extruded along ``z`` over ``|z| <= 10 rho``. Spheres against a mesh of at least
+:data:`~reach_icr.hand.sphere_probe.MIN_FACES` faces are tested by
+:class:`~reach_icr.hand.sphere_probe.SphereProbe` instead (the same answer, at a cost that does
+not grow with the face count, where FCL's grows with it).
 
 Penetration tolerance (signed-distance approach)
 ------------------------------------------------
@@ -59,6 +62,7 @@ from .collision_model import eroded_geometry as _eroded  # noqa: F401 (hand/clea
 from .geometry import resolve_mesh_uri
 from .model import Finger, Hand
 from .reach import as_transform
+from .sphere_probe import MIN_FACES, SphereProbe
 
 __all__ = ["CollisionChecker", "CollisionCounts", "HandCollisionModel", "LinkGeometry", "resolve_mesh_uri"]
 
@@ -137,6 +141,8 @@ class CollisionChecker:
         bvh.addSubModel(verts, np.asarray(faces, dtype=np.int32))
         bvh.endModel()
         self._object = fcl.CollisionObject(bvh, fcl.Transform())
+        self._spheres = None if self._planar or len(faces) < MIN_FACES else SphereProbe(verts, faces)
+        """Exact sphere tests of a large mesh (:mod:`reach_icr.hand.sphere_probe`), else ``None`` (FCL)."""
         self._obj_points, self._obj_normals = pts, nrm
         self._obj_tree = cKDTree(pts)
         self._obj_center = pts.mean(axis=0)
@@ -195,6 +201,10 @@ class CollisionChecker:
             near &= np.abs(c[:, 2]) <= 10.0 * self._obj_radius
         for i in np.flatnonzero(near):
             g, M = geoms[i], poses_in_object[i]
+            if g.kind == "sphere" and self._spheres is not None:  # bound_radius is the eroded radius
+                if self._spheres.sphere_hits(M[:3, 3], g.bound_radius):
+                    return True
+                continue
             g.fcl_object.setTransform(fcl.Transform(M[:3, :3], M[:3, 3]))
             self._n_fcl += 1
             if fcl.collide(g.fcl_object, self._object, self._request, fcl.CollisionResult()):
