@@ -36,3 +36,34 @@ def test_compact_is_np_unique_of_the_faces():
     used, fc = repair._compact(f, 800)
     np.testing.assert_array_equal(used, np.unique(f))
     np.testing.assert_array_equal(used[fc], f)
+
+
+def _trimesh_outward(v, f):
+    """What outward_faces did with trimesh's own fix_normals (the reference)."""
+    import trimesh
+
+    mesh = trimesh.Trimesh(repair.unit_size(v), f, process=False, validate=False)
+    trimesh.repair.fix_normals(mesh, multibody=False)
+    return np.asarray(mesh.faces, dtype=np.int64)
+
+
+@pytest.mark.parametrize("case", ["icosphere", "inverted", "box", "capsule", "shuffled", "open"])
+def test_outward_faces_is_trimesh_fix_normals(case):
+    import trimesh
+
+    rng = np.random.default_rng(5)
+    m = {"icosphere": trimesh.creation.icosphere(3), "box": trimesh.creation.box([0.1, 0.05, 0.02]),
+         "capsule": trimesh.creation.capsule(0.05, 0.02)}.get(case, trimesh.creation.icosphere(2))
+    v, f = np.asarray(m.vertices, float), np.asarray(m.faces, np.int64)
+    if case == "inverted":
+        f = f[:, ::-1].copy()
+    if case == "shuffled":  # some faces flipped: the winding is repaired first
+        flip = rng.random(len(f)) < 0.3
+        f[flip] = f[flip][:, ::-1]
+    if case == "open":
+        f = f[5:]
+    got, watertight = repair.outward_faces(v, f)
+    np.testing.assert_array_equal(got, _trimesh_outward(v, f))
+    assert watertight is (case != "open")
+    if watertight:
+        assert repair.signed_volume(v, got) == pytest.approx(trimesh.Trimesh(v, got, process=False).volume, rel=1e-9)

@@ -154,15 +154,23 @@ def unit_size(v: np.ndarray) -> np.ndarray:
     return (v - v.mean(axis=0)) / extent
 
 
+def signed_volume(v: np.ndarray, f: np.ndarray) -> float:
+    """Volume enclosed by the faces, positive when they wind outward (the divergence theorem)."""
+    tri = v[f]
+    return float(np.einsum("ij,ij->", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))) / 6.0
+
+
 def outward_faces(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, bool]:
     """Faces wound consistently and outward, body by body; and whether the mesh is closed."""
     import trimesh
 
     v = unit_size(v)
     mesh = trimesh.Trimesh(v, f, process=False, validate=False)
-    watertight = bool(mesh.is_watertight)
-    trimesh.repair.fix_normals(mesh, multibody=False)
+    watertight = bool(mesh.is_watertight)  # edges used twice: the winding does not change it
+    trimesh.repair.fix_winding(mesh)
     faces = np.asarray(mesh.faces, dtype=np.int64)
+    if watertight and signed_volume(v, faces) < 0.0:  # trimesh's fix_inversion, without its full
+        faces = np.ascontiguousarray(faces[:, ::-1])  # mass properties (0.75 s on 498k faces)
     if not watertight:  # the volume sign means little on an open mesh: use the centroid test
         labels = _face_labels(faces, len(v))
         tri = v[faces]
