@@ -103,6 +103,32 @@ def test_unmerged_hull_matches_qhull_default(name, mu, n_fingers):
         assert _planes(fast.equations) == _planes(ref.equations)
 
 
+def test_qhull_refusals_of_the_unmerged_build_are_answered_by_the_raised_roundoff_build():
+    """Box grasps whose wrenches Qhull's plain unmerged build refuses (coplanar contacts: a
+    "concave" ridge of 1e-14) are built unmerged with a raised roundoff, and the checked result
+    has the merged build's facet planes, vertices and quality."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    ws = primitive_wrenches(objects.parallelepiped(), mu=0.2, n_edges=6, n_layers=3)
+    refused = 0
+    for k in range(8):
+        W = ws.of(regions.random_grasp(ws, 3, seed=k))
+        try:
+            ConvexHull(W, qhull_options="Q0")
+            continue
+        except QhullError:
+            refused += 1
+        builds = list(closure._unmerged_builds(W))
+        assert len(builds) == 2 and builds[0][0] is None and builds[1][0] is not None
+        ref = ConvexHull(W)
+        assert _planes(closure.convex_hull(W).equations) == _planes(ref.equations)
+        h = closure.grasp_hull(W, np.repeat(np.arange(3), ws.n_per_point))
+        assert _planes(np.c_[h.normals, -h.offsets]) == _planes(ref.equations)
+        assert np.array_equal(h.vertices, np.sort(ref.vertices))
+        assert h.quality == pytest.approx(-ref.equations[:, -1].max(), rel=1e-9)
+    assert refused >= 2  # seeds 2, 4, 5 and 7
+
+
 def test_unmerged_hull_never_lists_a_point_inside_a_face():
     """On the box, the unmerged build can list non-extreme wrenches as vertices; the check
     catches it and the result matches the default build."""

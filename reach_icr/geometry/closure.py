@@ -32,21 +32,33 @@ __all__ = ["GraspHull", "convex_hull", "grasp_hull", "grasp_quality", "lp_force_
 def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
     """Qhull convex hull, computed without facet merging when that is provably correct.
 
-    Qhull's default in 5D and more (``Qx``, exact pre-merges) costs 2-3x the unmerged build
+    Qhull's default in 5D and more (``Qx``, exact pre-merges) costs 2-4x the unmerged build
     (``Q0``) on grasp wrench sets (6D, 54-72 points: 7.3 -> 2.2 ms, 16 -> 4.4 ms). The unmerged
     output is accepted only if it passes a check that makes it the hull: every point lies
     within ``tol * scale`` below every facet plane (so each facet supports the set), every
     ridge has a facet on both sides (a closed simplicial (d-1)-cycle made of supporting facets
     is the whole hull boundary), and every listed vertex is an extreme point (so ``vertices``
-    matches the merged build, which never lists points inside a face). Otherwise, or when Qhull
-    reports a precision error (coplanar wrenches, e.g. points of one box face), the default
-    merged build is returned. Sets of more than ``UNMERGED_HULL_MAX_POINTS`` points (mostly
-    interior, where the check costs more than it saves) go to the merged build directly.
-    Other Qhull options, measured on the grasps of ``reach-icr bench icr``'s cells (``Q3 Q5 Q8``,
-    ``Q10``, ``Q11``, ``Q12``, ``Pp``, ``QbB``, ``Qs``, ``C-0``) are no faster than ``Q0``; on
-    Table II's box 3f sets (54 wrenches, 6 edges x 3 layers; 30 grasps, load 9) ``Q0`` took
-    2.3 ms and failed on 5 of 30, ``QJ`` 6.5 ms, ``Qx`` 18 ms, ``Q0 QbB`` failed on 13, and
-    ``Q0 Po`` aborts the process inside Qhull (never use it).
+    matches the merged build, which never lists points inside a face). When Qhull refuses the
+    unmerged build (a precision error: coplanar wrenches, e.g. of contacts on one box face, make
+    it stop at a "concave" ridge of 1e-14, its own roundoff estimate being ~3e-15), it is built
+    once more with Qhull's roundoff set to ``UNMERGED_ROUNDOFF`` of the points' scale (``Q0 En``:
+    such ridges then count as coplanar, and the facet merge below joins their pieces), under the
+    same check. Only then, or when the check fails, the default merged build is returned. The
+    check is what makes a build the hull, whichever options produced it. Sets of more than
+    ``UNMERGED_HULL_MAX_POINTS`` points (mostly interior, where the check costs more than it
+    saves) go to the merged build directly.
+
+    Measured on Table II's box 3f sets (54 wrenches, 6 edges x 3 layers; 30 grasps, thread CPU
+    time, min of 3, load 9.5): ``Q0`` 2.34 ms, refused on 5 of 30 (concave ridges, one
+    topology error); ``Q0 E1e-13`` (or ``E1e-12``, ``E1e-11``) refused on none of those 5, 2.5
+    ms, its checked facet planes and vertices equal to the merged build's on every grasp of
+    Table II's four cells and of the issue-13 cells (30 each; one box-4f grasp per cell fails
+    the check, as with ``Q0``); ``Qx`` 9.0 ms, ``C-0`` 9.1 ms; ``Q0`` with ``Q12``, ``Qbb``,
+    ``Q9``, ``Q14`` or ``Qs`` within noise of ``Q0`` and still refused on 3-6 of 30; ``Q0 V0``,
+    ``Q0 Q15``, ``Q0 R1e-14`` refused on all; the joggled build ``QJ`` (3.3 ms) passes the check
+    but its slivers over degenerate ridges give twice the facets, supporting planes that are no
+    facets of the hull (harmless to the ``vertex`` and ``convex`` tests, not to ``paper``'s), so
+    it is not used; ``Q0 Po`` aborts the process inside Qhull (never use it).
 
     Raises:
         QhullError: the default build fails too (degenerate input).
@@ -56,15 +68,26 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
     # (mostly interior, few facets); the grasp hull's estimate (limits.hull_facets) would refuse
     # sizes that fit easily (1084 points: "17.8 GiB"). Grasp hulls are checked in _hull_facets.
     if pts.shape[1] >= 5 and len(pts) <= defaults.UNMERGED_HULL_MAX_POINTS:
-        try:
-            hull = ConvexHull(pts, qhull_options="Q0")
-        except QhullError:
-            hull = None
-        if hull is not None:
-            margin = tol * max(float(np.abs(pts).max()), 1.0)
-            if _unmerged_is_hull(pts, hull.simplices, hull.neighbors, hull.equations, margin):
+        scale = max(float(np.abs(pts).max()), 1.0)
+        for options in _unmerged_options(scale):
+            try:
+                hull = ConvexHull(pts, qhull_options=options)
+            except QhullError:
+                continue
+            if _unmerged_is_hull(pts, hull.simplices, hull.neighbors, hull.equations, tol * scale):
                 return hull
+            break  # checked and not the hull: the retry only answers Qhull's refusals
     return ConvexHull(pts)
+
+
+#: Qhull's roundoff for the second unmerged build, relative to ``max(|points|_max, 1)``: ~30x its
+#: own estimate on grasp wrench sets, 1e-4 of the check's ``FACET_TOL``.
+UNMERGED_ROUNDOFF = 1e-13
+
+
+def _unmerged_options(scale: float) -> tuple:
+    """Qhull's unmerged builds, in order: plain, then with the roundoff raised (see :func:`convex_hull`)."""
+    return "Q0", f"Q0 E{UNMERGED_ROUNDOFF * scale:.3g}"
 
 
 _checked_sizes: dict = {}  # (points, dimension, memory budget setting) -> the estimate fitted
@@ -152,38 +175,44 @@ def _qhull_facets(pts: np.ndarray, options: str):
 
 
 def _hull_facets(pts: np.ndarray, tol: float):
-    """``(simplices, equations, qhull_s)`` of the hull of ``pts``: the verified unmerged build
-    when it is the hull (see :func:`convex_hull`), else the merged one; ``qhull_s`` is the time
-    spent in Qhull.
+    """``(simplices, equations, qhull_s)`` of the hull of ``pts``: the verified unmerged build when
+    it is the hull (see :func:`convex_hull`), else the merged one; ``qhull_s`` is the time spent
+    in Qhull, every build tried included.
 
     Raises:
         QhullError: the merged build fails too.
     """
     if pts.ndim == 2 and pts.shape[1] >= 4:  # sizes that would not fit are refused up front
         _check_hull_memory(pts)
-    unmerged, qhull_s = _unmerged_build(pts)
-    if unmerged is not None:
-        simplices, neighbors, equations = unmerged
-        margin = tol * max(float(np.abs(pts).max()), 1.0)
-        if _unmerged_is_hull(pts, simplices, neighbors, equations, margin):
-            return simplices, equations, qhull_s
+    qhull_s = 0.0
+    for facets, seconds in _unmerged_builds(pts):
+        qhull_s += seconds
+        if facets is not None:
+            simplices, neighbors, equations = facets
+            margin = tol * max(float(np.abs(pts).max()), 1.0)
+            if _unmerged_is_hull(pts, simplices, neighbors, equations, margin):
+                return simplices, equations, qhull_s
+            break  # checked and not the hull: the retry only answers Qhull's refusals
     (simplices, _, equations), merged_s = _merged_build(pts)
     return simplices, equations, qhull_s + merged_s
 
 
-def _unmerged_build(pts: np.ndarray):
-    """Qhull's unmerged build (``Q0``) of ``pts`` where it is tried (5D and up, at most
-    ``UNMERGED_HULL_MAX_POINTS`` points): ``((simplices, neighbors, equations) or None, seconds
-    in Qhull)``; ``None`` when not tried or Qhull refused it. Whether it is the hull is the
-    caller's check."""
+def _unmerged_builds(pts: np.ndarray):
+    """Qhull's unmerged builds of ``pts`` (:func:`_unmerged_options`) where they are tried (5D and
+    up, at most ``UNMERGED_HULL_MAX_POINTS`` points), one at a time, the second only after Qhull
+    refused the first (the caller stops at a build that fails its check, or passes it):
+    ``((simplices, neighbors, equations) or None, seconds in Qhull)``; ``None``: Qhull refused."""
     if pts.shape[1] < 5 or len(pts) > defaults.UNMERGED_HULL_MAX_POINTS:
-        return None, 0.0
-    t = time.perf_counter()
-    try:
-        facets = _qhull_facets(pts, "Q0")
-    except QhullError:
-        facets = None
-    return facets, time.perf_counter() - t
+        return
+    for options in _unmerged_options(max(float(np.abs(pts).max()), 1.0)):
+        t = time.perf_counter()
+        try:
+            facets = _qhull_facets(pts, options)
+        except QhullError:
+            facets = None
+        yield facets, time.perf_counter() - t
+        if facets is not None:
+            return
 
 
 def _merged_build(pts: np.ndarray):
@@ -325,7 +354,7 @@ def _hull_error(wr, own, exc: Exception) -> GraspHull:
 def _compiled_facets(pts: np.ndarray, tol: float, key_scale: float):
     """``(normals, offsets, incT, vertices, quality, scale, qhull_s)``: the distinct facets of the
     hull of ``pts``, as :func:`_hull_facets` and the numpy bookkeeping of :func:`grasp_hull` give
-    them, with one compiled call per Qhull build (:func:`hull_kernel.grasp_facets`).
+    them, with one compiled call per Qhull build tried (:func:`hull_kernel.grasp_facets`).
 
     Raises:
         QhullError: the merged build fails too.
@@ -338,11 +367,13 @@ def _compiled_facets(pts: np.ndarray, tol: float, key_scale: float):
     weights = _HASH_KEYS.get(pts.shape[1])
     if weights is None:
         weights = frozen(_HASH_WEIGHTS[: pts.shape[1] + 1], np.int64)
-    unmerged, qhull_s = _unmerged_build(pts)
-    if unmerged is not None:
-        ok, *facets = hull_kernel.grasp_facets(pts, *unmerged, True, float(tol), float(key_scale), weights)
-        if ok:
-            return (*facets, qhull_s)
+    qhull_s = 0.0
+    for built, seconds in _unmerged_builds(pts):
+        qhull_s += seconds
+        if built is not None:
+            ok, *facets = hull_kernel.grasp_facets(pts, *built, True, float(tol), float(key_scale), weights)
+            if ok:
+                return (*facets, qhull_s)
     merged, merged_s = _merged_build(pts)
     _, *facets = hull_kernel.grasp_facets(pts, *merged, False, float(tol), float(key_scale), weights)
     return (*facets, qhull_s + merged_s)
