@@ -1,7 +1,8 @@
 """Optional compiled kernels (numba), with the numpy code as the reference and the fallback.
 
-The hot loops of region growth (:mod:`reach_icr.icr.growth_kernel`), of the grasp hull's
-facet bookkeeping (:mod:`reach_icr.geometry.hull_kernel`) and of the fingertip IK
+The hot loops of region growth (:mod:`reach_icr.icr.growth_kernel`), of the initial-grasp
+search's climb (:mod:`reach_icr.planning.grasp_kernel`), of the grasp hull's facet bookkeeping
+(:mod:`reach_icr.geometry.hull_kernel`) and of the fingertip IK
 (:mod:`reach_icr.hand.ik_kernel`, with Pinocchio in the loop as its reference) are written twice: as vectorized
 numpy (the reference, always available) and as numba kernels with an on-disk cache, which
 return the same results. :func:`numba_enabled` decides which one runs.
@@ -38,7 +39,8 @@ import numpy as np
 __all__ = ["frozen", "numba_enabled", "reference_only", "warm_up", "writable"]
 
 _KERNEL_FILES = ("geometry/hull_kernel.py", "icr/growth_kernel.py", "icr/convex_kernel.py", "icr/convex_stages.py",
-                 "icr/matrix_game.py", "hand/ik_kernel.py", "icr/extension/kernels.py")
+                 "icr/matrix_game.py", "hand/ik_kernel.py", "icr/extension/kernels.py",
+                 "planning/grasp_kernel.py")
 #: Kernel files whose compiled functions call one another's. numba's on-disk cache keys a function by its
 #: own file only (callees in other files are not tracked: numba PRs #8396 and #9563 are unmerged), so a
 #: caller's cached machine code would outlive an edit of its callee's file: :func:`warm_up` flushes the
@@ -210,6 +212,9 @@ def warm_up() -> float:
         from .icr.extension.kernels import warm_up as warm_extension
 
         warm_extension()
+        from .planning.grasps import search_grasps
+
+        search_grasps(ws, mask)
         from .hand.ik import solve_tip_ik
         from .hand.model import load_hand
 
