@@ -107,5 +107,6 @@ def test_best_compatible_grasps_are_the_force_closure_combinations_by_q(small_sp
     want.sort(key=lambda t: (-t[0], t[1]))
     assert [g.tolist() for _, g in got] == [g for _, g in want]
     assert np.allclose([q for q, _ in got], [q for q, _ in want])
+    # the pruned best-first search finds the same top grasps (the bound never falls below Q)
     top = best_compatible_grasps(run.scene.wrenches, run.scene.directions, points, rows, top=3)
-    assert len(top) <= 3 and all(q > 0 for q, _ in top)
+    assert [g.tolist() for _, g in top] == [g for _, g in want[:3]]

@@ -18,7 +18,8 @@ So the search here works on what the hand can actually do at the pose:
 3. the combinations of one point per finger that are pairwise compatible (:func:`compatible_tuples`,
    a join finger by finger; sampled down to ``limit`` rows when larger);
 4. their support-function bound of ``Q`` (the same directions as the main search), and the exact
-   ``Q`` (Qhull) of the best ``top`` (:func:`best_compatible_grasps`).
+   ``Q`` (Qhull) best bound first until no row left can beat the best found (:func:`best_compatible_grasps`);
+5. of the best :data:`WIDEST_OF` by ``Q``, the one whose grown regions bound the pose's score highest.
 
 Every grasp returned is attained and free of finger contact by construction.
 """
@@ -104,12 +105,14 @@ def compatible_tuples(compat: PairCompatibility, limit: int = TUPLE_LIMIT, seed:
     return rows.astype(np.int64).reshape(-1, n)
 
 
-def best_compatible_grasps(wrench_set, directions: np.ndarray, points, rows: np.ndarray,
-                           top: int) -> list[tuple[float, np.ndarray]]:
-    """The force-closure grasps among ``rows`` (:func:`compatible_tuples`) of best ``Q``.
+def best_compatible_grasps(wrench_set, directions: np.ndarray, points, rows: np.ndarray, top: int,
+                           max_exact: int | None = None) -> list[tuple[float, np.ndarray]]:
+    """The ``top`` force-closure grasps of best ``Q`` among ``rows`` (:func:`compatible_tuples`).
 
-    The ``top`` rows of best support-function bound (``min_u max_f max_w u . w``, an upper bound
-    of ``Q``; rows whose bound is not positive cannot be force closure) get the exact ``Q``.
+    Best first by the support-function bound (``min_u max_f max_w u . w``, an upper bound of
+    ``Q``): rows get the exact ``Q`` (Qhull) in the order of their bound until ``top`` grasps are
+    found whose ``Q`` is at least the next row's bound (so no row left can beat them: the result
+    is exact), or ``max_exact`` rows were evaluated (``None``: no limit).
 
     Returns:
         ``[(Q, grasp (n,) int surface points)]``, best ``Q`` first; only force-closure grasps.
@@ -126,17 +129,18 @@ def best_compatible_grasps(wrench_set, directions: np.ndarray, points, rows: np.
         for f in range(1, len(points)):
             m = np.maximum(m, H[f][blk[:, f]])
         bound[s : s + _BLOCK] = m.min(axis=1)
-    order = np.argsort(-bound, kind="stable")[:top]
     out = []
-    for r in order:
-        if bound[r] <= defaults.FACET_TOL:
+    for k, r in enumerate(np.argsort(-bound, kind="stable")):
+        if bound[r] <= defaults.FACET_TOL or (max_exact is not None and k >= max_exact):
             break
+        if len(out) >= top and out[top - 1][0] >= bound[r]:
+            break  # no row left can beat the top found
         g = np.array([int(points[f][rows[r, f]]) for f in range(len(points))], np.int64)
         q = grasp_quality(wrench_set.of(g))
         if q > defaults.FACET_TOL:
             out.append((float(q), g))
-    out.sort(key=lambda t: (-t[0], t[1].tolist()))
-    return out
+            out.sort(key=lambda t: (-t[0], t[1].tolist()))
+    return out[:top]
 
 
 def _confirm_spread(run, fp, memo, mask, count: int) -> None:
@@ -184,8 +188,8 @@ def search_attained(run, probed, memo, mask: np.ndarray, seed: int, fc_counted: 
     run.tally.finger_pair_checks += compat.checked
     rows = compatible_tuples(compat, seed=seed)
     with run.timer.stage("initial_grasp"):
-        grasps = best_compatible_grasps(run.scene.wrenches, run.scene.directions, points, rows,
-                                        3 * s.grasp.grasp_tries)
+        grasps = best_compatible_grasps(run.scene.wrenches, run.scene.directions, points, rows, WIDEST_OF,
+                                        max_exact=3 * s.grasp.grasp_tries)
     if not grasps:
         run.pair_blocked += int(len(rows) == 0)
         return None
