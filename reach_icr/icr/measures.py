@@ -78,20 +78,41 @@ def region_depths(obj, region) -> np.ndarray:
 
 
 def region_centre(obj, region, contact: int) -> int:
-    """The point of ``region`` deepest inside it (:func:`region_depths`, ties to the lowest
-    index): a fingertip aimed there may miss the most in every direction. ``contact`` (a region
-    point) is kept when it is as deep, or when the region covers its whole connected surface."""
+    """The point of ``region`` with the largest tolerance around it (:func:`region_tolerance`):
+    a fingertip aimed there may miss the most in every direction. Ties (equal to a relative
+    1e-9, the rounding of path sums) go to the deeper point (:func:`region_depths`), then to
+    ``contact`` (a region point), then to the lowest index; ``contact`` is kept when the region
+    covers its whole connected surface.
+
+    Exact, by branch and bound: the tolerance around a point is below its depth (the distance
+    to the nearest point outside), so points are tried deepest first, each by a shortest-path
+    search no farther than its depth, until the next depth cannot beat the best tolerance found.
+    (The deepest point alone is not enough: in a region of a few points it can have no region
+    point nearer than its nearest outside point, hence tolerance 0, beside a point of tolerance
+    about one spacing.)
+    """
     idx = np.asarray(region, np.int64)
     if idx.size <= 1:
         return int(contact)
     depth = region_depths(obj, idx)
     if not np.isfinite(depth).any():
         return int(contact)
-    depth = np.where(np.isfinite(depth), depth, -1.0)
-    k = np.searchsorted(idx, int(contact))
-    if k < idx.size and idx[k] == int(contact) and depth[k] >= depth.max():
-        return int(contact)
-    return int(idx[int(np.argmax(depth))])
+    inside = np.zeros(obj.n_points, bool)
+    inside[idx] = True
+    graph = _graph(obj)
+    not_contact = idx != int(contact)
+    order = [int(k) for k in np.lexsort((idx, not_contact, -depth)) if np.isfinite(depth[k])]
+    best, best_t = int(contact), -1.0
+    for k in order:
+        if depth[k] <= best_t:  # tolerance < depth: no later point can beat or tie the best
+            break
+        d = dijkstra(graph, directed=False, indices=int(idx[k]), limit=float(depth[k]))
+        near = d[inside]
+        near = near[near < depth[k]]
+        t = float(near.max()) if near.size else 0.0
+        if t > best_t + 1e-9 * max(best_t, 0.0):  # ties (to rounding) keep the earlier point
+            best, best_t = int(idx[k]), t
+    return best
 
 
 def region_tolerance(obj, region, contact: int) -> float:

@@ -1,0 +1,63 @@
+"""Regions in millimetres (:mod:`reach_icr.icr.measures`) against brute force."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import trimesh
+
+from reach_icr import errors
+from reach_icr.geometry.objects import from_trimesh
+from reach_icr.icr.measures import region_centre, region_depths, region_tolerance
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", errors.ReachICRWarning)
+        return from_trimesh(trimesh.creation.icosphere(4, 0.04), surface="sampled", spacing=0.002, seed=0)
+
+
+def _ragged_regions(obj, count, seed):
+    """Regions of 1 to ~60 points with ragged rims (points kept within a jittered radius)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        c = int(rng.integers(obj.n_points))
+        r = rng.uniform(0.001, 0.008)
+        d = np.linalg.norm(obj.points - obj.points[c], axis=1)
+        region = np.flatnonzero(d <= r * rng.uniform(0.7, 1.3, obj.n_points))
+        yield region, int(region[rng.integers(region.size)])
+
+
+def test_region_centre_is_the_point_of_largest_tolerance(sphere):
+    for region, contact in _ragged_regions(sphere, 40, seed=1):
+        tol = np.array([region_tolerance(sphere, region, int(p)) for p in region])  # brute force
+        c = region_centre(sphere, region, contact)
+        assert c in region
+        assert region_tolerance(sphere, region, c) == pytest.approx(tol.max(), abs=1e-12)
+        depth = region_depths(sphere, region)
+        tied = np.flatnonzero(tol >= tol.max() * (1 - 1e-9))
+        assert depth[np.searchsorted(region, c)] == depth[tied].max()  # ties go to the deeper point
+
+
+def test_region_centre_beats_the_deepest_point_on_a_small_region(sphere):
+    """The deepest point of a few-point region can have tolerance 0 (no region point nearer than
+    its nearest outside point): found among the regions above, the centre is then another point."""
+    seen = 0
+    for region, contact in _ragged_regions(sphere, 300, seed=2):
+        depth = region_depths(sphere, region)
+        deepest = int(region[np.argmax(depth)])
+        if region.size > 1 and region_tolerance(sphere, region, deepest) == 0.0:
+            best = max(region_tolerance(sphere, region, int(p)) for p in region)
+            if best > 0.0:
+                assert region_tolerance(sphere, region, region_centre(sphere, region, contact)) == best
+                seen += 1
+    assert seen > 0, "no such region drawn: the case this test is for did not occur"
+
+
+def test_region_centre_of_a_region_covering_everything_keeps_the_contact(sphere):
+    everything = np.arange(sphere.n_points)
+    assert region_centre(sphere, everything, 17) == 17
+    assert region_centre(sphere, [5], 5) == 5
