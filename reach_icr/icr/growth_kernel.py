@@ -10,7 +10,8 @@ evaluation cannot have:
   point (neighbouring points fail alike); per vertex it tries first the facet that rejected a
   wrench last, and the wrench that served the point's parent; a vertex is settled without any
   facet when the parent's certificate covers the wrench's move;
-- the ``paper`` test stops at the first facet no wrench reaches, starting with the last one.
+- the ``paper`` test stops at the first facet no wrench reaches, starting with the last one;
+  each facet tries first the wrench that reached it last.
 
 The accepted set does not depend on the visiting order: a point is tested at most once, its
 verdict depends on the point alone, and the region is the connected component of the seed in
@@ -191,12 +192,14 @@ def _vertex_test(W, p, s, nbrs, nn, slot, B, lens, r, slack, acc, killer, J, M, 
 
 
 @numba.njit(cache=True, nogil=True)
-def _paper_test(W, p, AT, r, S, first):
+def _paper_test(W, p, AT, r, serve, first):
     """The ``paper`` test of point ``p``: every facet of the finger has some wrench beyond it.
 
-    The facet that rejected the last point is tried first, alone; then every row ``S[j] = A w``
-    (summed over the coordinates in order, the same floats). Returns the rejecting facet, or
-    -1 when ``p`` is accepted."""
+    The facet that rejected the last point is tried first, alone; then each facet ``k`` against
+    the wrench that reached it last (``serve[k]``; neighbouring points are served alike), and
+    only a facet that wrench misses against the others in turn. Every margin ``a_k . w_j`` is
+    summed over the coordinates in order (the reference's floats), and the rejecting facet is
+    the first in facet order that no wrench reaches. Returns it, or -1 when ``p`` is accepted."""
     m, w = W.shape[1], W.shape[2]
     K = AT.shape[1]
     if K == 0:
@@ -211,18 +214,21 @@ def _paper_test(W, p, AT, r, S, first):
             break
     if not reach:
         return first
-    for j in range(m):
-        y = W[p, j, 0]
-        for k in range(K):
-            S[j, k] = 0.0 + AT[0, k] * y
-        for c in range(1, w):
-            y = W[p, j, c]
-            for k in range(K):
-                S[j, k] += AT[c, k] * y
     for k in range(K):
+        j = serve[k]
+        x = 0.0 + AT[0, k] * W[p, j, 0]
+        for c in range(1, w):
+            x += AT[c, k] * W[p, j, c]
+        if x >= r:
+            continue
         reach = False
-        for j in range(m):
-            if S[j, k] >= r:
+        for jj in range(1, m):
+            j2 = (j + jj) % m
+            x = 0.0 + AT[0, k] * W[p, j2, 0]
+            for c in range(1, w):
+                x += AT[c, k] * W[p, j2, c]
+            if x >= r:
+                serve[k] = j2
                 reach = True
                 break
         if not reach:
@@ -292,11 +298,11 @@ def grow(W, indptr, indices, grasp, normals, incT, owner, vertices, r, test, mas
     for i in range(n):
         if test == 0:
             AT = _finger_planes(normals, incT, owner, i)
-            S = np.empty((m, AT.shape[1]))
+            serve = np.zeros(AT.shape[1], np.int64)  # per facet, the wrench that reached it last
             B, lens = np.empty((0, 1, 1)), np.zeros(0, np.int64)
         else:
             B, lens = _vertex_blocks(NT, incT, owner, vertices, i)
-            AT, S = np.empty((1, 0)), np.empty((1, 0))
+            AT, serve = np.empty((1, 0)), np.zeros(0, np.int64)
         acc = np.empty(B.shape[2])
         V = lens.shape[0]
         killer = np.full((max(V, 1), m), -1, np.int64)
@@ -316,7 +322,7 @@ def grow(W, indptr, indices, grasp, normals, incT, owner, vertices, r, test, mas
             tests += 1
             ok = True
             if test == 0:
-                bad = _paper_test(W, p, AT, r, S, first)
+                bad = _paper_test(W, p, AT, r, serve, first)
                 if bad >= 0:
                     first = bad
                     ok = False
