@@ -38,15 +38,20 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
     within ``tol * scale`` below every facet plane (so each facet supports the set), every
     ridge has a facet on both sides (a closed simplicial (d-1)-cycle made of supporting facets
     is the whole hull boundary), and every listed vertex is an extreme point (so ``vertices``
-    matches the merged build, which never lists points inside a face). When Qhull refuses the
-    unmerged build (a precision error: coplanar wrenches, e.g. of contacts on one box face, make
-    it stop at a "concave" ridge of 1e-14, its own roundoff estimate being ~3e-15), it is built
-    once more with Qhull's roundoff set to ``UNMERGED_ROUNDOFF`` of the points' scale (``Q0 En``:
-    such ridges then count as coplanar, and the facet merge below joins their pieces), under the
-    same check. Only then, or when the check fails, the default merged build is returned. The
-    check is what makes a build the hull, whichever options produced it. Sets of more than
+    matches the merged build, which never lists points inside a face). Otherwise, or when Qhull
+    refuses the unmerged build, the default merged build is returned. Sets of more than
     ``UNMERGED_HULL_MAX_POINTS`` points (mostly interior, where the check costs more than it
     saves) go to the merged build directly.
+
+    The grasp hull (:func:`grasp_hull`, :func:`grasp_quality`) answers a refusal (a precision
+    error: coplanar wrenches, e.g. of contacts on one box face, make Qhull stop at a "concave"
+    ridge of 1e-14, its own roundoff estimate being ~3e-15) with a second unmerged build, Qhull's
+    roundoff set to ``UNMERGED_ROUNDOFF`` of the points' scale (``Q0 En``: such ridges then count
+    as coplanar, and the facet merge joins their pieces), under the same check, before the merged
+    build. The check is what makes a build the hull, whichever options produced it. This function
+    does not: on the ``paper`` extension's 5D cone sections (bottle 3f, 21 hulls of 18-3303
+    points) the retry was refused again or failed the check on 7 of the 11 refused sets, costing
+    1-13 ms each before the merged build.
 
     Measured on Table II's box 3f sets (54 wrenches, 6 edges x 3 layers; 30 grasps, thread CPU
     time, min of 3, load 9.5): ``Q0`` 2.34 ms, refused on 5 of 30 (concave ridges, one
@@ -68,15 +73,13 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
     # (mostly interior, few facets); the grasp hull's estimate (limits.hull_facets) would refuse
     # sizes that fit easily (1084 points: "17.8 GiB"). Grasp hulls are checked in _hull_facets.
     if pts.shape[1] >= 5 and len(pts) <= defaults.UNMERGED_HULL_MAX_POINTS:
-        scale = max(float(np.abs(pts).max()), 1.0)
-        for options in _unmerged_options(scale):
-            try:
-                hull = ConvexHull(pts, qhull_options=options)
-            except QhullError:
-                continue
-            if _unmerged_is_hull(pts, hull.simplices, hull.neighbors, hull.equations, tol * scale):
-                return hull
-            break  # checked and not the hull: the retry only answers Qhull's refusals
+        try:  # the plain unmerged build only: on the extension's cone sections the retry costs more than it saves
+            hull = ConvexHull(pts, qhull_options="Q0")
+        except QhullError:
+            hull = None
+        margin = tol * max(float(np.abs(pts).max()), 1.0)
+        if hull is not None and _unmerged_is_hull(pts, hull.simplices, hull.neighbors, hull.equations, margin):
+            return hull
     return ConvexHull(pts)
 
 
