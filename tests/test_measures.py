@@ -61,3 +61,26 @@ def test_region_centre_of_a_region_covering_everything_keeps_the_contact(sphere)
     everything = np.arange(sphere.n_points)
     assert region_centre(sphere, everything, 17) == 17
     assert region_centre(sphere, [5], 5) == 5
+
+
+def test_tolerance_bound_holds_for_every_sub_region_and_point(sphere):
+    """The pose score's bound once the regions are grown: no sub-region (what confirmation and
+    clearance leave) has a larger tolerance around any of its points (brute force)."""
+    from reach_icr.planning.scoring import tolerance_bound_mm
+
+    rng = np.random.default_rng(3)
+    regions = [r for r, _ in _ragged_regions(sphere, 12, seed=4)]
+    contacts = [int(r[0]) for r in regions]
+    for a in range(0, 12, 3):
+        regs, cons = regions[a:a + 3], contacts[a:a + 3]
+        bound = tolerance_bound_mm(sphere, regs, cons)
+        best = min(max(1e3 * region_tolerance(sphere, r, int(p)) for p in r) for r in regs)
+        assert bound == pytest.approx(best, abs=1e-9)
+        for _ in range(10):  # sub-regions: each point kept with probability 0.8, around any kept point
+            subs = [r[rng.random(r.size) < 0.8] for r in regs]
+            if any(s.size == 0 for s in subs):
+                continue
+            worst = min(max(1e3 * region_tolerance(sphere, s, int(p)) for p in s) for s in subs)
+            assert worst <= bound + 1e-9
+        depth_bound = min(1e3 * float(np.max(region_depths(sphere, r))) for r in regs)
+        assert bound < depth_bound  # tighter than the regions' depths

@@ -17,7 +17,7 @@ import numpy as np
 from .. import defaults
 from ..errors import InvalidParameterError
 
-__all__ = ["SCORES", "Score", "get_score"]
+__all__ = ["SCORES", "Score", "get_score", "tolerance_bound_mm"]
 
 
 def _volume(sizes: Sequence[float]) -> float:
@@ -62,8 +62,8 @@ class Score:
         Confirmation only removes points from the regions, so their score bounds it; an
         extension can add points, so with one the candidate bound ``bound`` stays.
         """
-        if self.of_tolerance:  # pruning a region only shrinks its depths, which bound the tolerance
-            return bound if extended else _depth_bound_mm(icr)
+        if self.of_tolerance:  # pruning a region only shrinks its tolerances (tolerance_bound_mm)
+            return bound if extended else tolerance_bound_mm(icr.wrench_set.obj, icr.regions, icr.grasp)
         if self.of_sizes is None:
             return float(icr.quality)
         if extended:
@@ -71,16 +71,25 @@ class Score:
         return float(icr.volume) if self.of_sizes is _volume else self.of_sizes(icr.sizes)
 
 
+def tolerance_bound_mm(obj, regions, contacts) -> float:
+    """Smallest over fingers of its region's largest tolerance [mm] (the tolerance at
+    :func:`~reach_icr.icr.measures.region_centre`): bounds the tolerance of any sub-region around
+    any of its points, so of the regions after confirmation and clearance around the planner's
+    centre. (A sub-region has more points outside, so its distance to the nearest outside point
+    is no larger, and fewer points inside.) A region covering its whole connected surface gives
+    no bound (``inf``).
+    """
+    from ..icr.measures import region_centre, region_depths, region_tolerance
+
+    out = math.inf
+    for r, c in zip(regions, contacts, strict=True):
+        if not np.all(np.isfinite(region_depths(obj, r))):
+            continue
+        out = min(out, 1e3 * region_tolerance(obj, r, region_centre(obj, r, int(c))))
+    return float(out)
+
+
 #: The pose scores by name.
-def _depth_bound_mm(icr) -> float:
-    """Smallest over fingers of the deepest point of its region [mm]: bounds the tolerance of
-    any sub-region around any of its points (:func:`~reach_icr.icr.measures.region_depths`)."""
-    from ..icr.measures import region_depths
-
-    obj = icr.wrench_set.obj
-    return float(min(1e3 * float(np.max(region_depths(obj, r))) for r in icr.regions))
-
-
 SCORES: dict[str, Score] = {
     s.name: s
     for s in (
