@@ -59,19 +59,19 @@ def test_default_score_ranks_by_the_smallest_finger_tolerance(planned):
         assert r.score == float(np.prod([len(x) for x in r.regions]))
 
 
-def test_nominal_contacts_are_the_deepest_region_points(can, planned):
-    """Each finger's nominal contact is its region's deepest point (its IK solution the region
-    point's own); the search's grasp is kept as seed_grasp (its Q0 is the guarantee's)."""
-    from reach_icr.icr.measures import region_depths
-
+def test_nominal_contacts_are_the_region_points_of_largest_tolerance(can, planned):
+    """Each finger's nominal contact is its region's point of largest tolerance (brute force over
+    the region; its IK solution the region point's own); the search's grasp is kept as seed_grasp
+    (its Q0 is the guarantee's)."""
     res, _ = planned
     obj = load_mesh(can, surface="sampled", tip_radius=0.012)
     for r in res.results:
         assert r.seed_grasp is not None and len(r.seed_grasp) == len(r.grasp)
         for f in r.fingers:
-            depth = region_depths(obj, f.region)
+            best = max(region_tolerance(obj, f.region, int(p)) for p in f.region)
             k = int(np.searchsorted(f.region, f.initial_contact))
-            assert f.region[k] == f.initial_contact and depth[k] == depth.max()
+            assert f.region[k] == f.initial_contact
+            assert region_tolerance(obj, f.region, f.initial_contact) == pytest.approx(best, abs=1e-12)
             assert np.array_equal(f.initial_configuration, f.configurations[k])
 
 

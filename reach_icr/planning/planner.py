@@ -139,9 +139,9 @@ def _initial_grasp_at(run: PlanRun, pp) -> InitialGrasp | None:
 
 
 def _aimed(obj, region, configurations, seed: int, seed_configuration):
-    """The finger's nominal contact, the region point deepest inside its region
+    """The finger's nominal contact, the region point of largest tolerance
     (:func:`~reach_icr.icr.measures.region_centre`), and its joint values: the seed contact when
-    nothing is deeper. Every region point holds (the regions' guarantee), so aiming at the centre
+    none is larger. Every region point holds (the regions' guarantee), so aiming at the centre
     lets the fingertip miss the most."""
     from ..icr.measures import region_centre
 

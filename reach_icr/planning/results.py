@@ -129,8 +129,8 @@ class PlannedGrasp:
     """Stand-off of the candidate pose [m] (module docstring)."""
     grasp: np.ndarray
     """``(n,)`` int: nominal contact per finger (``fingers[i].initial_contact``): the point of its
-    region deepest inside it, where a fingertip may miss the most (the seed contact when nothing
-    is deeper; :func:`~reach_icr.icr.measures.region_centre`)."""
+    region with the largest tolerance, where a fingertip may miss the most (the seed contact
+    when none is larger; :func:`~reach_icr.icr.measures.region_centre`)."""
     quality: float
     """``Q0`` of the seed grasp the regions were grown from: every placement in the regions, the
     nominal grasp included, has ``Q >= alpha * Q0``."""
