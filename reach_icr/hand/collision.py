@@ -149,6 +149,7 @@ class CollisionChecker:
         self._obj_radius = float(np.max(np.linalg.norm(verts - self._obj_center, axis=1)))
         self._last_pose: tuple = (None, None)
         self._geom_cache: dict = {}
+        self._geom_last: dict = {}  # id(list) -> (list, arrays): the per-check lookup without hashing ids
         self._n_obj = self._n_obj_rej = self._n_pair = self._n_pair_rej = self._n_fcl = 0
         self._time = 0.0
 
@@ -179,6 +180,9 @@ class CollisionChecker:
         """``(frame_ids, frame_of (g,), origins (g, 4, 4), bound_radii (g,))`` of a geometry list,
         built once per list: its distinct link frames, each geometry's position in them, its
         origin in its link and its bounding radius [m]."""
+        last = self._geom_last.get(id(geoms))
+        if last is not None and last[0] is geoms:  # the same list object as before (by_finger, _static)
+            return last[1]
         key = tuple(id(g) for g in geoms)
         arrays = self._geom_cache.get(key)
         if arrays is None:
@@ -187,6 +191,8 @@ class CollisionChecker:
                 ids, np.array([ids.index(g.frame_id) for g in geoms], dtype=np.int64),
                 np.array([g.origin_in_link for g in geoms]).reshape(-1, 4, 4),
                 np.array([g.bound_radius for g in geoms], dtype=float))
+        if isinstance(geoms, list | tuple) and len(self._geom_last) < 64:
+            self._geom_last[id(geoms)] = (geoms, arrays)  # holds the list: its id is not reused
         return arrays
 
     def _against_object(self, geoms, poses_in_object) -> bool:

@@ -11,6 +11,7 @@ without numba, while the kernels compile, and for chains the kernel does not sup
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,7 +52,8 @@ def measure(problem: IKProblem, qf):
     q_full[finger.q_indices] = qf
     pin.forwardKinematics(hand.model, data, q_full)
     M = pin.updateFramePlacement(hand.model, data, finger.frame_id)
-    err = float(np.linalg.norm(problem.target_w - M.translation))
+    e = problem.target_w - M.translation
+    err = math.sqrt(e.dot(e))  # what np.linalg.norm computes for a vector, without its checks
     cos_pad = 1.0 if anti_normal_w is None else float((M.rotation @ finger.pad_direction) @ anti_normal_w)
     return err, cos_pad
 
