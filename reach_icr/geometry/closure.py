@@ -88,9 +88,11 @@ def convex_hull(points, tol: float = defaults.FACET_TOL) -> ConvexHull:
 UNMERGED_ROUNDOFF = 1e-13
 
 
-def _unmerged_options(scale: float) -> tuple:
-    """Qhull's unmerged builds, in order: plain, then with the roundoff raised (see :func:`convex_hull`)."""
-    return "Q0", f"Q0 E{UNMERGED_ROUNDOFF * scale:.3g}"
+def _unmerged_options(pts: np.ndarray):
+    """Qhull's unmerged builds, in order: plain, then with the roundoff raised (see :func:`convex_hull`;
+    the second's scale is computed only when it is asked for)."""
+    yield "Q0"
+    yield f"Q0 E{UNMERGED_ROUNDOFF * max(float(np.abs(pts).max()), 1.0):.3g}"
 
 
 _checked_sizes: dict = {}  # (points, dimension, memory budget setting) -> the estimate fitted
@@ -207,7 +209,7 @@ def _unmerged_builds(pts: np.ndarray):
     ``((simplices, neighbors, equations) or None, seconds in Qhull)``; ``None``: Qhull refused."""
     if pts.shape[1] < 5 or len(pts) > defaults.UNMERGED_HULL_MAX_POINTS:
         return
-    for options in _unmerged_options(max(float(np.abs(pts).max()), 1.0)):
+    for options in _unmerged_options(pts):
         t = time.perf_counter()
         try:
             facets = _qhull_facets(pts, options)
