@@ -16,6 +16,14 @@ sampled. These measures do not (up to the sampling's resolution):
     has tolerance 0 and a disc of radius ``R`` sampled at spacing ``h`` gives a value in
     ``(R - h, R]`` (plus the graph's small excess over the true geodesic, a few percent). A
     region that covers its whole connected surface reports its largest distance.
+
+    Read on the points' cells instead (each point standing for its restricted Voronoi cell, as
+    ``area`` counts it), the covered set of that disc is a ragged disc whose inscribed radius is
+    about ``R - 0.9 h``: the value above then reads high by ``0.7-1.2 h`` for ``R >= 3 mm`` and
+    low by ``h/2`` for a one-point region (flat patches, spacings 1 and 2.5 mm, against the exact
+    inscribed radius of the union of the cells). A cell reading (the smallest over the region's
+    cut edges ``(p, q)`` of ``(d(c, p) + d(c, q)) / 2``) follows that radius to ``0.0-0.26 h``;
+    it is not what is reported.
 """
 
 from __future__ import annotations
