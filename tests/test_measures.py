@@ -7,6 +7,8 @@ import warnings
 import numpy as np
 import pytest
 import trimesh
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from reach_icr import errors
 from reach_icr.geometry.objects import from_trimesh
@@ -31,9 +33,35 @@ def _ragged_regions(obj, count, seed):
         yield region, int(region[rng.integers(region.size)])
 
 
+def _full_graph(obj):
+    ip, ix = obj.neighbor_indptr, obj.neighbor_indices
+    rows = np.repeat(np.arange(obj.n_points), np.diff(ip))
+    return csr_matrix((np.linalg.norm(obj.points[rows] - obj.points[ix], axis=1), ix, ip))
+
+
+def _reference(obj, region, contact):
+    """The definitions on the whole graph: (depths of the region's points, tolerance at contact)."""
+    g = _full_graph(obj)
+    inside = np.zeros(obj.n_points, bool)
+    inside[region] = True
+    depth = dijkstra(g, directed=False, indices=np.flatnonzero(~inside), min_only=True)[region]
+    d = dijkstra(g, directed=False, indices=int(contact))
+    ok = d[inside][d[inside] < d[~inside].min()]
+    return depth, (float(ok.max()) if ok.size else 0.0)
+
+
+def test_depths_and_tolerance_match_the_whole_graph(sphere):
+    """They are computed on the region and its ring of outside neighbours only: the same values
+    as shortest paths on the whole graph."""
+    for region, contact in _ragged_regions(sphere, 30, seed=5):
+        depth, tol = _reference(sphere, region, contact)
+        assert np.allclose(region_depths(sphere, region), depth, rtol=1e-12, atol=0)
+        assert region_tolerance(sphere, region, contact) == pytest.approx(tol, rel=1e-12, abs=0)
+
+
 def test_region_centre_is_the_point_of_largest_tolerance(sphere):
     for region, contact in _ragged_regions(sphere, 40, seed=1):
-        tol = np.array([region_tolerance(sphere, region, int(p)) for p in region])  # brute force
+        tol = np.array([_reference(sphere, region, int(p))[1] for p in region])  # brute force, whole graph
         c = region_centre(sphere, region, contact)
         assert c in region
         assert region_tolerance(sphere, region, c) == pytest.approx(tol.max(), abs=1e-12)

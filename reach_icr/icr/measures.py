@@ -28,11 +28,14 @@ sampled. These measures do not (up to the sampling's resolution):
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from ..geometry.surface import vertex_areas
+from .growth_reference import gather_neighbors
 
 __all__ = ["geodesic_distances", "point_areas", "region_area", "region_centre", "region_depths", "region_tolerance"]
 
@@ -56,12 +59,32 @@ def region_area(obj, region) -> float:
     return float(point_areas(obj)[idx].sum()) if idx.size else 0.0
 
 
+#: Each surface model's neighbour graph, built once (models are frozen; keyed by identity).
+_GRAPHS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def _graph(obj) -> csr_matrix:
-    ip, ix = obj.neighbor_indptr, obj.neighbor_indices
-    rows = np.repeat(np.arange(obj.n_points), np.diff(ip))
-    w = np.linalg.norm(obj.points[rows] - obj.points[ix], axis=1)
-    w = np.maximum(w, 1e-300)  # coincident points stay connected (csgraph drops zero weights)
-    return csr_matrix((w, ix, ip), shape=(obj.n_points, obj.n_points))
+    g = _GRAPHS.get(obj)
+    if g is None:
+        ip, ix = obj.neighbor_indptr, obj.neighbor_indices
+        rows = np.repeat(np.arange(obj.n_points), np.diff(ip))
+        w = np.linalg.norm(obj.points[rows] - obj.points[ix], axis=1)
+        w = np.maximum(w, 1e-300)  # coincident points stay connected (csgraph drops zero weights)
+        g = _GRAPHS[obj] = csr_matrix((w, ix, ip), shape=(obj.n_points, obj.n_points))
+    return g
+
+
+def _local(obj, idx: np.ndarray):
+    """The region's points and the outside points next to them (its ring), as a subgraph:
+    ``(graph, sub (m,) sorted point indices, inside (m,) bool)``.
+
+    Exact for every measure here: a shortest path from a region point to its nearest outside
+    point leaves the region first at a ring point (no farther), and a shortest path to a region
+    point nearer than every outside point never leaves the region.
+    """
+    sub = np.union1d(idx, gather_neighbors(obj.neighbor_indptr, obj.neighbor_indices, idx))
+    inside = np.isin(sub, idx)
+    return _graph(obj)[sub][:, sub], sub, inside
 
 
 def geodesic_distances(obj, source) -> np.ndarray:
@@ -78,11 +101,13 @@ def region_depths(obj, region) -> np.ndarray:
     outside the region (``inf`` when nothing outside is connected to it). The tolerance around a
     point never exceeds its depth, and a sub-region's depths never exceed the region's."""
     idx = np.asarray(region, np.int64)
-    outside = np.ones(obj.n_points, bool)
-    outside[idx] = False
-    if not outside.any():
+    if idx.size == 0:
+        return np.zeros(0)
+    graph, sub, inside = _local(obj, np.unique(idx))
+    if inside.all():
         return np.full(idx.size, np.inf)
-    return geodesic_distances(obj, np.flatnonzero(outside))[idx]
+    d = dijkstra(graph, directed=False, indices=np.flatnonzero(~inside), min_only=True)
+    return d[np.searchsorted(sub, idx)]
 
 
 def region_centre(obj, region, contact: int) -> int:
@@ -105,16 +130,14 @@ def region_centre(obj, region, contact: int) -> int:
     depth = region_depths(obj, idx)
     if not np.isfinite(depth).any():
         return int(contact)
-    inside = np.zeros(obj.n_points, bool)
-    inside[idx] = True
-    graph = _graph(obj)
+    graph, sub, inside = _local(obj, np.unique(idx))
     not_contact = idx != int(contact)
     order = [int(k) for k in np.lexsort((idx, not_contact, -depth)) if np.isfinite(depth[k])]
     best, best_t = int(contact), -1.0
     for k in order:
         if depth[k] <= best_t:  # tolerance < depth: no later point can beat or tie the best
             break
-        d = dijkstra(graph, directed=False, indices=int(idx[k]), limit=float(depth[k]))
+        d = dijkstra(graph, directed=False, indices=int(np.searchsorted(sub, idx[k])), limit=float(depth[k]))
         near = d[inside]
         near = near[near < depth[k]]
         t = float(near.max()) if near.size else 0.0
@@ -129,12 +152,12 @@ def region_tolerance(obj, region, contact: int) -> float:
     See the module notes for the definition on points. Returns 0 when ``contact`` is not in the
     region.
     """
-    idx = np.asarray(region, np.int64)
-    inside = np.zeros(obj.n_points, bool)
-    inside[idx] = True
-    if not inside[int(contact)]:
+    idx = np.unique(np.asarray(region, np.int64))
+    k = int(np.searchsorted(idx, int(contact)))
+    if k == idx.size or idx[k] != int(contact):
         return 0.0
-    d = geodesic_distances(obj, contact)
+    graph, sub, inside = _local(obj, idx)
+    d = dijkstra(graph, directed=False, indices=int(np.searchsorted(sub, int(contact))))
     out = d[~inside]
     d_out = float(out.min()) if out.size else np.inf
     d_in = d[inside]
