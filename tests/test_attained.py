@@ -14,8 +14,9 @@ from reach_icr.geometry.closure import grasp_quality
 from reach_icr.hand.recheck import CoalRecheck
 from reach_icr.planning.attained import best_compatible_grasps, compatible_tuples, pair_compatibility
 from reach_icr.planning.poses import palm_poses
+from reach_icr.planning.probing import filter_and_probe
 from reach_icr.planning.scene import PlanningScene, StageTimer, Tally
-from reach_icr.planning.stages import PlanRun, filter_and_probe
+from reach_icr.planning.stages import PlanRun
 from reach_icr.settings import PlanSettings
 
 POINTS = 6  # confirmed points per finger tried (6^4 = 1296 combinations for the brute force)

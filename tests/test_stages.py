@@ -4,16 +4,16 @@ import numpy as np
 import pytest
 
 from reach_icr.planning.poses import palm_poses
-from reach_icr.planning.scene import PlanningScene, StageTimer, Tally
-from reach_icr.planning.stages import (
+from reach_icr.planning.probing import (
     PROBE_ROUNDS,
-    PlanRun,
     ProbeRounds,
     _coarse_candidates,
     filter_and_probe,
     filter_ranked,
     probe_attainability,
 )
+from reach_icr.planning.scene import PlanningScene, StageTimer, Tally
+from reach_icr.planning.stages import PlanRun
 from reach_icr.settings import PlanSettings
 
 

@@ -46,12 +46,12 @@ from .jaw_model import jaw_geometry
 from .parallel_jaw import JAW_DIRECTIONS, JAW_ROLLS, plan_parallel_jaw
 from .plan_json import with_robot_fields
 from .poses import candidate_palm_poses, hand_span, object_thickness, palm_poses
+from .probing import ProbeRounds
 from .records import ClearedRegions, InitialGrasp
 from .results import FingerResult, PlannedGrasp, PlanResult, _ro
 from .scene import PlanningScene, Progress, StageTimer, Tally, load_surface
 from .stages import (
     PlanRun,
-    ProbeRounds,
     clear_finger_pairs,
     confirm_regions,
     find_initial_grasp,
@@ -98,7 +98,7 @@ def _initial_grasps(run: PlanRun, probed, rounds=None) -> list[InitialGrasp]:
     """Initial grasp and regions for the probed poses: the best ``pose_budget`` by estimate
     (skipping those whose probe found a finger with no attainable point), then, anytime, the
     other probed poses (those skipped last), and further rounds of the filter and probe down the
-    coarse ranking (``rounds``, a :class:`~reach_icr.planning.stages.ProbeRounds`), while none
+    coarse ranking (``rounds``, a :class:`~reach_icr.planning.probing.ProbeRounds`), while none
     has given a grasp and this search has run less than ``search_time`` seconds of CPU time (the
     process's, so that a busy machine does not cut the search short); returned best bound first."""
     budget, t_max = run.scene.settings.poses.pose_budget, run.scene.settings.poses.search_time

@@ -1,12 +1,13 @@
 """The planner's stages, each a function from typed records to typed records.
 
-1. :func:`filter_poses`: palm and resting fingers against the object (FCL), a coarse
-   reachability filter on every few surface points to rank the poses, then the full filter
-   (:func:`~reach_icr.hand.reach.candidate_mask`) on the best ``probe_poses``:
-   :class:`PalmPose` -> :class:`PoseCandidate` -> :class:`FilteredPose`; :class:`ProbeRounds`
-   runs it with the probe, a round at a time down the ranking.
-2. :func:`probe_attainability`: IK + collision on a few candidates per finger:
-   :class:`FilteredPose` -> :class:`ProbedPose` carrying an :class:`Attainability` memo.
+1. :func:`~reach_icr.planning.probing.filter_poses`: palm and resting fingers against the
+   object (FCL), a coarse reachability filter on every few surface points to rank the poses,
+   then the full filter (:func:`~reach_icr.hand.reach.candidate_mask`) on the best
+   ``probe_poses``: :class:`PalmPose` -> :class:`PoseCandidate` -> :class:`FilteredPose`;
+   :class:`~reach_icr.planning.probing.ProbeRounds` runs it with the probe, a round at a time
+   down the ranking (stages 1 and 2 live in :mod:`reach_icr.planning.probing`).
+2. :func:`~reach_icr.planning.probing.probe_attainability`: IK + collision on a few candidates
+   per finger: :class:`FilteredPose` -> :class:`ProbedPose` carrying an :class:`Attainability` memo.
 3. :func:`find_initial_grasp` and :func:`grow_regions`: the best search result whose contacts
    are attainable (or, when the search keeps landing on refused contacts or touching fingers,
    the best force-closure grasp among confirmed points whose fingers are pairwise free:
@@ -40,12 +41,10 @@ import numpy as np
 
 from ..hand.clearance import check_clearance, clearance_model, ik_alternatives, resolve_conflicts
 from ..hand.ik import ConfirmRequest, IKBatch, confirm_points
-from ..hand.reach import candidate_mask
 from ..icr.extension import extend_icr
 from ..icr.regions import compute_icr
 from .attained import search_attained
 from .grasps import search_grasps
-from .poses import PalmPose
 from .records import (
     Attainability,
     AttainedGrasp,
@@ -53,7 +52,6 @@ from .records import (
     ConfirmedRegions,
     FilteredPose,
     InitialGrasp,
-    PoseCandidate,
     ProbedPose,
 )
 from .scene import PlanningScene, StageTimer, Tally
@@ -61,15 +59,10 @@ from .scoring import get_score
 
 __all__ = [
     "PlanRun",
-    "ProbeRounds",
     "clear_finger_pairs",
     "confirm_regions",
-    "filter_and_probe",
-    "filter_poses",
-    "filter_ranked",
     "find_initial_grasp",
     "grow_regions",
-    "probe_attainability",
     "prune_to_confirmed_component",
     "search_attained",
     "shrink_mask",
@@ -115,130 +108,6 @@ class PlanRun:
             chk = check_clearance(self.clearance, [np.asarray(q, dtype=float)[None] for q in configurations])
         self.tally.finger_pair_checks += chk.counts.pairs
         return chk.clear
-
-
-# ---------------------------------------------------------------------------------------------
-# stage 1: clearance and reachability
-def _coarse_candidates(run: PlanRun, poses: list[PalmPose]) -> list[PoseCandidate]:
-    sc, s = run.scene, run.scene.settings
-    stride = max(1, sc.obj.n_points // s.poses.coarse_points)
-    coarse_surface = (sc.obj.points[::stride], sc.obj.normals[::stride])
-    out = []
-    for pose in poses:
-        T = pose.transform_object_to_palm
-        if not sc.collision.static_free(T):
-            continue
-        run.tally.poses_clear += 1
-        cmc = candidate_mask(sc.hand, sc.workspace, coarse_surface, T, tolerance=s.reach.tolerance,
-                             n_neighbours=s.poses.coarse_neighbours, n_seeds=1)
-        if stride == 1 and np.any(cmc.n_candidates == 0):
-            continue
-        out.append(PoseCandidate(pose, T, run.score.estimate(cmc.n_candidates)))
-    out.sort(key=lambda c: (-c.estimate, c.pose.index))
-    return out
-
-
-def filter_poses(run: PlanRun, poses: list[PalmPose]) -> list[FilteredPose]:
-    """Stage ``filter``: poses clear of the object, best coarse estimate first, with the full
-    filter on them until ``probe_poses`` have candidates for every finger."""
-    with run.timer.stage("filter", split_collision=True):
-        ranked = _coarse_candidates(run, poses)
-    return filter_ranked(run, ranked, run.scene.settings.poses.probe_poses)
-
-
-def filter_ranked(run: PlanRun, ranked, count: int) -> list[FilteredPose]:
-    """The full filter on the coarse-ranked poses ``ranked`` (a list or an iterator, consumed in
-    order and no further than needed), until ``count`` have candidates for every finger."""
-    sc, s = run.scene, run.scene.settings
-    out = []
-    ranked = iter(ranked)
-    with run.timer.stage("filter", split_collision=True):
-        while len(out) < count:
-            cand = next(ranked, None)
-            if cand is None:
-                break
-            cm = candidate_mask(sc.hand, sc.workspace, sc.obj, cand.object_to_palm, tolerance=s.reach.tolerance,
-                                n_neighbours=s.reach.neighbours, n_seeds=s.ik.seeds)
-            if np.any(cm.n_candidates == 0):
-                continue
-            run.tally.poses_reachable += 1
-            run.tally.candidates += int(cm.n_candidates.sum())
-            out.append(FilteredPose(cand.pose, cand.object_to_palm, cm, run.score.bound(cm.n_candidates)))
-    return out
-
-
-#: The probe goes on down the coarse ranking, ``probe_poses`` at a time, until ``probe_poses``
-#: poses have an attainable probed point for every finger, or this many rounds were probed.
-PROBE_ROUNDS = 4
-
-
-class ProbeRounds:
-    """Stages ``filter`` and probe, a round at a time down the coarse ranking: the coarse ranking
-    (most reachable candidates first) says little about attainability (the poses with the most
-    candidates are those where the object sits deepest in the hand, and there the fingers' links
-    hit it), so the full filter and the probe go on down the ranking, ``probe_poses`` poses a
-    round (:meth:`next`); :meth:`first` runs the rounds every plan runs, and the anytime search
-    asks for more (:func:`~reach_icr.planning.planner.plan`)."""
-
-    def __init__(self, run: PlanRun, poses: list[PalmPose]):
-        self.run = run
-        with run.timer.stage("filter", split_collision=True):
-            self._rest = iter(_coarse_candidates(run, poses))
-        self.filtered: list[FilteredPose] = []
-        """Every pose filtered so far, in the coarse ranking's order."""
-        self.done = False
-        """The ranking ran out."""
-
-    def next(self) -> list[ProbedPose]:
-        """One round: the next ``probe_poses`` poses with candidates for every finger, probed
-        (best estimate first; empty when the ranking ran out)."""
-        if self.done:
-            return []
-        k = self.run.scene.settings.poses.probe_poses
-        chunk = filter_ranked(self.run, self._rest, k)
-        self.filtered += chunk
-        self.done = len(chunk) < k
-        return probe_attainability(self.run, chunk)
-
-    def first(self) -> list[ProbedPose]:
-        """Rounds until ``probe_poses`` poses have a positive probe estimate (every finger with an
-        attainable probed point), at most :data:`PROBE_ROUNDS`; best estimate first."""
-        k, probed = self.run.scene.settings.poses.probe_poses, []
-        for _ in range(PROBE_ROUNDS):
-            if self.done or sum(p.estimate > 0 for p in probed) >= k:
-                break
-            probed += self.next()
-        probed.sort(key=lambda p: (-p.estimate, p.filtered.pose.index))
-        return probed
-
-
-def filter_and_probe(run: PlanRun, poses: list[PalmPose]) -> tuple[list[FilteredPose], list[ProbedPose]]:
-    """The rounds every plan runs (:meth:`ProbeRounds.first`): ``(filtered, probed)``, every
-    filtered pose and the probed ones best estimate first."""
-    rounds = ProbeRounds(run, poses)
-    probed = rounds.first()
-    return rounds.filtered, probed
-
-
-# ---------------------------------------------------------------------------------------------
-# stage 2: the attainability probe
-def probe_attainability(run: PlanRun, filtered: list[FilteredPose]) -> list[ProbedPose]:
-    """IK + collision on ``probe_points`` evenly spread candidates per finger; best estimate first."""
-    probe_points = run.scene.settings.poses.probe_points
-    out = []
-    for fp in filtered:
-        memo, est = Attainability(), []
-        for fi, f in enumerate(run.scene.hand.fingers):
-            idx = np.flatnonzero(fp.candidates.mask[fi])
-            idx = idx[np.linspace(0, len(idx) - 1, min(len(idx), probe_points)).round().astype(int)]
-            idx = np.unique(idx)
-            b = run.confirm(fp.object_to_palm, f, idx, fp.candidates)
-            for p, ok, q in zip(idx.tolist(), b.success, b.configurations, strict=True):
-                memo.known[(fi, p)] = np.asarray(q) if ok else None
-            est.append(len(np.flatnonzero(fp.candidates.mask[fi])) * float(b.success.mean()))
-        out.append(ProbedPose(fp, run.score.estimate(est), memo))
-    out.sort(key=lambda p: (-p.estimate, p.filtered.pose.index))
-    return out
 
 
 # ---------------------------------------------------------------------------------------------
