@@ -304,3 +304,21 @@ def test_finger_free_on_a_fine_mesh_matches_brute_force(allegro, fine_ellipsoid)
                 n_hit += not want
                 n += 1
     assert 0 < n_hit < n
+
+
+def test_sphere_probe_ignores_stray_vertices_and_zero_area_faces():
+    """A vertex no face uses is no surface point, and a face with collinear corners adds none:
+    a ball about a stray vertex at the centre of a 4 cm box meets nothing; balls reaching a face
+    do (distances to the box's faces known)."""
+    from reach_icr.hand.sphere_probe import SphereProbe
+
+    box = trimesh.creation.box((0.04, 0.04, 0.04))
+    v = np.vstack([box.vertices, [[0.0, 0.0, 0.0]], [[0.02, 0.02, -0.02]]])  # stray, then a corner copy
+    corner = int(np.argmin(np.linalg.norm(box.vertices - [0.02, 0.02, -0.02], axis=1)))
+    other = int(np.argmin(np.linalg.norm(box.vertices - [0.02, 0.02, 0.02], axis=1)))
+    f = np.vstack([box.faces, [[corner, other, len(v) - 1]]])  # collinear: two corners and a copy of one
+    probe = SphereProbe(v, f)
+    assert not probe.sphere_hits([0.0, 0.0, 0.0], 0.019)  # 1 mm short of every face
+    assert probe.sphere_hits([0.0, 0.0, 0.0], 0.0201)
+    assert probe.sphere_hits([0.015, 0.0, 0.0], 0.0051)
+    assert not probe.sphere_hits([0.015, 0.0, 0.0], 0.0049)

@@ -112,3 +112,25 @@ def test_tolerance_bound_holds_for_every_sub_region_and_point(sphere):
             assert worst <= bound + 1e-9
         depth_bound = min(1e3 * float(np.max(region_depths(sphere, r))) for r in regs)
         assert bound < depth_bound  # tighter than the regions' depths
+
+
+def test_region_centre_is_exact_where_path_sums_tie():
+    """On the built-in bottle's regular mesh a region point and an outside point can lie at the
+    same distance, summed in two orders that differ by an ulp; the centre's search must read the
+    tolerance as region_tolerance does (brute force over every region point). Region 42 of this
+    seeded draw is such a case (it picked a point 0.03 mm short of the best before the fix)."""
+    from reach_icr.geometry.objects import get_object
+
+    bottle = get_object("bottle")
+    rng = np.random.default_rng(1)
+    for i in range(50):
+        c = int(rng.integers(bottle.n_points))
+        r = rng.uniform(0.003, 0.02)
+        d = np.linalg.norm(bottle.points - bottle.points[c], axis=1)
+        region = np.flatnonzero(d <= r * rng.uniform(0.7, 1.3, bottle.n_points))
+        contact = int(region[rng.integers(region.size)])
+        if i < 35:
+            continue
+        best = max(region_tolerance(bottle, region, int(p)) for p in region)
+        centre = region_centre(bottle, region, contact)
+        assert region_tolerance(bottle, region, centre) == pytest.approx(best, rel=1e-9), i

@@ -71,8 +71,13 @@ class SphereProbe:
 
     def __init__(self, vertices, faces):
         self.vertices = np.ascontiguousarray(vertices, dtype=float)
-        self.faces = np.asarray(faces, dtype=np.int64)
-        tri = self.vertices[self.faces]
+        faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+        tri = self.vertices[faces]
+        # a face of zero area (collinear corners) is covered by its edges' other faces on a closed
+        # mesh, and the closest-point formula divides by its area: dropped; so is every vertex no
+        # face uses (a stray vertex inside a ball is no surface point)
+        keep = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1) > 0
+        self.faces, tri = faces[keep], tri[keep]
         self._face_rho = 2.0 / 3.0 * np.linalg.norm(tri - tri[:, [1, 2, 0]], axis=2).max(axis=1)
         """Per face: no point of it is farther than this from its nearest vertex [m]."""
         self._vertex_rho = np.zeros(len(self.vertices))
@@ -80,7 +85,9 @@ class SphereProbe:
             np.maximum.at(self._vertex_rho, self.faces[:, k], self._face_rho)
         self.rho = float(self._face_rho.max()) if len(self._face_rho) else 0.0
         """Bound on the distance from any surface point to its nearest vertex [m]."""
-        self._tree = cKDTree(self.vertices, leafsize=32)
+        self._used = np.unique(self.faces)
+        """Vertices some face uses; the k-d tree holds these only."""
+        self._tree = cKDTree(self.vertices[self._used], leafsize=32)
         order = np.argsort(self.faces.ravel(), kind="stable")
         self._face_of = order // 3  # vertex -> incident faces (CSR over the sorted corners)
         self._ptr = np.searchsorted(self.faces.ravel()[order], np.arange(len(self.vertices) + 1))
@@ -88,7 +95,7 @@ class SphereProbe:
     def sphere_hits(self, centre, radius: float) -> bool:
         """Whether the closed ball of ``radius`` [m] about ``centre`` ``(3,)`` meets the surface."""
         c = np.asarray(centre, dtype=float)
-        near = np.asarray(self._tree.query_ball_point(c, radius + self.rho), dtype=np.int64)
+        near = self._used[np.asarray(self._tree.query_ball_point(c, radius + self.rho), dtype=np.int64)]
         if near.size == 0:
             return False  # no vertex within r + rho: every surface point is farther than r
         dv = np.linalg.norm(self.vertices[near] - c, axis=1)

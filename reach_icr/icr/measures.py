@@ -137,10 +137,9 @@ def region_centre(obj, region, contact: int) -> int:
     for k in order:
         if depth[k] <= best_t:  # tolerance < depth: no later point can beat or tie the best
             break
-        d = dijkstra(graph, directed=False, indices=int(np.searchsorted(sub, idx[k])), limit=float(depth[k]))
-        near = d[inside]
-        near = near[near < depth[k]]
-        t = float(near.max()) if near.size else 0.0
+        # the limit reaches past the depth by more than rounding, so the nearest outside point is
+        # found from this point, as region_tolerance finds it (the two sums can differ by an ulp)
+        t = _tolerance_at(graph, sub, inside, int(idx[k]), float(depth[k]) * (1 + 1e-6))
         if t > best_t + 1e-9 * max(best_t, 0.0):  # ties (to rounding) keep the earlier point
             best, best_t = int(idx[k]), t
     return best
@@ -157,7 +156,14 @@ def region_tolerance(obj, region, contact: int) -> float:
     if k == idx.size or idx[k] != int(contact):
         return 0.0
     graph, sub, inside = _local(obj, idx)
-    d = dijkstra(graph, directed=False, indices=int(np.searchsorted(sub, int(contact))))
+    return _tolerance_at(graph, sub, inside, int(contact), np.inf)
+
+
+def _tolerance_at(graph, sub, inside, point: int, limit: float) -> float:
+    """The tolerance around ``point`` on the local graph of :func:`_local` [m]: the farthest
+    region point nearer than every outside point, with paths searched no farther than ``limit``
+    (at least the point's distance to the nearest outside point)."""
+    d = dijkstra(graph, directed=False, indices=int(np.searchsorted(sub, point)), limit=limit)
     out = d[~inside]
     d_out = float(out.min()) if out.size else np.inf
     d_in = d[inside]

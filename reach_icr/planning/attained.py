@@ -18,7 +18,8 @@ So the search here works on what the hand can actually do at the pose:
 3. the combinations of one point per finger that are pairwise compatible (:func:`compatible_tuples`,
    a join finger by finger; sampled down to ``limit`` rows when larger);
 4. their support-function bound of ``Q`` (the same directions as the main search), and the exact
-   ``Q`` (Qhull) best bound first until no row left can beat the best found (:func:`best_compatible_grasps`);
+   ``Q`` (Qhull) best bound first until no row left can beat the best found, for at most
+   ``max_exact`` rows (3 ``grasp_tries``, 36 by default) (:func:`best_compatible_grasps`);
 5. of the best :data:`WIDEST_OF` by ``Q``, the one whose grown regions bound the pose's score highest.
 
 Every grasp returned is attained and free of finger contact by construction.
@@ -201,7 +202,8 @@ def search_attained(run, probed, memo, mask: np.ndarray, seed: int, fc_counted: 
 def _widest(run, probed, memo, mask, grasps):
     """Of the best ``WIDEST_OF`` grasps by ``Q`` (free of finger contact), the one whose regions
     bound the pose's score highest (:meth:`~reach_icr.planning.scoring.Score.icr_bound`: for the
-    tolerance score, the smallest finger's region depth); ties go to the higher ``Q``."""
+    tolerance score, the smallest finger's largest tolerance, ``scoring.tolerance_bound_mm``);
+    ties go to the higher ``Q``."""
     s = run.scene.settings
     best = None
     for _q, g in grasps[:WIDEST_OF]:
