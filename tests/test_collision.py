@@ -199,6 +199,20 @@ def _brute_force_hit(cc, geoms, q_full, T):
     return hit
 
 
+def _finger_checks_match_brute_force(cc, hand, rng, T, count: int) -> tuple[int, int]:
+    """``count`` random configurations per finger at palm pose ``T``: the checker's verdict
+    against every geometry through FCL; returns ``(hits, checks)``."""
+    n_hit = n = 0
+    for f in hand.fingers:
+        for _ in range(count):
+            q = rng.uniform(f.lower, f.upper)
+            want = not _brute_force_hit(cc, cc.model.by_finger[f.name], hand.configuration({f.name: q}), T)
+            assert cc.finger_free(f, q, T) == want
+            n_hit += not want
+            n += 1
+    return n_hit, n
+
+
 def test_finger_free_matches_brute_force(allegro):
     """finger_free and static_free (bounding-sphere prefilter, remembered pose inverse) decide as
     every geometry tested by FCL would, over random configurations at poses near the bottle."""
@@ -213,13 +227,8 @@ def test_finger_free_matches_brute_force(allegro):
         T[:3, 3] = np.array([0.06 + 0.01 * k, 0.0, 0.03]) - R @ np.array([0.0, 0.0, 0.08])
         static = [g for g in cc.geometries if g.finger is None or g.finger not in allegro.finger_names]
         assert cc.static_free(T) == (not _brute_force_hit(cc, static, allegro.rest_configuration.copy(), T))
-        for f in allegro.fingers:
-            for _ in range(15):
-                q = rng.uniform(f.lower, f.upper)
-                want = not _brute_force_hit(cc, cc.model.by_finger[f.name], allegro.configuration({f.name: q}), T)
-                assert cc.finger_free(f, q, T) == want
-                n_hit += not want
-                n += 1
+        h, c = _finger_checks_match_brute_force(cc, allegro, rng, T, 15)
+        n_hit, n = n_hit + h, n + c
     assert 0 < n_hit < n
 
 
@@ -296,13 +305,8 @@ def test_finger_free_on_a_fine_mesh_matches_brute_force(allegro, fine_ellipsoid)
         T = np.eye(4)
         T[:3, :3] = R
         T[:3, 3] = np.array([0.02 + 0.01 * k, 0.0, 0.0]) - R @ np.array([0.0, 0.0, 0.09])
-        for f in allegro.fingers:
-            for _ in range(12):
-                q = rng.uniform(f.lower, f.upper)
-                want = not _brute_force_hit(cc, cc.model.by_finger[f.name], allegro.configuration({f.name: q}), T)
-                assert cc.finger_free(f, q, T) == want
-                n_hit += not want
-                n += 1
+        h, c = _finger_checks_match_brute_force(cc, allegro, rng, T, 12)
+        n_hit, n = n_hit + h, n + c
     assert 0 < n_hit < n
 
 
