@@ -199,6 +199,19 @@ def _brute_force_hit(cc, geoms, q_full, T):
     return hit
 
 
+def _palm_poses_along_x(x0: float, z: float, depth: float) -> list[np.ndarray]:
+    """Four palm poses (object to palm), palm facing down the object's y axis, its origin ``depth``
+    [m] behind the point ``(x0 + 0.01 k, 0, z)``, k = 0..3."""
+    R = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])
+    out = []
+    for k in range(4):
+        T = np.eye(4)
+        T[:3, :3] = R
+        T[:3, 3] = np.array([x0 + 0.01 * k, 0.0, z]) - R @ np.array([0.0, 0.0, depth])
+        out.append(T)
+    return out
+
+
 def _finger_checks_match_brute_force(cc, hand, rng, T, count: int) -> tuple[int, int]:
     """``count`` random configurations per finger at palm pose ``T``: the checker's verdict
     against every geometry through FCL; returns ``(hits, checks)``."""
@@ -219,12 +232,8 @@ def test_finger_free_matches_brute_force(allegro):
     obj = get_object("bottle")
     cc = CollisionChecker(allegro, obj)
     rng = np.random.default_rng(4)
-    R = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])
     n_hit = n = 0
-    for k in range(4):
-        T = np.eye(4)
-        T[:3, :3] = R
-        T[:3, 3] = np.array([0.06 + 0.01 * k, 0.0, 0.03]) - R @ np.array([0.0, 0.0, 0.08])
+    for T in _palm_poses_along_x(0.06, 0.03, 0.08):
         static = [g for g in cc.geometries if g.finger is None or g.finger not in allegro.finger_names]
         assert cc.static_free(T) == (not _brute_force_hit(cc, static, allegro.rest_configuration.copy(), T))
         h, c = _finger_checks_match_brute_force(cc, allegro, rng, T, 15)
@@ -299,12 +308,8 @@ def test_finger_free_on_a_fine_mesh_matches_brute_force(allegro, fine_ellipsoid)
     cc = CollisionChecker(allegro, fine_ellipsoid)
     assert cc._spheres is not None
     rng = np.random.default_rng(11)
-    R = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])
     n_hit = n = 0
-    for k in range(4):
-        T = np.eye(4)
-        T[:3, :3] = R
-        T[:3, 3] = np.array([0.02 + 0.01 * k, 0.0, 0.0]) - R @ np.array([0.0, 0.0, 0.09])
+    for T in _palm_poses_along_x(0.02, 0.0, 0.09):
         h, c = _finger_checks_match_brute_force(cc, allegro, rng, T, 12)
         n_hit, n = n_hit + h, n + c
     assert 0 < n_hit < n

@@ -33,6 +33,7 @@ from .. import defaults
 from ..geometry.closure import grasp_quality
 from ..hand.clearance import check_clearance
 from ..icr.regions import compute_icr
+from .grasps import support_bounds, support_table
 from .records import AttainedGrasp
 
 __all__ = ["PairCompatibility", "best_compatible_grasps", "compatible_tuples", "pair_compatibility", "search_attained"]
@@ -41,8 +42,6 @@ __all__ = ["PairCompatibility", "best_compatible_grasps", "compatible_tuples", "
 TUPLE_LIMIT = 20000
 #: The fallback grows the regions of this many of its best grasps by ``Q`` and keeps the widest.
 WIDEST_OF = 4
-#: Rows per block of the support-function bound (memory: rows x directions floats).
-_BLOCK = 2048
 
 
 class PairCompatibility:
@@ -120,23 +119,15 @@ def best_compatible_grasps(wrench_set, directions: np.ndarray, points, rows: np.
     """
     if len(rows) == 0:
         return []
-    W = wrench_set.wrenches
-    U = np.asarray(directions, dtype=float)
-    H = [np.max(W[np.asarray(p, np.int64)] @ U.T, axis=1) for p in points]  # (n_f, D) support per point
-    bound = np.empty(len(rows))
-    for s in range(0, len(rows), _BLOCK):
-        blk = rows[s : s + _BLOCK]
-        m = H[0][blk[:, 0]]
-        for f in range(1, len(points)):
-            m = np.maximum(m, H[f][blk[:, f]])
-        bound[s : s + _BLOCK] = m.min(axis=1)
+    grasps = np.column_stack([np.asarray(points[f], np.int64)[rows[:, f]] for f in range(len(points))])
+    bound = support_bounds(support_table(wrench_set, np.asarray(directions, dtype=float)), grasps)
     out = []
     for k, r in enumerate(np.argsort(-bound, kind="stable")):
         if bound[r] <= defaults.FACET_TOL or (max_exact is not None and k >= max_exact):
             break
         if len(out) >= top and out[top - 1][0] >= bound[r]:
             break  # no row left can beat the top found
-        g = np.array([int(points[f][rows[r, f]]) for f in range(len(points))], np.int64)
+        g = grasps[r].copy()
         q = grasp_quality(wrench_set.of(g))
         if q > defaults.FACET_TOL:
             out.append((float(q), g))

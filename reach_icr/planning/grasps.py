@@ -29,7 +29,7 @@ from ..icr.regions import gather_neighbors
 from ..jit import numba_enabled
 from ..settings import GraspSearch
 
-__all__ = ["ring_neighbours", "ring_table", "search_directions", "search_grasps", "support_table"]
+__all__ = ["ring_neighbours", "ring_table", "search_directions", "search_grasps", "support_bounds", "support_table"]
 
 _SUPPORT: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # wrench set -> {directions key: H}
 _RINGS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # object -> {rings: (indptr, indices)}
@@ -74,6 +74,18 @@ def ring_table(obj, rings: int) -> tuple[np.ndarray, np.ndarray]:
         R.sort_indices()
         per[rings] = (R.indptr.astype(np.int64), R.indices.astype(np.int64))
     return per[rings]
+
+
+def support_bounds(H: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """``(S,)``: the support-function bound ``min_d max_f H[pts[s, f], d]`` of ``Q`` for each grasp
+    row of ``pts`` ``(S, n)`` (surface point indices; ``H`` from :func:`support_table`); compiled
+    when numba is there (max and min are exact, so both forms give the same floats)."""
+    pts = np.ascontiguousarray(pts, np.int64)
+    if numba_enabled() and pts.shape[1] >= 2:
+        from .grasp_kernel import start_bounds
+
+        return start_bounds(H, pts)
+    return np.max(np.stack([H[pts[:, f]] for f in range(pts.shape[1])], axis=1), axis=1).min(axis=1)
 
 
 def support_table(wrench_set, U: np.ndarray) -> np.ndarray:
@@ -122,13 +134,7 @@ def _starts(sup: _Support, rng, samples: int, restarts: int, starts_from) -> lis
     draws, pts = draws[distinct], pts[distinct]
     if len(draws) == 0:
         return []
-    if numba_enabled() and n >= 2:
-        from .grasp_kernel import start_bounds
-
-        bound = start_bounds(sup.table, np.ascontiguousarray(pts, np.int64))
-    else:
-        bound = np.max(np.stack([sup.table[pts[:, f]] for f in range(n)], axis=1), axis=1).min(axis=1)
-    order = np.argsort(-bound, kind="stable")
+    order = np.argsort(-support_bounds(sup.table, pts), kind="stable")
     starts, seen = [], set()
     for j in order:
         key = tuple(sorted(pts[j].tolist()))
