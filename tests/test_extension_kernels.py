@@ -60,3 +60,56 @@ def test_paper_extension_same_with_kernels(name, mu, fingers, start):
             ref = extend_icr(icr, method="paper")
         assert all(np.array_equal(a, b) for a, b in zip(fast.regions, ref.regions))
         assert fast.details == ref.details
+
+
+def test_gauge_simplex_matches_numpy_and_highs():
+    """The compiled gauge simplex brackets HiGHS's gauge optimum like the numpy form, and where both
+    converge they agree (degenerate rows too: repeated wrenches, a candidate inside ``-CH(V)``)."""
+    from scipy.optimize import linprog
+
+    from reach_icr.icr.extension import gauge
+
+    rng = np.random.default_rng(5)
+    w, m, k = 6, 18, 120
+    V = rng.normal(size=(k, w))
+    V -= V.mean(axis=0)
+    Wc = rng.normal(size=(40, m, w)) * rng.uniform(0.05, 2.0, size=(40, 1, 1))
+    Wc[:5, 1] = Wc[:5, 0]  # repeated columns
+    Wc[5] = -0.01 * V[:m]  # deep inside: gauge < 1
+    jit.warm_up()
+    g, lb = gauge._gauge_simplex(Wc, V)
+    with jit.reference_only():
+        g0, lb0 = gauge._gauge_simplex(Wc, V)
+    for b in range(len(Wc)):
+        A = np.zeros((w + 1, m + k))
+        A[:w, :m], A[:w, m:], A[w, :m] = Wc[b].T, V.T, 1.0
+        res = linprog(np.r_[np.zeros(m), np.ones(k)], A_eq=A, b_eq=np.r_[np.zeros(w), 1.0], bounds=(0, None),
+                      method="highs")
+        assert res.status == 0
+        assert lb[b] <= res.fun + 1e-9 and g[b] >= res.fun - 1e-9
+        if abs(g[b] - lb[b]) < 1e-9 and abs(g0[b] - lb0[b]) < 1e-9:
+            assert abs(g[b] - g0[b]) < 1e-8
+    assert np.isfinite(g).sum() >= 35 and g[5] < 1.0
+
+
+def test_unique_rows_match_np_unique():
+    """``cones._unique_rows`` (one scalar key per row) keeps the rows ``np.unique(axis=0)`` keeps, in
+    order: repeats, near-repeats within the rounding, signed zeros, tiny values, every width."""
+    rng = np.random.default_rng(11)
+    for trial in range(200):
+        n, w = int(rng.integers(1, 2000)), int(rng.integers(1, 8))
+        A = rng.normal(size=(n, w)) * 10.0 ** rng.integers(-8, 2)
+        rep = rng.random(n) < 0.3
+        A[rep] = A[rng.integers(0, n, size=rep.sum())] + rng.normal(size=(rep.sum(), w)) * 1e-13
+        A[rng.random(A.shape) < 0.1] = 0.0
+        A[rng.random(A.shape) < 0.05] = -0.0
+        got, want = cones._unique_rows(A, 1e-9), cones._unique_rows_reference(A, 1e-9)
+        assert got.shape == want.shape and np.array_equal(got, want), trial
+
+
+
+def test_unique_rows_shared_keys(monkeypatch):
+    """Rows that share a key but differ are told apart (the reference decides them)."""
+    monkeypatch.setattr(cones, "_KEY_WEIGHTS", np.ones(7))  # (1, 0) and (0, 1) share a key
+    A = np.array([[1e-6, 0.0], [0.0, 1e-6], [1e-6, 0.0], [2e-6, -1e-6]])
+    assert np.array_equal(cones._unique_rows(A, 1e-9), A[[0, 1, 3]])

@@ -73,6 +73,35 @@ def _span(X: np.ndarray, tol: float):
 
 
 def _unique_rows(A: np.ndarray, tol: float) -> np.ndarray:
+    """The rows of ``A (k, w)`` whose rounding (to ``1e3 tol``) differs from every earlier row's,
+    in their order: what ``np.unique(rounded, axis=0, return_index=True)`` selects, found by one
+    stable sort of a scalar key per row (``np.unique`` with ``axis`` sorts the rows as records,
+    4-5x slower on the cones' 3000-50000 facet normals). Equal rows have equal keys; two different
+    rows with the same key (checked) send the call to :func:`_unique_rows_reference`."""
+    if len(A) == 0:
+        return A
+    R = np.round(A / max(tol * 1e3, 1e-12))
+    key = R[:, 0] * _KEY_WEIGHTS[0]
+    for j in range(1, R.shape[1]):  # elementwise, so equal rows give bitwise equal keys
+        key = key + R[:, j] * _KEY_WEIGHTS[j % len(_KEY_WEIGHTS)]
+    order = np.argsort(key, kind="stable")  # ties keep their order: the first row of a run comes first
+    Rs, ks = R[order], key[order]
+    same_row = (Rs[1:] == Rs[:-1]).all(axis=1)
+    if (~same_row & (ks[1:] == ks[:-1])).any():
+        return _unique_rows_reference(A, tol)
+    first = np.ones(len(R), bool)
+    first[1:] = ~same_row
+    return A[np.sort(order[first])]
+
+
+#: Weights of :func:`_unique_rows`'s row key (irrational-looking, so that distinct rounded rows of
+#: small integers rarely share a key; a shared key is detected and handled, never wrong).
+_KEY_WEIGHTS = np.array([0.7548776662466927, 0.5698402909980532, 0.4301597090019468, 0.3247179572447460,
+                         0.2451223337533073, 0.1850350799378221, 0.1396773165027654])
+
+
+def _unique_rows_reference(A: np.ndarray, tol: float) -> np.ndarray:
+    """:func:`_unique_rows` with ``np.unique`` (the reference, and the fallback on a shared key)."""
     if len(A) == 0:
         return A
     _, idx = np.unique(np.round(A / max(tol * 1e3, 1e-12)), axis=0, return_index=True)

@@ -10,6 +10,7 @@ import scipy.sparse as sp
 
 from ... import defaults
 from ...geometry.lp import solve_blocks
+from ...jit import frozen, numba_enabled
 from .cones import _origin_weights
 
 #: Hull-case decisions of :class:`_HullGauge` keep this relative distance from the boundary
@@ -214,8 +215,19 @@ class _HullGauge:
         return out
 
 
-def _gauge_simplex(Wc: np.ndarray, V: np.ndarray, max_iter: int = defaults.EXT_SIMPLEX_MAX_ITER,
-                   chunk: int = defaults.EXT_SIMPLEX_CHUNK):
+def _gauge_simplex(Wc: np.ndarray, V: np.ndarray, max_iter: int = defaults.EXT_SIMPLEX_MAX_ITER):
+    """:func:`_gauge_simplex_numpy`, compiled (:func:`.kernels.gauge_simplex`, one candidate at a
+    time: the numpy form's per-pivot array operations on ``(B, 7, 7)`` stacks cost 20-30% of a
+    bottle-3f extension) when numba runs."""
+    if not numba_enabled():
+        return _gauge_simplex_numpy(Wc, V, max_iter)
+    from .kernels import gauge_simplex
+
+    return gauge_simplex(frozen(Wc, float), frozen(V, float), int(max_iter), float(defaults.EXT_SIMPLEX_BIG_M))
+
+
+def _gauge_simplex_numpy(Wc: np.ndarray, V: np.ndarray, max_iter: int = defaults.EXT_SIMPLEX_MAX_ITER,
+                         chunk: int = defaults.EXT_SIMPLEX_CHUNK):
     """Bounds on the gauge ``g_p = min {sum mu : W_p^T lam + V^T mu = 0, sum lam = 1, lam, mu >= 0}``
     of each candidate ``Wc[b] (m, w)``, by a batched dense primal simplex (one ``(w+1)``-row
     tableau per candidate, big-M start from artificial columns, Dantzig pricing, at most
