@@ -94,161 +94,220 @@ def _vertex_blocks(NT, incT, owner, vertices, finger):
 
 
 @numba.njit(cache=True, nogil=True)
-def _least(acc, L):
-    """``min(acc[:L])`` in four independent chains (LLVM does not vectorize a float minimum;
-    four chains hide the compare's latency)."""
-    l0 = l1 = l2 = l3 = np.inf
-    L4 = L - L % 4
-    for e in range(0, L4, 4):
-        x0, x1, x2, x3 = acc[e], acc[e + 1], acc[e + 2], acc[e + 3]
-        l0 = x0 if x0 < l0 else l0
-        l1 = x1 if x1 < l1 else l1
-        l2 = x2 if x2 < l2 else l2
-        l3 = x3 if x3 < l3 else l3
-    for e in range(L4, L):
-        x = acc[e]
-        l0 = x if x < l0 else l0
-    l0 = l1 if l1 < l0 else l0
-    l2 = l3 if l3 < l2 else l2
-    return l2 if l2 < l0 else l0
+def _vertex_region(W, indptr, indices, i, seed, B, lens, r, slack, mask, accepted, marked, slot, queue, parent,
+                   members, total, J, M):
+    """Finger ``i``'s region by the ``vertex`` test: breadth-first from ``seed``, the test of each
+    point written out in the loop (one call per finger: no array reference is counted per point).
 
+    A point ``p`` (queue slot ``s``) is checked against the hull vertices of the finger in turn,
+    starting with the one that rejected the last point. ``J[s, v]`` is the wrench of ``p`` that
+    serves vertex ``v`` and ``M[s, v]`` a lower bound of its margin. A vertex is settled without
+    any facet when an accepted neighbour's (the BFS parent first) serving wrench moved less than
+    that neighbour's margin (``a_k`` are unit vectors, so ``a_k . w`` moves at most ``|dw|``),
+    with ``slack`` to spare for rounding. Else the wrenches are tried in turn, from the one that
+    served the first neighbour looked at: the facet that rejected the wrench last
+    (``killer[v, j]``, a column of ``B[v]``) alone, then the whole block of ``v``'s facets at once
+    (``acc``, summed over the coordinates in order, the same floats as the killer's), its minimum
+    in four independent chains (LLVM does not vectorize a float minimum; four chains hide the
+    compare's latency).
 
-@numba.njit(cache=True, nogil=True)
-def _vertex_test(W, p, s, nbrs, nn, slot, B, lens, r, slack, acc, killer, J, M, first):
-    """The ``vertex`` test of point ``p`` (queue slot ``s``); ``nbrs[:nn]`` are its accepted
-    neighbours (the point that discovered it first), ``slot`` their queue slots.
-
-    ``J[s, v]`` is the wrench of ``p`` that serves vertex ``v`` and ``M[s, v]`` a lower bound of
-    its margin. A vertex is settled without any facet when a neighbour's serving wrench moved
-    less than that neighbour's margin (``a_k`` are unit vectors, so ``a_k . w`` moves at most
-    ``|dw|``), with ``slack`` to spare for rounding. Else the wrenches are tried in turn: the
-    facet that rejected the wrench last (``killer[v, j]``, a column of ``B[v]``) alone, then the
-    whole block of ``v``'s facets at once (``acc``, summed over the coordinates in order, the
-    same floats as the killer's). Written as one function, without calls, so that no array
-    reference is counted in the loop. Returns the rejecting vertex, or -1 when ``p`` is accepted."""
-    m, w = W.shape[1], W.shape[2]
+    Returns ``(total, tests, J, M)``: the region is appended to ``members[total:]`` (unsorted),
+    ``J`` and ``M`` are grown on demand."""
+    N, m, w = W.shape
     V = lens.shape[0]
-    for vv in range(V):
-        v = (first + vv) % V
-        start = -1
-        settled = False
-        for t in range(nn):  # certificates of the accepted neighbours, the BFS parent first
-            q = nbrs[t]
-            sq = slot[q]
-            j = J[sq, v]
-            room = M[sq, v] - slack
-            if room >= 0.0:
-                d = 0.0
-                for c in range(w):
-                    x = W[p, j, c] - W[q, j, c]
-                    d += x * x
-                if d <= room * room:
-                    J[s, v] = j
-                    M[s, v] = M[sq, v] - np.sqrt(d)
-                    settled = True
-                    break
-            if start < 0:
-                start = j
-        if settled:
+    use_mask = mask.shape[0] > 0
+    acc = np.empty(B.shape[2])
+    killer = np.full((max(V, 1), m), -1, np.int64)
+    nbrs = np.empty(64, np.int64)
+    first = 0  # the vertex that rejected the last point
+    tests = 0
+    head, tail = 0, 1
+    queue[0] = seed
+    parent[0] = -1
+    marked[seed] = i + 1
+    slot[seed] = 0
+    while head < tail:
+        s = head
+        p = queue[head]
+        par = parent[head]
+        head += 1
+        if use_mask and not mask[i, p]:
             continue
-        start = max(start, 0)
-        L = lens[v]
-        served = False
-        for jj in range(m):
-            j = (start + jj) % m
-            kill = killer[v, j]
-            if kill >= 0:  # the killer facet alone
-                x = 0.0 + B[v, 0, kill] * W[p, j, 0]
-                for c in range(1, w):
-                    x += B[v, c, kill] * W[p, j, c]
-                if x < r:
-                    continue
-            if w == 6:  # one pass, the sum in the same order (wrench space of 3D objects)
-                y0, y1, y2, y3, y4, y5 = W[p, j, 0], W[p, j, 1], W[p, j, 2], W[p, j, 3], W[p, j, 4], W[p, j, 5]
-                for e in range(L):
-                    acc[e] = (((((0.0 + B[v, 0, e] * y0) + B[v, 1, e] * y1) + B[v, 2, e] * y2) + B[v, 3, e] * y3)
-                              + B[v, 4, e] * y4) + B[v, 5, e] * y5
-            else:
-                y = W[p, j, 0]
-                for e in range(L):
-                    acc[e] = 0.0 + B[v, 0, e] * y
-                for c in range(1, w):
-                    y = W[p, j, c]
+        tests += 1
+        if s >= J.shape[0]:
+            J, M = _grown(J, M, min(N, 2 * J.shape[0]))
+        nn = 0  # the accepted neighbours, the parent (the point that discovered p) first
+        if par >= 0:
+            nbrs[0] = par
+            nn = 1
+            for e in range(indptr[p], indptr[p + 1]):
+                q = indices[e]
+                if q != par and accepted[i, q] and nn < 64:
+                    nbrs[nn] = q
+                    nn += 1
+        bad = -1
+        for vv in range(V):
+            v = (first + vv) % V
+            start = -1
+            settled = False
+            for t in range(nn):  # certificates of the accepted neighbours
+                q = nbrs[t]
+                sq = slot[q]
+                j = J[sq, v]
+                room = M[sq, v] - slack
+                if room >= 0.0:
+                    d = 0.0
+                    for c in range(w):
+                        x = W[p, j, c] - W[q, j, c]
+                        d += x * x
+                    if d <= room * room:
+                        J[s, v] = j
+                        M[s, v] = M[sq, v] - np.sqrt(d)
+                        settled = True
+                        break
+                if start < 0:
+                    start = j
+            if settled:
+                continue
+            start = max(start, 0)
+            L = lens[v]
+            served = False
+            for jj in range(m):
+                j = (start + jj) % m
+                kill = killer[v, j]
+                if kill >= 0:  # the killer facet alone
+                    x = 0.0 + B[v, 0, kill] * W[p, j, 0]
+                    for c in range(1, w):
+                        x += B[v, c, kill] * W[p, j, c]
+                    if x < r:
+                        continue
+                if w == 6:  # one pass, the sum in the same order (wrench space of 3D objects)
+                    y0, y1, y2, y3, y4, y5 = W[p, j, 0], W[p, j, 1], W[p, j, 2], W[p, j, 3], W[p, j, 4], W[p, j, 5]
                     for e in range(L):
-                        acc[e] += B[v, c, e] * y
-            low = _least(acc, L)
-            if low >= r:
-                J[s, v] = j
-                M[s, v] = low - r
-                served = True
-                break
-            for e in range(L):
-                if acc[e] < r:
-                    killer[v, j] = e
+                        acc[e] = (((((0.0 + B[v, 0, e] * y0) + B[v, 1, e] * y1) + B[v, 2, e] * y2) + B[v, 3, e] * y3)
+                                  + B[v, 4, e] * y4) + B[v, 5, e] * y5
+                else:
+                    y = W[p, j, 0]
+                    for e in range(L):
+                        acc[e] = 0.0 + B[v, 0, e] * y
+                    for c in range(1, w):
+                        y = W[p, j, c]
+                        for e in range(L):
+                            acc[e] += B[v, c, e] * y
+                l0 = l1 = l2 = l3 = np.inf  # min(acc[:L])
+                L4 = L - L % 4
+                for e in range(0, L4, 4):
+                    x0, x1, x2, x3 = acc[e], acc[e + 1], acc[e + 2], acc[e + 3]
+                    l0 = x0 if x0 < l0 else l0
+                    l1 = x1 if x1 < l1 else l1
+                    l2 = x2 if x2 < l2 else l2
+                    l3 = x3 if x3 < l3 else l3
+                for e in range(L4, L):
+                    x = acc[e]
+                    l0 = x if x < l0 else l0
+                l0 = l1 if l1 < l0 else l0
+                l2 = l3 if l3 < l2 else l2
+                low = l2 if l2 < l0 else l0
+                if low >= r:
+                    J[s, v] = j
+                    M[s, v] = low - r
+                    served = True
                     break
-        if not served:
-            return v
-    return -1
+                for e in range(L):
+                    if acc[e] < r:
+                        killer[v, j] = e
+                        break
+            if not served:
+                bad = v
+                break
+        if bad >= 0:
+            first = bad
+            continue
+        accepted[i, p] = True
+        members[total] = p
+        total += 1
+        for e in range(indptr[p], indptr[p + 1]):
+            q = indices[e]
+            if marked[q] != i + 1:
+                marked[q] = i + 1
+                slot[q] = tail
+                queue[tail] = q
+                parent[tail] = p
+                tail += 1
+    return total, tests, J, M
 
 
 @numba.njit(cache=True, nogil=True)
-def _paper_test(W, p, AT, r, serve, first):
-    """The ``paper`` test of point ``p``: every facet of the finger has some wrench beyond it.
+def _paper_region(W, indptr, indices, i, seed, AT, r, mask, marked, queue, members, total):
+    """Finger ``i``'s region by the ``paper`` test (every facet of the finger, ``AT``'s columns,
+    has some wrench beyond it), breadth-first from ``seed``, the test written out in the loop.
 
     The facet that rejected the last point is tried first, alone; then each facet ``k`` against
     the wrench that reached it last (``serve[k]``; neighbouring points are served alike), and
     only a facet that wrench misses against the others in turn. Every margin ``a_k . w_j`` is
     summed over the coordinates in order (the reference's floats), and the rejecting facet is
-    the first in facet order that no wrench reaches. Returns it, or -1 when ``p`` is accepted."""
+    the first in facet order that no wrench reaches. Returns ``(total, tests)``: the region is
+    appended to ``members[total:]`` (unsorted)."""
     m, w = W.shape[1], W.shape[2]
     K = AT.shape[1]
-    if K == 0:
-        return -1
-    reach = False
-    for j in range(m):
-        x = 0.0 + AT[0, first] * W[p, j, 0]
-        for c in range(1, w):
-            x += AT[c, first] * W[p, j, c]
-        if x >= r:
-            reach = True
-            break
-    if not reach:
-        return first
-    for k in range(K):
-        j = serve[k]
-        x = 0.0 + AT[0, k] * W[p, j, 0]
-        for c in range(1, w):
-            x += AT[c, k] * W[p, j, c]
-        if x >= r:
+    use_mask = mask.shape[0] > 0
+    serve = np.zeros(K, np.int64)  # per facet, the wrench that reached it last
+    first = 0  # the facet that rejected the last point
+    tests = 0
+    head, tail = 0, 1
+    queue[0] = seed
+    marked[seed] = i + 1
+    while head < tail:
+        p = queue[head]
+        head += 1
+        if use_mask and not mask[i, p]:
             continue
-        reach = False
-        for jj in range(1, m):
-            j2 = (j + jj) % m
-            x = 0.0 + AT[0, k] * W[p, j2, 0]
-            for c in range(1, w):
-                x += AT[c, k] * W[p, j2, c]
-            if x >= r:
-                serve[k] = j2
-                reach = True
-                break
-        if not reach:
-            return k
-    return -1
-
-
-@numba.njit(cache=True, nogil=True)
-def _accepted_neighbours(indptr, indices, accepted, i, p, parent, nbrs):
-    """Fill ``nbrs`` with the accepted neighbours of ``p``, ``parent`` first; returns their count."""
-    if parent < 0:
-        return 0
-    nbrs[0] = parent
-    nn = 1
-    for e in range(indptr[p], indptr[p + 1]):
-        q = indices[e]
-        if q != parent and accepted[i, q] and nn < nbrs.shape[0]:
-            nbrs[nn] = q
-            nn += 1
-    return nn
+        tests += 1
+        bad = -1
+        if K > 0:
+            reach = False
+            for j in range(m):
+                x = 0.0 + AT[0, first] * W[p, j, 0]
+                for c in range(1, w):
+                    x += AT[c, first] * W[p, j, c]
+                if x >= r:
+                    reach = True
+                    break
+            if not reach:
+                bad = first
+            else:
+                for k in range(K):
+                    j = serve[k]
+                    x = 0.0 + AT[0, k] * W[p, j, 0]
+                    for c in range(1, w):
+                        x += AT[c, k] * W[p, j, c]
+                    if x >= r:
+                        continue
+                    reach = False
+                    for jj in range(1, m):
+                        j2 = (j + jj) % m
+                        x = 0.0 + AT[0, k] * W[p, j2, 0]
+                        for c in range(1, w):
+                            x += AT[c, k] * W[p, j2, c]
+                        if x >= r:
+                            serve[k] = j2
+                            reach = True
+                            break
+                    if not reach:
+                        bad = k
+                        break
+        if bad >= 0:
+            first = bad
+            continue
+        members[total] = p
+        total += 1
+        for e in range(indptr[p], indptr[p + 1]):
+            q = indices[e]
+            if marked[q] != i + 1:
+                marked[q] = i + 1
+                queue[tail] = q
+                tail += 1
+    return total, tests
 
 
 @numba.njit(cache=True, nogil=True)
@@ -272,15 +331,25 @@ def grow(W, indptr, indices, grasp, normals, incT, owner, vertices, r, test, mas
         ``(ptr (n+1,), members, tests_run)``: region ``i`` is ``members[ptr[i]:ptr[i+1]]``
         (sorted point indices).
     """
-    N, m, _ = W.shape
+    N = W.shape[0]
     n = grasp.shape[0]
-    use_mask = mask.shape[0] > 0
-    accepted = np.zeros((n, N), np.bool_)
-    marked = np.zeros(N, np.int64)
-    slot = np.empty(N, np.int64)  # queue position of each marked point (its certificates' row)
+    marked = np.zeros(N, np.int64)  # i + 1 once finger i's search has queued the point
     queue = np.empty(N, np.int64)
+    members = np.empty(n * N, np.int64)  # the regions, finger after finger (CSR with ptr)
+    ptr = np.zeros(n + 1, np.int64)
+    total = 0
+    tests = 0
+    if test == 0:
+        for i in range(n):
+            AT = _finger_planes(normals, incT, owner, i)
+            total, t = _paper_region(W, indptr, indices, i, grasp[i], AT, r, mask, marked, queue, members, total)
+            tests += t
+            members[ptr[i]:total].sort()
+            ptr[i + 1] = total
+        return ptr, members[:total], tests
+    accepted = np.zeros((n, N), np.bool_)
+    slot = np.empty(N, np.int64)  # queue position of each marked point (its certificates' row)
     parent = np.empty(N, np.int64)
-    nbrs = np.empty(64, np.int64)
     vmax = 1
     for i in range(n):
         c = 0
@@ -290,62 +359,12 @@ def grow(W, indptr, indices, grasp, normals, incT, owner, vertices, r, test, mas
         vmax = max(vmax, c)
     J = np.empty((min(N, 512), vmax), np.int64)  # vertex certificates by queue slot (grown on demand)
     M = np.empty((min(N, 512), vmax))
-    tests = 0
-    members = np.empty(n * N, np.int64)  # the regions, finger after finger (CSR with ptr)
-    ptr = np.zeros(n + 1, np.int64)
-    total = 0
-    NT = np.ascontiguousarray(normals.T) if test != 0 else np.empty((1, 0))
+    NT = np.ascontiguousarray(normals.T)
     for i in range(n):
-        if test == 0:
-            AT = _finger_planes(normals, incT, owner, i)
-            serve = np.zeros(AT.shape[1], np.int64)  # per facet, the wrench that reached it last
-            B, lens = np.empty((0, 1, 1)), np.zeros(0, np.int64)
-        else:
-            B, lens = _vertex_blocks(NT, incT, owner, vertices, i)
-            AT, serve = np.empty((1, 0)), np.zeros(0, np.int64)
-        acc = np.empty(B.shape[2])
-        V = lens.shape[0]
-        killer = np.full((max(V, 1), m), -1, np.int64)
-        first = 0  # vertex (vertex test) or facet (paper test) that rejected the last point
-        head, tail = 0, 1
-        queue[0] = grasp[i]
-        parent[0] = -1
-        marked[grasp[i]] = i + 1
-        slot[grasp[i]] = 0
-        while head < tail:
-            s = head
-            p = queue[head]
-            par = parent[head]
-            head += 1
-            if use_mask and not mask[i, p]:
-                continue
-            tests += 1
-            ok = True
-            if test == 0:
-                bad = _paper_test(W, p, AT, r, serve, first)
-                if bad >= 0:
-                    first = bad
-                    ok = False
-            else:
-                if s >= J.shape[0]:
-                    J, M = _grown(J, M, min(N, 2 * J.shape[0]))
-                nn = _accepted_neighbours(indptr, indices, accepted, i, p, par, nbrs)
-                bad = _vertex_test(W, p, s, nbrs, nn, slot, B, lens, r, slack, acc, killer, J, M, first)
-                if bad >= 0:
-                    first = bad
-                    ok = False
-            if ok:
-                accepted[i, p] = True
-                members[total] = p
-                total += 1
-                for e in range(indptr[p], indptr[p + 1]):
-                    q = indices[e]
-                    if marked[q] != i + 1:
-                        marked[q] = i + 1
-                        slot[q] = tail
-                        queue[tail] = q
-                        parent[tail] = p
-                        tail += 1
+        B, lens = _vertex_blocks(NT, incT, owner, vertices, i)
+        total, t, J, M = _vertex_region(W, indptr, indices, i, grasp[i], B, lens, r, slack, mask, accepted, marked,
+                                        slot, queue, parent, members, total, J, M)
+        tests += t
         members[ptr[i]:total].sort()
         ptr[i + 1] = total
     return ptr, members[:total], tests
