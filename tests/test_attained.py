@@ -111,3 +111,24 @@ def test_best_compatible_grasps_are_the_force_closure_combinations_by_q(small_sp
     # the pruned best-first search finds the same top grasps (the bound never falls below Q)
     top = best_compatible_grasps(run.scene.wrenches, run.scene.directions, points, rows, top=3)
     assert [g.tolist() for _, g in top] == [g for _, g in want[:3]]
+
+
+def test_attained_first_plans_keep_all_three_promises(tmp_path):
+    """With ``attained_first`` the planner searches among confirmed points only; its plans keep
+    what every plan promises, re-checked by the audit on its own paths (Qhull + LP for ``Q``,
+    FCL against the object, coal finger against finger) over sampled placements."""
+    import trimesh
+
+    from reach_icr.planning.planner import plan
+
+    path = tmp_path / "box-7cm.stl"
+    trimesh.creation.box((0.07, 0.05, 0.06)).export(path)
+    s = PlanSettings().replace(directions=4, rolls=2, attained_first=True)
+    res = plan(str(path), "allegro", settings=s)
+    assert res.results, res.reason
+    assert res.settings.grasp.attained_first
+    audit = res.audit(samples=30, object=str(path))
+    for g in audit.grasps:
+        assert g.fc_fraction == 1.0 and g.quality_fraction == 1.0 and g.lp_disagreements == 0
+        assert g.object_collisions == 0 and g.finger_contacts == 0 and g.outside_regions == 0
+    assert audit.sound

@@ -42,6 +42,7 @@ __all__ = [
     "CandidateMask",
     "as_transform",
     "candidate_mask",
+    "evenly_spread",
     "palm_pose_inverse",
     "surface_in_palm",
 ]
@@ -154,6 +155,14 @@ class CandidateMask:
     """Distance tolerance used [m]."""
     time_s: float
     """Wall time [s]."""
+
+
+def evenly_spread(row: np.ndarray, count: int) -> np.ndarray:
+    """``(k,)`` int64, sorted: at most ``count`` of the points where ``row`` (``(N,)`` bool) is
+    true, evenly spread over them in index order (all of them when there are no more); the
+    planner's probe and its confirmed-points search pick the contacts they try this way."""
+    idx = np.flatnonzero(row)
+    return np.unique(idx[np.linspace(0, len(idx) - 1, min(len(idx), count)).round().astype(np.int64)])
 
 
 def _check_positive(name, val, integer=False):

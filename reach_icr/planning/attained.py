@@ -32,6 +32,7 @@ import numpy as np
 from .. import defaults
 from ..geometry.closure import grasp_quality
 from ..hand.clearance import check_clearance
+from ..hand.reach import evenly_spread
 from ..icr.regions import compute_icr
 from .grasps import support_bounds, support_table
 from .records import AttainedGrasp
@@ -139,9 +140,7 @@ def _confirm_spread(run, fp, memo, mask, count: int) -> None:
     """IK + collision on ``count`` candidates per finger evenly spread over ``mask`` (those not in
     the memo yet); the results go into ``memo``, the refusals into ``run.refused``."""
     for fi, f in enumerate(run.scene.hand.fingers):
-        idx = np.flatnonzero(mask[fi])
-        idx = np.unique(idx[np.linspace(0, len(idx) - 1, min(len(idx), count)).round().astype(int)])
-        idx = np.array([p for p in idx.tolist() if (fi, p) not in memo.known], np.int64)
+        idx = np.array([p for p in evenly_spread(mask[fi], count).tolist() if (fi, p) not in memo.known], np.int64)
         if idx.size:
             b = run.confirm(fp.object_to_palm, f, idx, fp.candidates)
             for p, ok, q in zip(idx.tolist(), b.success, b.configurations, strict=True):

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..hand.reach import candidate_mask
+from ..hand.reach import candidate_mask, evenly_spread
 from .poses import PalmPose
 from .records import Attainability, FilteredPose, PoseCandidate, ProbedPose
 from .stages import PlanRun
@@ -129,9 +129,7 @@ def probe_attainability(run: PlanRun, filtered: list[FilteredPose]) -> list[Prob
     for fp in filtered:
         memo, est = Attainability(), []
         for fi, f in enumerate(run.scene.hand.fingers):
-            idx = np.flatnonzero(fp.candidates.mask[fi])
-            idx = idx[np.linspace(0, len(idx) - 1, min(len(idx), probe_points)).round().astype(int)]
-            idx = np.unique(idx)
+            idx = evenly_spread(fp.candidates.mask[fi], probe_points)
             b = run.confirm(fp.object_to_palm, f, idx, fp.candidates)
             for p, ok, q in zip(idx.tolist(), b.success, b.configurations, strict=True):
                 memo.known[(fi, p)] = np.asarray(q) if ok else None
