@@ -10,12 +10,21 @@ first 14 kept. Then ``reach-icr bench objects --objects OUT_DIR`` (docs/objects.
 every file named like one of the first holdout (names start with ``h2-``), 20 files, each scaled
 to a largest extent drawn uniformly in 5-12 cm (seeded), so that sizes differ too. It is planned
 only on a final tree, never developed with.
+
+``--third DIR`` writes the third holdout (session 7) from pybullet's data, which a user gets with
+``python3 -m pip download pybullet --no-deps`` (unzip the wheel; DIR is its ``pybullet_data``):
+16 of the 1000 procedurally generated grasping objects in ``random_urdfs`` (seeded choice, seed
+20261223), each a union of 4-8 overlapping convex pieces of 200-400 vertices, at the scale their
+URDF gives (9-12 cm); and pybullet's duck (convex pieces), teddy (15 convex pieces), bunny and
+lego brick, each scaled to a seeded largest extent of 5-12 cm. Names start with ``h3-``; files are
+``.obj`` as pybullet ships them. Planned only on the session's starting and final trees.
 """
 
 import argparse
 import glob
 import os
 import random
+import re
 
 import numpy as np
 import trimesh
@@ -63,11 +72,36 @@ def select(seed: int, count: int, skip: frozenset = frozenset(), prefix: str = "
     return kept
 
 
+def third(data: str) -> list:
+    """``[(name, source, mesh)]`` of the third holdout (module docstring), scaled."""
+    rng = np.random.default_rng(20261223)
+    blobs = sorted(glob.glob(os.path.join(data, "random_urdfs", "*", "*.obj")))
+    kept = []
+    for f in [blobs[i] for i in sorted(rng.choice(len(blobs), 16, replace=False))]:
+        scale = float(re.search(r'scale="([0-9.eE+-]+)', open(f[:-4] + ".urdf").read()).group(1))
+        m = trimesh.load(f, force="mesh", process=False)
+        m.apply_scale(scale)
+        kept.append(("h3-blob" + _stem(f), os.path.relpath(f, data), m))
+    named = ["duck_vhacd.obj", "teddy2_VHACD_CHs.obj", "bunny.obj", "lego/lego.obj"]
+    for f, size in zip(named, rng.uniform(0.05, 0.12, len(named))):
+        m = trimesh.load(os.path.join(data, f), force="mesh", process=False)
+        m.apply_scale(size / np.ptp(m.vertices, axis=0).max())
+        kept.append(("h3-" + _stem(f), f, m))
+    return kept
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", nargs="?", default="holdout")
     ap.add_argument("--second", action="store_true", help="the second holdout (20 files, 5-12 cm)")
+    ap.add_argument("--third", metavar="PYBULLET_DATA", help="the third holdout, from pybullet's data")
     a = ap.parse_args()
+    if a.third:
+        os.makedirs(a.out, exist_ok=True)
+        for name, f, m in third(a.third):
+            m.export(os.path.join(a.out, name + ".obj"))
+            print(name, f, len(m.vertices), f"{100 * np.ptp(m.vertices, axis=0).max():.1f} cm")
+        return
     first = select(20261220, 14)
     if a.second:
         kept = select(20261222, 20, frozenset(_stem(k[1]) for k in first), prefix="h2-")
