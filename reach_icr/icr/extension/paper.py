@@ -84,6 +84,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from ... import defaults
 from ...jit import frozen, numba_enabled
@@ -95,6 +96,9 @@ from .search_region import _PaperRegion
 
 #: Planes of Eq. 1 checked at once on the wrenches still passing (see :func:`_m_masks`).
 _M_SET_FIRST = defaults.EXT_M_SET_FIRST
+#: Leave out of ``M_i`` the wrenches that others at the same point generate (:class:`_InnerForces`);
+#: ``False`` gives the whole input (the tests compare the two).
+_DROP_INNER = True
 
 
 def _m_masks(W_reg: np.ndarray, fp: _FingerPlanes, r: float):
@@ -140,25 +144,87 @@ def _m_masks_numpy(W_reg: np.ndarray, fp: _FingerPlanes, r: float):
     return lvl1, lvl2.reshape(P, m)
 
 
-def _m_set(W_reg: np.ndarray, fp: _FingerPlanes, r: float, masks=None):
+def _m_set(W_reg: np.ndarray, fp: _FingerPlanes, r: float, masks=None, inner=None):
     """Eq. 1 with the documented fallbacks: ``(M (k, w), level)``. ``masks``: the
-    :func:`_m_masks` of ``W_reg`` when already known (they are per wrench)."""
+    :func:`_m_masks` of ``W_reg`` when already known (they are per wrench). ``inner``: an
+    :class:`_InnerForces` of the wrench set; with it, ``M`` leaves out the wrenches that are
+    positive combinations of others of ``M`` at the same point (the same cone ``CC(M)``)."""
     if len(W_reg) == 0:
         return np.zeros((0, W_reg.shape[-1])), 3
     lvl1, lvl2 = _m_masks(W_reg, fp, r) if masks is None else masks
-    if lvl1.any():
-        return W_reg[lvl1], 1
-    if lvl2.any():
-        return W_reg[lvl2], 2
-    return W_reg.reshape(-1, W_reg.shape[-1]), 3
+    level = 1 if lvl1.any() else 2 if lvl2.any() else 3
+    sel = lvl1 if level == 1 else lvl2 if level == 2 else np.ones(W_reg.shape[:2], bool)
+    if inner is not None and sel.any(axis=1).sum() > 1:  # one point's cone is 3D: its 2D section's hull
+        sel = sel & ~inner.redundant(sel)  # lists the vertices in another order (not by input row)
+    return W_reg[sel], level
+
+
+class _InnerForces:
+    """Which selected primitive wrenches of a contact point are positive combinations of the
+    others selected at that point, so that ``CC(M_i)`` is the cone of the rest.
+
+    At a point ``p`` the primitive force of slot ``s = l * n_edges + j`` is ``n + c_s`` normalized,
+    with ``c_s = a_l (cos phi_j t1 + sin phi_j t2)`` (``a_l = mu (l + 1) / n_layers``,
+    ``phi_j = 2 pi j / n_edges``; the normal ray, if any, has ``c = 0``), as
+    :func:`~reach_icr.geometry.wrenches.primitive_forces` builds them, and the wrench
+    ``(f, (p - c) x f / rho)`` is linear in ``f``. So when ``c_s`` is a convex combination of the
+    other selected slots' ``c_t``, the wrench of ``s`` is a positive combination of theirs (the same
+    weights on the unnormalized forces). A slot is dropped when its ``c_s`` lies strictly inside
+    (by ``1e-9 mu``) the 2D convex hull of the selected slots' ``c``: it is then no extreme ray of
+    ``CC(M_i)`` either. The answer depends only on the point's selection, a bit mask; masks are
+    decided once each. On bottle 3f's ``M_i`` sets this drops about half of the wrenches (mostly
+    inner layers under a cap of outer ones), and Qhull, whose time on these 5D sections grows with
+    the points near the boundary, is that much faster."""
+
+    def __init__(self, ws):
+        ne, nl = int(ws.n_edges), int(ws.n_layers)
+        phi = 2 * np.pi * np.arange(ne) / ne
+        a = ws.mu * np.arange(1, nl + 1) / nl
+        c = np.stack([(a[:, None] * np.cos(phi)[None]).ravel(), (a[:, None] * np.sin(phi)[None]).ravel()], axis=1)
+        self.c = np.vstack([c, np.zeros((int(ws.normal_ray), 2))])
+        self.margin = 1e-9 * ws.mu
+        self.bits = np.left_shift(np.int64(1), np.arange(len(self.c), dtype=np.int64))
+        self._drop: dict = {}
+
+    @classmethod
+    def of(cls, ws):
+        """For a 3D point-contact wrench set with friction and at least 3 edges (its slots as above), else None."""
+        m = ws.wrenches.shape[1]
+        if ws.obj.dim != 3 or ws.contact != "point" or not ws.mu > 0 or ws.n_edges < 3:
+            return None
+        if m != ws.n_edges * ws.n_layers + int(ws.normal_ray) or m > 62:
+            return None
+        return cls(ws)
+
+    def _mask(self, code: int) -> int:
+        """Bit mask of the dropped slots of the selection ``code``."""
+        if code not in self._drop:
+            idx = np.flatnonzero((code >> np.arange(len(self.c))) & 1)
+            drop = 0
+            if len(idx) >= 4:
+                try:
+                    eq = ConvexHull(self.c[idx]).equations
+                except QhullError:  # collinear: nothing strictly inside
+                    eq = None
+                if eq is not None:
+                    inside = (self.c[idx] @ eq[:, :2].T + eq[:, 2] < -self.margin).all(axis=1)
+                    drop = int(self.bits[idx[inside]].sum())
+            self._drop[code] = drop
+        return self._drop[code]
+
+    def redundant(self, sel: np.ndarray) -> np.ndarray:
+        """``(P, m)`` bool: the selected slots of ``sel (P, m)`` to leave out."""
+        codes, inv = np.unique(sel.astype(np.int64) @ self.bits, return_inverse=True)
+        drop = np.array([self._mask(int(code)) for code in codes], np.int64)[inv.ravel()]
+        return (drop[:, None] & self.bits[None]) != 0
 
 
 class _MasksByPoint:
     """:func:`_m_masks` of one finger, computed once per surface point (a grown region only
     evaluates its new points)."""
 
-    def __init__(self, W: np.ndarray, fp: _FingerPlanes, r: float):
-        self.W, self.fp, self.r = W, fp, r
+    def __init__(self, W: np.ndarray, fp: _FingerPlanes, r: float, inner=None):
+        self.W, self.fp, self.r, self.inner = W, fp, r, inner
         N, m, _ = W.shape
         self.known = np.zeros(N, bool)
         self.lvl1 = np.zeros((N, m), bool)
@@ -170,7 +236,7 @@ class _MasksByPoint:
         if len(new):
             self.lvl1[new], self.lvl2[new] = _m_masks(self.W[new], self.fp, self.r)
             self.known[new] = True
-        return _m_set(self.W[pts], self.fp, self.r, (self.lvl1[pts], self.lvl2[pts]))
+        return _m_set(self.W[pts], self.fp, self.r, (self.lvl1[pts], self.lvl2[pts]), self.inner)
 
 
 def extend_paper(icr, mask, criterion: str, opts) -> MethodOutput:
@@ -188,7 +254,8 @@ def extend_paper(icr, mask, criterion: str, opts) -> MethodOutput:
     levels, gens = [], []
     cone_cache: dict = {}
     memo: dict = {}  # cones by input array: equal inputs (a region whose M_i did not change) built once
-    msets = [_MasksByPoint(W, planes[i], r) for i in range(n)]
+    inner = _InnerForces.of(ws) if _DROP_INNER else None
+    msets = [_MasksByPoint(W, planes[i], r, inner) for i in range(n)]
     for i in range(n):
         M, lvl = msets[i].m_set(np.asarray(icr.regions[i], np.int64))
         levels.append(lvl)
