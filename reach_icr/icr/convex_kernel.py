@@ -4,11 +4,13 @@ The ``convex`` test accepts a point when, for every hull vertex ``v`` of finger 
 convex combination ``lambda`` of the point's primitive wrenches lies beyond every facet incident
 to ``v``: ``G_v^T lambda >= 0`` with ``G_v[j, k] = a_k . w_j - r``. This module runs the
 breadth-first search and the finger planes; each point is decided by the five stages of
-:mod:`reach_icr.icr.convex_stages` (closed forms, then a matrix game by the dense simplex of
-:mod:`reach_icr.icr.matrix_game`, its strategies re-checked with a margin ``tau``), the same
-stages in the same floats as the numpy reference (:mod:`reach_icr.icr.growth_reference`). A
-game whose value lies within ``tau`` of zero is *ambiguous*: its point is decided afterwards by
-the reference's own code (HiGHS), so the two implementations agree there too.
+:mod:`reach_icr.icr.convex_stages` (a screen on the certificates of earlier points, which
+settles most points on a few of their margins; else the full margins, closed forms, then a
+matrix game by the dense simplex of :mod:`reach_icr.icr.matrix_game`, its strategies
+re-checked with a margin ``tau``), the same stages in the same floats as the numpy reference
+(:mod:`reach_icr.icr.growth_reference`). A game whose value lies within ``tau`` of zero is
+*ambiguous*: its point is decided afterwards by the reference's own code (HiGHS), so the two
+implementations agree there too.
 
 As in the reference, a point that reaches stage 5 is passed through by the search whatever its
 LP's verdict (the reference defers those LPs to one batch after the search), so the same points
@@ -25,7 +27,7 @@ import numba
 import numpy as np
 
 from . import growth_reference
-from .convex_stages import ACCEPTED, AMBIGUOUS, DEAD, PASSED, classify
+from .convex_stages import ACCEPTED, AMBIGUOUS, DEAD, PASSED, classify, screen
 
 __all__ = ["GAME_MARGIN", "grow", "grow_convex"]
 
@@ -69,20 +71,48 @@ def _finger_planes(normals, incT, owner, vertices, finger):
     return AT, vptr, vidx
 
 
+#: Facets that no wrench of an earlier point reached, kept per finger for :func:`screen`.
+_DEAD_CERTIFICATES = 4
+
+
+@numba.njit(cache=True, nogil=True)
+def _vertex_blocks(AT, vptr, vidx):
+    """``B (V, w, L)``: per vertex ``v`` the normals of its facets ``vidx[vptr[v]:vptr[v + 1]]``
+    as the columns ``B[v, :, :len]`` (padded to the longest, the padding never read), so that
+    :func:`screen` checks a wrench against a vertex's facets in one vectorized pass."""
+    V = vptr.shape[0] - 1
+    w = AT.shape[0]
+    L = 1
+    for v in range(V):
+        L = max(L, vptr[v + 1] - vptr[v])
+    B = np.empty((V, w, L))
+    for v in range(V):
+        for c in range(w):
+            for e in range(vptr[v], vptr[v + 1]):
+                B[v, c, e - vptr[v]] = AT[c, vidx[e]]
+    return B
+
+
 @numba.njit(cache=True, nogil=True)
 def _margins(W, p, AT, S):
-    """``S[j] = A w_j`` for the wrenches of point ``p``, summed over the coordinates in order."""
+    """``S[j] = A w_j`` for the wrenches of point ``p``, summed over the coordinates in order
+    (one pass per wrench in the 6D wrench space)."""
     m, w = W.shape[1], W.shape[2]
     K = AT.shape[1]
     for j in range(m):
-        y = W[p, j, 0]
-        for k in range(K):
-            S[j, k] = 0.0 + AT[0, k] * y
-        for c in range(1, w):
-            y = W[p, j, c]
+        if w == 6:
+            y0, y1, y2, y3, y4, y5 = W[p, j, 0], W[p, j, 1], W[p, j, 2], W[p, j, 3], W[p, j, 4], W[p, j, 5]
             for k in range(K):
-                S[j, k] += AT[c, k] * y
-
+                S[j, k] = (((((0.0 + AT[0, k] * y0) + AT[1, k] * y1) + AT[2, k] * y2) + AT[3, k] * y3)
+                           + AT[4, k] * y4) + AT[5, k] * y5
+        else:
+            y = W[p, j, 0]
+            for k in range(K):
+                S[j, k] = 0.0 + AT[0, k] * y
+            for c in range(1, w):
+                y = W[p, j, c]
+                for k in range(K):
+                    S[j, k] += AT[c, k] * y
 
 
 @numba.njit(cache=True, nogil=True)
@@ -140,8 +170,12 @@ def grow_convex(W, indptr, indices, grasp, normals, incT, owner, vertices, r, ma
         served = np.zeros(max(V, 1), np.bool_)
         ws = (np.empty((m, K)), np.empty(K, np.int64), np.empty(K), np.empty((m + 1, K + m + 1)),
               np.empty(m, np.int64), np.empty(m), np.empty(K), np.zeros(K, np.bool_))
-        kill1 = np.full((max(V, 1), m), -1, np.int64)  # per vertex: stage 1's last rejecting facets
-        kill3 = np.full((max(V, 1), max(m * (m - 1) // 2, 1)), -1, np.int64)  # and stage 3's
+        B = _vertex_blocks(AT, vptr, vidx)
+        acc = np.empty(B.shape[2])
+        certs = (np.zeros(max(V, 1), np.int64),  # per vertex: the wrench that served it last
+                 np.full((max(V, 1), m), -1, np.int64),  # per vertex: stage 1's last rejecting facets
+                 np.full((max(V, 1), max(m * (m - 1) // 2, 1)), -1, np.int64),  # and stage 3's
+                 np.full(_DEAD_CERTIFICATES, -1, np.int64))  # facets no wrench reached, latest first
         head, tail = 0, 1
         queue[0] = grasp[i]
         marked[grasp[i]] = i + 1
@@ -153,8 +187,10 @@ def grow_convex(W, indptr, indices, grasp, normals, incT, owner, vertices, r, ma
             if use_mask and not mask[i, p]:
                 continue
             tests += 1
-            _margins(W, p, AT, S)
-            st = classify(S, m, r, vptr, vidx, tau, served, ws, kill1, kill3)
+            st = screen(W, p, AT, B, acc, r, vptr, vidx, certs, served)
+            if st < 0:
+                _margins(W, p, AT, S)
+                st = classify(S, m, r, vptr, vidx, tau, served, ws, certs, -st)
             status[i, p] = st
             ambiguous |= st == AMBIGUOUS
             rejected |= st == PASSED

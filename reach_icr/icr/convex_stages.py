@@ -13,6 +13,12 @@ facets of finger ``i``) and each hull vertex ``v`` of the finger with facets ``F
    a facet mixture with every wrench at most ``-tau`` rejects, anything closer is ``AMBIGUOUS``
    and left to the reference's HiGHS LP (:mod:`reach_icr.icr.convex_kernel`).
 
+Most points are decided before any full margin is computed (:func:`screen`, from certificates of
+the points tested before: the wrench that served each vertex, the facet that ruled each wrench out,
+facets that no wrench reached): it computes only the margins those certificates need, in the same
+floats, and returns exactly what stages 1-2 would. The rest get their full margins and
+:func:`classify` goes on from the vertex where the screen stopped.
+
 The status codes are the kernel's per-point record: ``DEAD`` (stage 2 or 4: not tested further,
 not grown through), ``ACCEPTED``, ``PASSED`` (a game rejected it: grown through, as the reference
 defers those LPs, but not in the region) and ``AMBIGUOUS``.
@@ -25,7 +31,7 @@ import numpy as np
 
 from .matrix_game import solve_game
 
-__all__ = ["ACCEPTED", "AMBIGUOUS", "DEAD", "PASSED", "classify"]
+__all__ = ["ACCEPTED", "AMBIGUOUS", "DEAD", "PASSED", "classify", "screen"]
 
 #: Per-point status codes of :func:`classify` (0: not tested).
 DEAD, ACCEPTED, PASSED, AMBIGUOUS = 1, 2, 3, 4
@@ -35,26 +41,41 @@ _TOP = 16
 
 @numba.njit(cache=True, nogil=True)
 def _single(S, m, r, vidx, a, b, kill):
-    """Stage 1: one wrench lies beyond every facet ``vidx[a:b]``. ``kill[j]``: the facet position
-    that ruled wrench ``j`` out last time (neighbouring points fail alike), tried first."""
+    """Stage 1: the first wrench that lies beyond every facet ``vidx[a:b]``, or -1. ``kill[j]``:
+    the facet position that ruled wrench ``j`` out last time (neighbouring points fail alike),
+    tried first."""
     for j in range(m):
         e0 = kill[j]
         if e0 >= a and not S[j, vidx[e0]] >= r:
             continue
-        good = True
         for e in range(a, b):
             if not S[j, vidx[e]] >= r:
-                good = False
                 kill[j] = e
                 break
-        if good:
-            return True
-    return False
+        else:
+            return j
+    return -1
 
 
 @numba.njit(cache=True, nogil=True)
-def _reachable(S, m, r, vidx, a, b):
-    """Stage 2: every facet ``vidx[a:b]`` has some wrench beyond it."""
+def _stage1(S, m, r, vptr, vidx, served, certs, start):
+    """Stage 1 on the margins ``S`` for the vertices from ``start`` on (``served``, ``cert`` and
+    ``kill1`` updated); True when every vertex is served."""
+    cert, kill1 = certs[0], certs[1]
+    every = True
+    for v in range(vptr.shape[0] - 1):
+        if v >= start:
+            j = _single(S, m, r, vidx, vptr[v], vptr[v + 1], kill1[v])
+            served[v] = j >= 0
+            if j >= 0:
+                cert[v] = j
+        every &= served[v]
+    return every
+
+
+@numba.njit(cache=True, nogil=True)
+def _unreachable(S, m, r, vidx, a, b):
+    """Stage 2: the first facet of ``vidx[a:b]`` that no wrench lies beyond, or -1."""
     for e in range(a, b):
         k = vidx[e]
         reach = False
@@ -63,8 +84,8 @@ def _reachable(S, m, r, vidx, a, b):
                 reach = True
                 break
         if not reach:
-            return False
-    return True
+            return k
+    return -1
 
 
 @numba.njit(cache=True, nogil=True)
@@ -237,21 +258,38 @@ def _add_all(vidx, a, b, cols, t, inset):
 
 
 @numba.njit(cache=True, nogil=True)
-def classify(S, m, r, vptr, vidx, tau, served, ws, kill1, kill3):
-    """Status of one point whose margins are ``S``: the five stages, every vertex's cheap stages
-    before any game (a point ruled out by stage 2 or 4 is not passed through, whatever its LPs).
-    ``ws``: the workspaces ``(G, cols, key, T, basis, lam, q, inset)``."""
+def _remember(dead, k):
+    """Put facet ``k`` first in the certificates ``dead`` (most recent first, no repeats)."""
+    u = dead.shape[0] - 1
+    for z in range(dead.shape[0]):
+        if dead[z] == k:
+            u = z
+            break
+    while u > 0:
+        dead[u] = dead[u - 1]
+        u -= 1
+    dead[0] = k
+
+
+@numba.njit(cache=True, nogil=True)
+def classify(S, m, r, vptr, vidx, tau, served, ws, certs, start):
+    """Status of a point that :func:`screen` left undecided at vertex ``start - 1``, whose
+    margins are ``S`` (``convex_kernel._margins``): ``served[:start]`` are stage 1's verdicts
+    so far, the other vertices' are found here; then stages 2-5, every vertex's cheap stages
+    before any game (a point ruled out by stage 2 or 4 is not passed through, whatever its LPs). ``ws``: the
+    workspaces ``(G, cols, key, T, basis, lam, q, inset)``; ``certs``: as :func:`screen` reads
+    them."""
     cols, key = ws[1], ws[2]
+    _, _, kill3, dead = certs
     V = vptr.shape[0] - 1
-    left = 0
-    for v in range(V):
-        served[v] = _single(S, m, r, vidx, vptr[v], vptr[v + 1], kill1[v])
-        left += not served[v]
-    if left == 0:
+    if _stage1(S, m, r, vptr, vidx, served, certs, start):
         return ACCEPTED
     for v in range(V):
-        if not served[v] and not _reachable(S, m, r, vidx, vptr[v], vptr[v + 1]):
-            return DEAD
+        if not served[v]:
+            k = _unreachable(S, m, r, vidx, vptr[v], vptr[v + 1])
+            if k >= 0:
+                _remember(dead, k)
+                return DEAD
     for v in range(V):
         if not served[v] and m >= 2 and _pair_serves(S, m, r, vidx, vptr[v], vptr[v + 1], kill3[v]):
             served[v] = True
@@ -270,3 +308,81 @@ def classify(S, m, r, vptr, vidx, tau, served, ws, kill1, kill3):
                 status = AMBIGUOUS
     return status
 
+
+@numba.njit(cache=True, nogil=True)
+def screen(W, p, AT, B, acc, r, vptr, vidx, certs, served):
+    """Stages 0 and 1 from certificates of earlier points: ``DEAD`` or ``ACCEPTED`` as the
+    reference's stages would decide, else ``-1 - v``: vertex ``v`` is served by no single wrench
+    (``served[:v + 1]`` are stage 1's verdicts; :func:`classify` goes on from there).
+
+    Only the margins a certificate needs are computed, each summed over the coordinates in the
+    order ``((0 + a_0 w_0) + a_1 w_1) + ...`` (the floats of ``convex_kernel._margins``): a facet
+    ``dead[s]`` that no wrench of ``p`` reaches makes the point ``DEAD`` (stage 2 finds that
+    facet's vertex unserved and unreached, or an earlier one); every vertex served by one wrench
+    makes it ``ACCEPTED`` (stage 1). Per vertex the wrench that served it last (``cert[v]``) is
+    tried first, each wrench first on the facet that ruled it out last (``kill1``), then on the
+    vertex's block ``B[v]`` in one pass. Written without calls, so that no array reference is
+    counted in the loop."""
+    cert, kill1, _, dead = certs
+    m, w = W.shape[1], W.shape[2]
+    if _dead(W, p, AT, r, dead):
+        return DEAD
+    for v in range(vptr.shape[0] - 1):
+        a, b = vptr[v], vptr[v + 1]
+        L = b - a
+        served[v] = False
+        for t in range(m):
+            j = (cert[v] + t) % m
+            e0 = kill1[v, j]
+            if e0 >= a:  # the facet that ruled j out last, alone
+                k = vidx[e0]
+                x = 0.0 + AT[0, k] * W[p, j, 0]
+                for c in range(1, w):
+                    x += AT[c, k] * W[p, j, c]
+                if not x >= r:
+                    continue
+            if w == 6:  # one pass (the wrench space of 3D objects), the same sums
+                y0, y1, y2, y3, y4, y5 = W[p, j, 0], W[p, j, 1], W[p, j, 2], W[p, j, 3], W[p, j, 4], W[p, j, 5]
+                for e in range(L):
+                    acc[e] = (((((0.0 + B[v, 0, e] * y0) + B[v, 1, e] * y1) + B[v, 2, e] * y2) + B[v, 3, e] * y3)
+                              + B[v, 4, e] * y4) + B[v, 5, e] * y5
+            else:
+                y = W[p, j, 0]
+                for e in range(L):
+                    acc[e] = 0.0 + B[v, 0, e] * y
+                for c in range(1, w):
+                    y = W[p, j, c]
+                    for e in range(L):
+                        acc[e] += B[v, c, e] * y
+            for e in range(L):
+                if not acc[e] >= r:
+                    kill1[v, j] = a + e
+                    break
+            else:
+                cert[v] = j
+                served[v] = True
+                break
+        if not served[v]:
+            return -1 - v
+    return ACCEPTED
+
+
+@numba.njit(cache=True, nogil=True)
+def _dead(W, p, AT, r, dead):
+    """Some facet ``dead[s]`` (-1: none) has no wrench of point ``p`` beyond it."""
+    m, w = W.shape[1], W.shape[2]
+    for s in range(dead.shape[0]):
+        k = dead[s]
+        if k < 0:
+            return False
+        reach = False
+        for j in range(m):
+            x = 0.0 + AT[0, k] * W[p, j, 0]
+            for c in range(1, w):
+                x += AT[c, k] * W[p, j, c]
+            if x >= r:
+                reach = True
+                break
+        if not reach:
+            return True
+    return False
