@@ -38,14 +38,17 @@ def _finger_planes(normals, incT, owner, vertices, finger):
     and, per owned hull vertex, the local indices of its incident facets (CSR)."""
     k, F = incT.shape
     w = normals.shape[1]
+    touch = np.zeros(F, np.bool_)
+    for j in range(k):
+        if owner[j] == finger:  # one pass over each owned row of the incidence
+            for f in range(F):
+                touch[f] |= incT[j, f]
     local = np.full(F, -1, np.int64)
     K = 0
     for f in range(F):
-        for j in range(k):
-            if owner[j] == finger and incT[j, f]:
-                local[f] = K
-                K += 1
-                break
+        if touch[f]:
+            local[f] = K
+            K += 1
     AT = np.empty((w, K))
     for f in range(F):
         if local[f] >= 0:
