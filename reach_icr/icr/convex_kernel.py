@@ -54,6 +54,15 @@ def _finger_planes(normals, incT, owner, vertices, finger):
         if local[f] >= 0:
             for d in range(w):
                 AT[d, local[f]] = normals[f, d]
+    vptr, vidx = _vertex_facets(incT, owner, vertices, finger, local)
+    return AT, vptr, vidx
+
+
+@numba.njit(cache=True, nogil=True)
+def _vertex_facets(incT, owner, vertices, finger, local):
+    """``(vptr (V+1,), vidx)``: per hull vertex owned by ``finger``, the local indices ``local[f]``
+    of its incident facets (CSR)."""
+    F = incT.shape[1]
     V, total = 0, 0
     for v in vertices:
         if owner[v] == finger:
@@ -71,7 +80,7 @@ def _finger_planes(normals, incT, owner, vertices, finger):
                     e += 1
             c += 1
             vptr[c] = e
-    return AT, vptr, vidx
+    return vptr, vidx
 
 
 #: Facets that no wrench of an earlier point reached, kept per finger for :func:`screen`.
