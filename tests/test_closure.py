@@ -181,6 +181,23 @@ def test_compiled_hull_bookkeeping_matches_the_numpy_reference():
         assert closure.grasp_quality(W) == q_ref
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_wrench_is_a_reason_on_both_paths(bad):
+    """The compiled path has no finiteness check before Qhull (scipy refuses NaN, Qhull inf, and the
+    kernel's scale is NaN for either): both paths give the same reason, for every wrench dimension."""
+    pytest.importorskip("numba")
+    from reach_icr import jit
+
+    jit.warm_up()
+    for W, owner in _hull_sets():
+        W = np.array(W, float)
+        W[len(W) // 2, 1] = bad
+        fast = closure.grasp_hull(W, owner)
+        with jit.reference_only():
+            ref = closure.grasp_hull(W, owner)
+        assert not fast.force_closure and fast.reason == ref.reason == "wrenches contain NaN or infinity"
+
+
 def test_qhull_facets_are_scipy_convexhull_s():
     """The direct Qhull call (no area/volume pass) returns ConvexHull's facets, both builds."""
     from scipy.spatial import ConvexHull, QhullError

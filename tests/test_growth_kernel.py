@@ -89,6 +89,28 @@ def test_kernel_matches_reference_with_candidate_masks(test):
             assert mask[i, reg].all()
 
 
+def test_one_kernel_signature_whichever_path_built_the_hull():
+    """compute_icr passes the grasp and the hull's arrays to the kernel unconverted: a hull built by
+    either path (numpy while the kernels compile in the background) must match the one signature
+    compiled, or a call would wait for numba's compiler."""
+    from reach_icr.geometry.closure import grasp_hull
+    from reach_icr.icr import growth_kernel
+
+    jit.warm_up()
+    ws = primitive_wrenches(get_object("bottle"), mu=0.6, normal_ray=True)
+    g = regions.random_grasp(ws, 3, seed=1)
+    mask = np.ones((3, ws.obj.n_points), bool)
+    for test in ("vertex", "paper"):
+        fast = regions.compute_icr(ws, g, test=test)
+        regions.compute_icr(ws, g, test=test, candidate_mask=mask)
+        with jit.reference_only():
+            hull = grasp_hull(ws.of(g), regions._owners(3, ws.n_per_point))
+        r = 0.5 * hull.quality * (1 - regions.defaults.QUALITY_RTOL)
+        grown, tests = regions._grow_compiled(ws, ws.obj.check_indices(g), hull, r, test, None)
+        assert all(np.array_equal(a, b) for a, b in zip(grown, fast.regions)) and tests == fast.tests_run
+    assert len(growth_kernel.grow.signatures) == 1
+
+
 def test_reference_only_switch_restores_the_kernel():
     jit.warm_up()
     before = jit.numba_enabled()

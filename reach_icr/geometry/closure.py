@@ -210,14 +210,21 @@ def _unmerged_builds(pts: np.ndarray):
     if pts.shape[1] < 5 or len(pts) > defaults.UNMERGED_HULL_MAX_POINTS:
         return
     for options in _unmerged_options(pts):
-        t = time.perf_counter()
-        try:
-            facets = _qhull_facets(pts, options)
-        except QhullError:
-            facets = None
-        yield facets, time.perf_counter() - t
+        facets, seconds = _timed_build(pts, options)
+        yield facets, seconds
         if facets is not None:
             return
+
+
+def _timed_build(pts: np.ndarray, options: str):
+    """``((simplices, neighbors, equations) or None, seconds in Qhull)`` of one unmerged build;
+    ``None``: Qhull refused it."""
+    t = time.perf_counter()
+    try:
+        facets = _qhull_facets(pts, options)
+    except QhullError:
+        facets = None
+    return facets, time.perf_counter() - t
 
 
 def _merged_build(pts: np.ndarray):
@@ -307,16 +314,22 @@ def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> G
     own = np.zeros(k, np.int64) if owner is None else np.asarray(owner, np.int64)
     if k < w + 1:
         return _empty(wr, own, f"{k} primitive wrenches cannot enclose the origin in {w}D (need > {w})")
-    if not math.isfinite(float(wr.sum())) and not np.all(np.isfinite(wr)):  # a NaN or inf entry makes the sum one
-        return _empty(wr, own, "wrenches contain NaN or infinity")
     key_scale = max(facet_tol, 1e-12)
-    if numba_enabled():
+    if numba_enabled():  # non-finite entries: scipy refuses NaN, Qhull inf; the kernel's scale is NaN
         try:
-            normals, offsets, incT, vertices, quality, scale, qhull_s = _compiled_facets(wr, facet_tol, key_scale)
-            incidence = incT.T  # (F, k), stored one row per wrench
-        except QhullError as exc:
+            (_, normals, offsets, incT, vertices, quality, scale), qhull_s = _compiled_facets(wr, facet_tol, key_scale)
+        except (QhullError, ValueError) as exc:
+            if not np.all(np.isfinite(wr)):
+                return _empty(wr, own, _NOT_FINITE)
+            if not isinstance(exc, QhullError):
+                raise
             return _hull_error(wr, own, exc)
+        if not math.isfinite(scale):
+            return _empty(wr, own, _NOT_FINITE)
+        incidence = incT.T  # (F, k), stored one row per wrench
     else:
+        if not math.isfinite(float(wr.sum())) and not np.all(np.isfinite(wr)):  # a NaN or inf entry makes the sum one
+            return _empty(wr, own, _NOT_FINITE)
         try:
             simplices, eq, qhull_s = _hull_facets(wr, facet_tol)
         except QhullError as exc:
@@ -342,6 +355,9 @@ def grasp_hull(wrenches, owner=None, facet_tol: float = defaults.FACET_TOL) -> G
     )
 
 
+_NOT_FINITE = "wrenches contain NaN or infinity"
+
+
 def _scale(wr: np.ndarray) -> float:
     """The largest wrench norm (NaN or inf when an entry is)."""
     return math.sqrt(float(np.einsum("ij,ij->i", wr, wr).max()))
@@ -357,12 +373,13 @@ def _hull_error(wr, own, exc: Exception) -> GraspHull:
 
 
 def _compiled_facets(pts: np.ndarray, tol: float, key_scale: float):
-    """``(normals, offsets, incT, vertices, quality, scale, qhull_s)``: the distinct facets of the
-    hull of ``pts``, as :func:`_hull_facets` and the numpy bookkeeping of :func:`grasp_hull` give
-    them, with one compiled call per Qhull build tried (:func:`hull_kernel.grasp_facets`).
+    """``((ok, normals, offsets, incT, vertices, quality, scale), qhull_s)``: the distinct facets of
+    the hull of ``pts``, as :func:`_hull_facets` and the numpy bookkeeping of :func:`grasp_hull`
+    give them, with one compiled call per Qhull build tried (:func:`hull_kernel.grasp_facets`;
+    ``scale`` is NaN when an entry of ``pts`` is not finite).
 
     Raises:
-        QhullError: the merged build fails too.
+        QhullError: the merged build fails too. ValueError: scipy refused a NaN entry.
     """
     from . import hull_kernel  # lazy: numba loads only when the compiled kernels run
 
@@ -373,15 +390,17 @@ def _compiled_facets(pts: np.ndarray, tol: float, key_scale: float):
     if weights is None:
         weights = frozen(_HASH_WEIGHTS[: pts.shape[1] + 1], np.int64)
     qhull_s = 0.0
-    for built, seconds in _unmerged_builds(pts):
-        qhull_s += seconds
+    if pts.shape[1] >= 5 and len(pts) <= defaults.UNMERGED_HULL_MAX_POINTS:  # _unmerged_builds, written out
+        built, qhull_s = _timed_build(pts, "Q0")
+        if built is None:  # Qhull refused: the second unmerged build
+            built, seconds = _timed_build(pts, next(o for o in _unmerged_options(pts) if o != "Q0"))
+            qhull_s += seconds
         if built is not None:
-            ok, *facets = hull_kernel.grasp_facets(pts, *built, True, float(tol), float(key_scale), weights)
-            if ok:
-                return (*facets, qhull_s)
+            facets = hull_kernel.grasp_facets(pts, *built, True, float(tol), float(key_scale), weights)
+            if facets[0]:
+                return facets, qhull_s
     merged, merged_s = _merged_build(pts)
-    _, *facets = hull_kernel.grasp_facets(pts, *merged, False, float(tol), float(key_scale), weights)
-    return (*facets, qhull_s + merged_s)
+    return hull_kernel.grasp_facets(pts, *merged, False, float(tol), float(key_scale), weights), qhull_s + merged_s
 
 
 def _rank_reason(wr: np.ndarray, scale: float) -> str:

@@ -143,18 +143,21 @@ def _extreme(pts, simplices, equations, margin):
 
 @numba.njit(cache=True, nogil=True)
 def _row_norm_max(wr):
-    """``max_j |wr_j|`` (the wrench scale) and ``max(max_jc |wr_jc|, 1)``."""
+    """``max_j |wr_j|`` (the wrench scale; NaN when an entry is NaN or infinite) and
+    ``max(max_jc |wr_jc|, 1)``."""
     k, w = wr.shape
     sq = 0.0
     big = 1.0
+    bad = 0
     for j in range(k):
         s = 0.0
         for c in range(w):
             x = wr[j, c]
             s += x * x
             big = max(big, abs(x))
+            bad += not x - x == 0.0  # NaN for NaN and inf
         sq = max(sq, s)
-    return np.sqrt(sq), big
+    return (np.sqrt(sq) if bad == 0 else np.nan), big
 
 
 @numba.njit(cache=True, nogil=True)

@@ -44,7 +44,7 @@ from .. import defaults
 from ..errors import InvalidParameterError, NoGraspFoundError, NotForceClosureError
 from ..geometry.closure import GraspHull, grasp_hull, grasp_quality
 from ..geometry.wrenches import WrenchSet
-from ..jit import frozen, numba_enabled, writable
+from ..jit import frozen, numba_enabled
 from .audit import Audit, audit_regions
 from .choices import INCLUSION_TESTS
 from .growth_reference import finger_planes, gather_neighbors, grow_reference
@@ -83,7 +83,12 @@ _CERTIFICATE_SLACK = 1e-11
 
 
 def _grow_compiled(wrench_set: WrenchSet, g: np.ndarray, hull: GraspHull, r: float, test: str, mask):
-    """Regions and test count from the compiled kernel (:mod:`reach_icr.icr.growth_kernel`)."""
+    """Regions and test count from the compiled kernel (:mod:`reach_icr.icr.growth_kernel`).
+
+    ``g`` (from ``check_indices``) and the hull's arrays (from :func:`grasp_hull`, either path)
+    are passed as they are: they already have the kernel's one signature (writable C-contiguous
+    int64, float and bool arrays, the owners read-only; ``tests/test_growth_kernel.py`` checks
+    that no second signature is compiled), and converting them cost ~3 us per grasp."""
     from . import growth_kernel
 
     W, indptr, indices, big = _object_arrays(wrench_set)
@@ -93,12 +98,11 @@ def _grow_compiled(wrench_set: WrenchSet, g: np.ndarray, hull: GraspHull, r: flo
 
         return convex_kernel.grow((W, indptr, indices), g, hull, r, mask)
     ptr, members, tests_run = growth_kernel.grow(
-        W, indptr, indices, writable(g, np.int64), writable(hull.normals, float),
-        writable(hull.incidence.T, bool), frozen(hull.owner, np.int64), writable(hull.vertices, np.int64),
-        float(r), growth_kernel.TEST_CODES[test], mask,
-        _CERTIFICATE_SLACK * big,
+        W, indptr, indices, g, hull.normals, hull.incidence.T, hull.owner, hull.vertices, float(r),
+        growth_kernel.TEST_CODES[test], mask, _CERTIFICATE_SLACK * big,
     )
-    return tuple(members[ptr[i]:ptr[i + 1]] for i in range(len(g))), int(tests_run)
+    b = ptr.tolist()
+    return tuple([members[b[i]:b[i + 1]] for i in range(len(g))]), int(tests_run)
 
 
 _NO_MASK = frozen(np.zeros((0, 0), bool), bool)
