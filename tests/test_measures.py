@@ -59,9 +59,19 @@ def test_depths_and_tolerance_match_the_whole_graph(sphere):
         assert region_tolerance(sphere, region, contact) == pytest.approx(tol, rel=1e-12, abs=0)
 
 
+def _tolerances(obj, region):
+    """``(m,)``: the tolerance at every point of ``region``, by the definition on the whole graph
+    (one Dijkstra per region point, as :func:`_reference` reads each)."""
+    inside = np.zeros(obj.n_points, bool)
+    inside[region] = True
+    d = dijkstra(_full_graph(obj), directed=False, indices=region)
+    d_in = np.where(d[:, inside] < d[:, ~inside].min(axis=1, keepdims=True), d[:, inside], -np.inf)
+    return np.maximum(d_in.max(axis=1), 0.0)
+
+
 def test_region_centre_is_the_point_of_largest_tolerance(sphere):
     for region, contact in _ragged_regions(sphere, 40, seed=1):
-        tol = np.array([_reference(sphere, region, int(p))[1] for p in region])  # brute force, whole graph
+        tol = _tolerances(sphere, region)  # brute force, whole graph
         c = region_centre(sphere, region, contact)
         assert c in region
         assert region_tolerance(sphere, region, c) == pytest.approx(tol.max(), abs=1e-12)
