@@ -184,7 +184,8 @@ class _InnerForces:
         self.c = np.vstack([c, np.zeros((int(ws.normal_ray), 2))])
         self.margin = 1e-9 * ws.mu
         self.bits = np.left_shift(np.int64(1), np.arange(len(self.c), dtype=np.int64))
-        self._drop: dict = {}
+        key = (float(ws.mu), ne, nl, bool(ws.normal_ray))
+        self._drop = _INNER_DROPS.setdefault(key, {})  # shared by the wrench sets of one cone layout
 
     @classmethod
     def of(cls, ws):
@@ -217,6 +218,11 @@ class _InnerForces:
         codes, inv = np.unique(sel.astype(np.int64) @ self.bits, return_inverse=True)
         drop = np.array([self._mask(int(code)) for code in codes], np.int64)[inv.ravel()]
         return (drop[:, None] & self.bits[None]) != 0
+
+
+#: :class:`_InnerForces`'s decided masks per cone layout ``(mu, edges, layers, normal ray)``, kept
+#: for the process (a few hundred small ints per layout; each costs a 2D hull once).
+_INNER_DROPS: dict = {}
 
 
 class _MasksByPoint:
