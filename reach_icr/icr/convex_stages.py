@@ -341,30 +341,44 @@ def screen(W, p, AT, B, acc, r, vptr, vidx, certs, served):
                     x += AT[c, k] * W[p, j, c]
                 if not x >= r:
                     continue
+            good = 0  # margins >= r (a NaN is not): counted in the vectorized pass, no branch
             if w == 6:  # one pass (the wrench space of 3D objects), the same sums
                 y0, y1, y2, y3, y4, y5 = W[p, j, 0], W[p, j, 1], W[p, j, 2], W[p, j, 3], W[p, j, 4], W[p, j, 5]
                 for e in range(L):
-                    acc[e] = (((((0.0 + B[v, 0, e] * y0) + B[v, 1, e] * y1) + B[v, 2, e] * y2) + B[v, 3, e] * y3)
-                              + B[v, 4, e] * y4) + B[v, 5, e] * y5
+                    x = (((((0.0 + B[v, 0, e] * y0) + B[v, 1, e] * y1) + B[v, 2, e] * y2) + B[v, 3, e] * y3)
+                         + B[v, 4, e] * y4) + B[v, 5, e] * y5
+                    acc[e] = x
+                    good += x >= r
             else:
-                y = W[p, j, 0]
-                for e in range(L):
-                    acc[e] = 0.0 + B[v, 0, e] * y
-                for c in range(1, w):
-                    y = W[p, j, c]
-                    for e in range(L):
-                        acc[e] += B[v, c, e] * y
+                good = _block(W, p, j, B, v, L, acc, r)
+            if good == L:
+                cert[v] = j
+                served[v] = True
+                break
             for e in range(L):
                 if not acc[e] >= r:
                     kill1[v, j] = a + e
                     break
-            else:
-                cert[v] = j
-                served[v] = True
-                break
         if not served[v]:
             return -1 - v
     return ACCEPTED
+
+
+@numba.njit(cache=True, nogil=True)
+def _block(W, p, j, B, v, L, acc, r):
+    """``acc[:L]`` = the margins of wrench ``j`` of ``p`` on vertex ``v``'s block, coordinate by
+    coordinate (any wrench dimension); returns how many are ``>= r``."""
+    y = W[p, j, 0]
+    for e in range(L):
+        acc[e] = 0.0 + B[v, 0, e] * y
+    for c in range(1, W.shape[2]):
+        y = W[p, j, c]
+        for e in range(L):
+            acc[e] += B[v, c, e] * y
+    good = 0
+    for e in range(L):
+        good += acc[e] >= r
+    return good
 
 
 @numba.njit(cache=True, nogil=True)
