@@ -106,17 +106,21 @@ def _vertex_blocks(AT, vptr, vidx):
 
 
 @numba.njit(cache=True, nogil=True)
-def _margins(W, p, AT, S):
+def _margins(W, p, AT, S, r, reach):
     """``S[j] = A w_j`` for the wrenches of point ``p``, summed over the coordinates in order
-    (one pass per wrench in the 6D wrench space)."""
+    (one pass per wrench in the 6D wrench space), and ``reach[k]``: how many of them are ``>= r``
+    on facet ``k`` (stage 2 reads it)."""
     m, w = W.shape[1], W.shape[2]
     K = AT.shape[1]
+    reach[:K] = 0
     for j in range(m):
         if w == 6:
             y0, y1, y2, y3, y4, y5 = W[p, j, 0], W[p, j, 1], W[p, j, 2], W[p, j, 3], W[p, j, 4], W[p, j, 5]
             for k in range(K):
-                S[j, k] = (((((0.0 + AT[0, k] * y0) + AT[1, k] * y1) + AT[2, k] * y2) + AT[3, k] * y3)
-                           + AT[4, k] * y4) + AT[5, k] * y5
+                x = (((((0.0 + AT[0, k] * y0) + AT[1, k] * y1) + AT[2, k] * y2) + AT[3, k] * y3)
+                     + AT[4, k] * y4) + AT[5, k] * y5
+                S[j, k] = x
+                reach[k] += x >= r
         else:
             y = W[p, j, 0]
             for k in range(K):
@@ -125,6 +129,8 @@ def _margins(W, p, AT, S):
                 y = W[p, j, c]
                 for k in range(K):
                     S[j, k] += AT[c, k] * y
+            for k in range(K):
+                reach[k] += S[j, k] >= r
 
 
 @numba.njit(cache=True, nogil=True)
@@ -179,6 +185,7 @@ def grow_convex(W, indptr, indices, grasp, normals, incT, owner, vertices, r, ma
         K = AT.shape[1]
         V = vptr.shape[0] - 1
         S = np.empty((m, K))
+        reach = np.empty(K, np.int64)
         served = np.zeros(max(V, 1), np.bool_)
         ws = (np.empty((m, K)), np.empty(K, np.int64), np.empty(K), np.empty((m + 1, K + m + 1)),
               np.empty(m, np.int64), np.empty(m), np.empty(K), np.zeros(K, np.bool_))
@@ -201,8 +208,8 @@ def grow_convex(W, indptr, indices, grasp, normals, incT, owner, vertices, r, ma
             tests += 1
             st = screen(W, p, AT, B, acc, r, vptr, vidx, certs, served)
             if st < 0:
-                _margins(W, p, AT, S)
-                st = classify(S, m, r, vptr, vidx, tau, served, ws, certs, -st)
+                _margins(W, p, AT, S, r, reach)
+                st = classify(S, m, r, vptr, vidx, tau, served, ws, certs, -st, reach)
             status[i, p] = st
             ambiguous |= st == AMBIGUOUS
             rejected |= st == PASSED

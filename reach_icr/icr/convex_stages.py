@@ -74,17 +74,11 @@ def _stage1(S, m, r, vptr, vidx, served, certs, start):
 
 
 @numba.njit(cache=True, nogil=True)
-def _unreachable(S, m, r, vidx, a, b):
-    """Stage 2: the first facet of ``vidx[a:b]`` that no wrench lies beyond, or -1."""
+def _unreachable(reach, vidx, a, b):
+    """Stage 2: the first facet of ``vidx[a:b]`` that no wrench lies beyond (``reach[k] == 0``), or -1."""
     for e in range(a, b):
-        k = vidx[e]
-        reach = False
-        for j in range(m):
-            if S[j, k] >= r:
-                reach = True
-                break
-        if not reach:
-            return k
+        if reach[vidx[e]] == 0:
+            return vidx[e]
     return -1
 
 
@@ -272,13 +266,13 @@ def _remember(dead, k):
 
 
 @numba.njit(cache=True, nogil=True)
-def classify(S, m, r, vptr, vidx, tau, served, ws, certs, start):
+def classify(S, m, r, vptr, vidx, tau, served, ws, certs, start, reach):
     """Status of a point that :func:`screen` left undecided at vertex ``start - 1``, whose
     margins are ``S`` (``convex_kernel._margins``): ``served[:start]`` are stage 1's verdicts
     so far, the other vertices' are found here; then stages 2-5, every vertex's cheap stages
     before any game (a point ruled out by stage 2 or 4 is not passed through, whatever its LPs). ``ws``: the
     workspaces ``(G, cols, key, T, basis, lam, q, inset)``; ``certs``: as :func:`screen` reads
-    them."""
+    them; ``reach[k]``: how many wrenches are beyond facet ``k``."""
     cols, key = ws[1], ws[2]
     _, _, kill3, dead = certs
     V = vptr.shape[0] - 1
@@ -286,7 +280,7 @@ def classify(S, m, r, vptr, vidx, tau, served, ws, certs, start):
         return ACCEPTED
     for v in range(V):
         if not served[v]:
-            k = _unreachable(S, m, r, vidx, vptr[v], vptr[v + 1])
+            k = _unreachable(reach, vidx, vptr[v], vptr[v + 1])
             if k >= 0:
                 _remember(dead, k)
                 return DEAD
