@@ -40,7 +40,7 @@ __all__ = ["frozen", "numba_enabled", "reference_only", "warm_up", "writable"]
 
 _KERNEL_FILES = ("geometry/hull_kernel.py", "icr/growth_kernel.py", "icr/convex_kernel.py", "icr/convex_stages.py",
                  "icr/matrix_game.py", "hand/ik_kernel.py", "icr/extension/kernels.py",
-                 "planning/grasp_kernel.py")
+                 "planning/grasp_kernel.py", "hand/mesh_bvh.py")
 #: Kernel files whose compiled functions call one another's. numba's on-disk cache keys a function by its
 #: own file only (callees in other files are not tracked: numba PRs #8396 and #9563 are unmerged), so a
 #: caller's cached machine code would outlive an edit of its callee's file: :func:`warm_up` flushes the
@@ -223,6 +223,9 @@ def warm_up() -> float:
         seeds = np.array([f.rest])
         for normal in (None, np.array([1.0, 0.0, 0.0])):
             solve_tip_ik(hand, f, np.array([0.05, 0.0, 0.0]), seeds, normal)
+        from .hand.mesh_bvh import warm_up as warm_bvh
+
+        warm_bvh()
     except BaseException:
         _state["ready"] = False
         raise

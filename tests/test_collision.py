@@ -285,6 +285,72 @@ def test_sphere_probe_matches_brute_force_and_fcl(fine_ellipsoid):
     assert 50 < hits < 350
 
 
+def _random_rotation(rng) -> np.ndarray:
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q = q * np.sign(np.diag(r))
+    return q * np.array([1.0, 1.0, np.linalg.det(q)])  # a rotation, not a reflection (FCL reads quaternions)
+
+
+def _fcl_box_hits(obj, R, c, half) -> bool:
+    import fcl
+
+    box = fcl.CollisionObject(fcl.Box(*(2 * half)), fcl.Transform(R, c))
+    return bool(fcl.collide(box, obj, fcl.CollisionRequest(), fcl.CollisionResult()))
+
+
+def test_mesh_bvh_box_hits_match_brute_force_and_fcl(fine_ellipsoid):
+    """Boxes of link sizes at random orientations, crossing, grazing and missing the surface: the
+    tree's verdict is the separating-axis test on every face, and FCL's wherever FCL gives the same
+    verdict for the box grown and shrunk by 1e-7 m (away from tangency)."""
+    pytest.importorskip("numba")
+    import fcl
+
+    from reach_icr.hand.mesh_bvh import MeshBVH
+    from reach_icr.hand.sphere_probe import triangles_meet_box
+
+    tm = fine_ellipsoid.to_trimesh()
+    v, f = np.asarray(tm.vertices), np.asarray(tm.faces)
+    bvh = MeshBVH(v, f)
+    model = fcl.BVHModel()
+    model.beginModel(len(v), len(f))
+    model.addSubModel(v, f.astype(np.int32))
+    model.endModel()
+    obj = fcl.CollisionObject(model, fcl.Transform())
+    tri = v[f]
+    rng = np.random.default_rng(5)
+    hits = compared = 0
+    for k in range(300):
+        i = rng.integers(fine_ellipsoid.n_points)
+        half = rng.uniform([0.002, 0.002, 0.005], [0.012, 0.012, 0.03])
+        R = _random_rotation(rng)
+        offset = rng.uniform(-0.004, 0.004) if k % 3 else rng.uniform(0.0, 0.03)
+        n = fine_ellipsoid.normals[i]
+        c = fine_ellipsoid.points[i] + n * (half @ np.abs(R.T @ n) * (k % 5 != 0) + offset)  # its face at offset
+        got = bvh.box_hits(R, c, half)
+        assert got is bool(triangles_meet_box((tri - c) @ R, half).any())
+        grown, shrunk = _fcl_box_hits(obj, R, c, half + 1e-7), _fcl_box_hits(obj, R, c, half - 1e-7)
+        if grown == shrunk:
+            assert got is grown
+            compared += 1
+        hits += got
+    assert compared > 290 and 60 < hits < 240
+
+
+def test_triangles_meet_box_known_answers():
+    """A triangle in the plane z = d against the unit box: it meets the box for |d| <= 1 when it
+    covers the box's shadow, and a triangle beside the box's corner misses it by its edge axis."""
+    from reach_icr.hand.sphere_probe import triangles_meet_box
+
+    big = np.array([[-5.0, -5.0, 0.0], [5.0, -5.0, 0.0], [0.0, 5.0, 0.0]])
+    tri = np.array([big + np.array([0.0, 0.0, d]) for d in (-1.01, -1.0, 0.3, 1.0, 1.01)])
+    assert triangles_meet_box(tri, np.ones(3)).tolist() == [False, True, True, True, False]
+    # in the plane z = 0, the edge x + y = 2.1 passes 0.1 / sqrt(2) beyond the corner (1, 1):
+    # only the cross product of the z axis with that edge separates them
+    corner = np.array([[[2.1, 0.0, 0.0], [0.0, 2.1, 0.0], [3.0, 3.0, 0.0]]])
+    assert not triangles_meet_box(corner, np.ones(3))[0]
+    assert triangles_meet_box(corner - [0.11, 0.0, 0.0], np.ones(3))[0]
+
+
 def test_sphere_probe_vertex_bound_holds():
     """rho: no point of a face is farther than rho from the nearest vertex (random points on
     random, also obtuse and sliver, triangles)."""
@@ -305,8 +371,11 @@ def test_sphere_probe_vertex_bound_holds():
 def test_finger_free_on_a_fine_mesh_matches_brute_force(allegro, fine_ellipsoid):
     """With the probe in place of FCL's sphere test, finger_free still decides as every geometry
     through FCL would (random configurations, fingertips touching and missing the surface)."""
+    from reach_icr.jit import numba_enabled
+
     cc = CollisionChecker(allegro, fine_ellipsoid)
     assert cc._spheres is not None
+    assert (cc._boxes is not None) == numba_enabled()  # boxes on the tree when the kernels run
     rng = np.random.default_rng(11)
     n_hit = n = 0
     for T in _palm_poses_along_x(0.02, 0.0, 0.09):

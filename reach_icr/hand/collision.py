@@ -8,10 +8,13 @@ cylinders become FCL primitives, meshes become FCL BVH models. Link poses come f
 forward kinematics of the hand model (the same model as the workspaces and the IK); a geometry's
 pose is ``palm -> link`` (Pinocchio) ``-> collision origin`` (URDF). The object is an FCL BVH
 model of ``SurfaceModel.to_trimesh()``; a 2D contour becomes the side wall of a prism, the contour
-extruded along ``z`` over ``|z| <= 10 rho``. Spheres against a mesh of at least
-:data:`~reach_icr.hand.sphere_probe.MIN_FACES` faces are tested by
+extruded along ``z`` over ``|z| <= 10 rho``. Against a mesh of at least
+:data:`~reach_icr.hand.sphere_probe.MIN_FACES` faces, spheres are tested by
 :class:`~reach_icr.hand.sphere_probe.SphereProbe` instead (the same answer, at a cost that does
-not grow with the face count, where FCL's grows with it).
+not grow with the face count, where FCL's grows with it), and boxes, when the compiled kernels
+run, by :class:`~reach_icr.hand.mesh_bvh.MeshBVH` (the same answer; its tree builds in a sixth
+of the time FCL's takes, 0.4 s against 2.6 s of CPU on 498k faces); FCL's BVH of the object is
+then built only if some other geometry (a cylinder, a mesh link) needs it.
 
 Penetration tolerance (signed-distance approach)
 ------------------------------------------------
@@ -57,6 +60,7 @@ import pinocchio as pin
 from scipy.spatial import cKDTree
 
 from .. import defaults
+from ..jit import numba_enabled
 from .collision_model import HandCollisionModel, LinkGeometry
 from .collision_model import eroded_geometry as _eroded  # noqa: F401 (hand/clearance.py imports it from here)
 from .geometry import resolve_mesh_uri
@@ -136,13 +140,17 @@ class CollisionChecker:
         self._static = [g for g in self.geometries if g.finger is None or g.finger not in selected]
         self._request = fcl.CollisionRequest()
         verts, faces, pts, nrm, self._planar = _object_mesh(surface)
-        bvh = fcl.BVHModel()
-        bvh.beginModel(len(verts), len(faces))
-        bvh.addSubModel(verts, np.asarray(faces, dtype=np.int32))
-        bvh.endModel()
-        self._object = fcl.CollisionObject(bvh, fcl.Transform())
-        self._spheres = None if self._planar or len(faces) < MIN_FACES else SphereProbe(verts, faces)
+        self._mesh = (verts, faces)
+        self._fcl_object = None  # FCL's BVH of the object: built on the first FCL test (:attr:`_object`)
+        large = not self._planar and len(faces) >= MIN_FACES
+        self._spheres = SphereProbe(verts, faces) if large else None
         """Exact sphere tests of a large mesh (:mod:`reach_icr.hand.sphere_probe`), else ``None`` (FCL)."""
+        self._boxes = None
+        if large and numba_enabled():
+            from .mesh_bvh import MeshBVH  # imports numba
+
+            self._boxes = MeshBVH(verts, faces)
+        """Exact box tests of a large mesh (:mod:`reach_icr.hand.mesh_bvh`, compiled), else ``None`` (FCL)."""
         self._obj_points, self._obj_normals = pts, nrm
         self._obj_tree = cKDTree(pts)
         self._obj_center = pts.mean(axis=0)
@@ -154,6 +162,19 @@ class CollisionChecker:
         self._time = 0.0
 
     # -- object tests --------------------------------------------------------------------------
+    @property
+    def _object(self):
+        """``fcl.CollisionObject`` of the object's BVH, built on first use: a large mesh whose
+        spheres and boxes the probes test may never need it."""
+        if self._fcl_object is None:
+            verts, faces = self._mesh
+            bvh = fcl.BVHModel()
+            bvh.beginModel(len(verts), len(faces))
+            bvh.addSubModel(verts, np.asarray(faces, dtype=np.int32))
+            bvh.endModel()
+            self._fcl_object = fcl.CollisionObject(bvh, fcl.Transform())
+        return self._fcl_object
+
     def _palm_in_object(self, transform_object_to_palm) -> np.ndarray:
         """``(4, 4)`` inverse of the palm pose (checked), remembered for the last pose given (a
         confirmation checks many configurations at one pose)."""
@@ -209,6 +230,10 @@ class CollisionChecker:
             g, M = geoms[i], poses_in_object[i]
             if g.kind == "sphere" and self._spheres is not None:  # bound_radius is the eroded radius
                 if self._spheres.sphere_hits(M[:3, 3], g.bound_radius):
+                    return True
+                continue
+            if g.kind == "box" and self._boxes is not None:
+                if self._boxes.box_hits(M[:3, :3], M[:3, 3], g.half_extents):
                     return True
                 continue
             g.fcl_object.setTransform(fcl.Transform(M[:3, :3], M[:3, 3]))

@@ -46,6 +46,8 @@ class LinkGeometry:
     """Pinocchio frame id of the link."""
     fcl_object: object = field(repr=False)
     """``fcl.CollisionObject`` of the eroded geometry (its transform is overwritten per check)."""
+    half_extents: np.ndarray | None = None
+    """``(3,)`` float [m]: half-extents of an eroded box (``None`` for other kinds)."""
 
 
 def eroded_geometry(kind: str, params, tol: float):
@@ -87,9 +89,11 @@ class HandCollisionModel:
                 continue
             tol = tip_tol if e.is_tip else link_tol
             geom, bound = eroded_geometry(e.kind, e.params, tol)
+            half = np.array(geom.side, dtype=float) / 2 if e.kind == "box" else None
             geoms.append(LinkGeometry(link=e.link, finger=e.finger, is_tip=e.is_tip, kind=e.kind,
                                       origin_in_link=e.origin_in_link, tolerance=tol, bound_radius=bound,
-                                      frame_id=e.frame_id, fcl_object=fcl.CollisionObject(geom, fcl.Transform())))
+                                      frame_id=e.frame_id, fcl_object=fcl.CollisionObject(geom, fcl.Transform()),
+                                      half_extents=half))
         self.geometries: tuple[LinkGeometry, ...] = tuple(geoms)
         """Every collision element of the hand, eroded."""
         self.by_finger = {f.name: [g for g in geoms if g.finger == f.name] for f in hand.all_fingers}

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["MIN_FACES", "SphereProbe", "closest_points"]
+__all__ = ["MIN_FACES", "SphereProbe", "closest_points", "triangles_meet_box"]
 
 #: Meshes with fewer faces keep FCL's sphere test (it is as fast there, and their plans stay bit for bit).
 MIN_FACES: int = 20_000
@@ -59,6 +59,25 @@ def closest_points(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
         out = np.where(e_ab[:, None], a + ab * (d1 / (d1 - d3))[:, None], out)
     out = np.where(((d3 >= 0) & (d4 <= d3))[:, None], b, out)
     return np.where(((d1 <= 0) & (d2 <= 0))[:, None], a, out)
+
+
+def triangles_meet_box(tri: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """``(T,)`` bool: does each triangle ``tri`` ``(T, 3, 3)`` (box frame) meet the closed box
+    ``|x| <= half`` ``(3,)``? The separating-axis test of Akenine-Moller (2001): the box's three
+    axes, the triangle's normal and the nine cross products of a box axis with an edge; touching
+    counts as meeting. The numpy reference of :mod:`reach_icr.hand.mesh_bvh`'s compiled test."""
+    sep = (tri.min(axis=1) > half).any(axis=1) | (tri.max(axis=1) < -half).any(axis=1)
+    edge = tri[:, [1, 2, 0]] - tri
+    n = np.cross(edge[:, 0], edge[:, 1])
+    sep |= np.abs(np.einsum("ij,ij->i", n, tri[:, 0])) > np.abs(n) @ half
+    for i in range(3):  # axis e_i x edge: zero on component i, (-e_k, e_j) on the other two (j, k)
+        j, k = (i + 1) % 3, (i + 2) % 3
+        for m in range(3):
+            aj, ak = -edge[:, m, k], edge[:, m, j]
+            proj = tri[:, :, j] * aj[:, None] + tri[:, :, k] * ak[:, None]
+            r = np.abs(aj) * half[j] + np.abs(ak) * half[k]
+            sep |= (proj.min(axis=1) > r) | (proj.max(axis=1) < -r)
+    return ~sep
 
 
 class SphereProbe:
@@ -92,6 +111,13 @@ class SphereProbe:
         self._face_of = order // 3  # vertex -> incident faces (CSR over the sorted corners)
         self._ptr = np.searchsorted(self.faces.ravel()[order], np.arange(len(self.vertices) + 1))
 
+    def _incident_faces(self, vertices: np.ndarray) -> np.ndarray:
+        """Indices of the faces using any of ``vertices`` (each once)."""
+        start = self._ptr[vertices]
+        count = self._ptr[vertices + 1] - start
+        corner = np.repeat(start - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
+        return np.unique(self._face_of[corner])
+
     def sphere_hits(self, centre, radius: float) -> bool:
         """Whether the closed ball of ``radius`` [m] about ``centre`` ``(3,)`` meets the surface."""
         c = np.asarray(centre, dtype=float)
@@ -104,10 +130,7 @@ class SphereProbe:
         near = near[dv - self._vertex_rho[near] <= radius]  # the faces' own rho: only these can reach
         if near.size == 0:
             return False
-        start = self._ptr[near]
-        count = self._ptr[near + 1] - start
-        corner = np.repeat(start - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
-        faces = np.unique(self._face_of[corner])
+        faces = self._incident_faces(near)
         tri = self.vertices[self.faces[faces]]
         reach = np.linalg.norm(tri - c, axis=2).min(axis=1) - self._face_rho[faces] <= radius
         if not reach.any():
