@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
 import pytest
 import trimesh
@@ -253,7 +255,8 @@ def fine_ellipsoid(tmp_path_factory):
 
 def test_sphere_probe_matches_brute_force_and_fcl(fine_ellipsoid):
     """Every ball near the surface: the probe's verdict is the brute-force one (closest point of
-    every face) always, and FCL's except within 1e-9 m of tangency."""
+    every face) always, and FCL's except within 1e-9 m of tangency; so is the compiled tree's
+    (mesh_bvh) except within 1e-12 m."""
     import fcl
 
     from reach_icr.hand.sphere_probe import MIN_FACES, SphereProbe, closest_points
@@ -262,11 +265,16 @@ def test_sphere_probe_matches_brute_force_and_fcl(fine_ellipsoid):
     v, f = np.asarray(tm.vertices), np.asarray(tm.faces)
     assert len(f) >= MIN_FACES
     probe = SphereProbe(v, f)
-    bvh = fcl.BVHModel()
-    bvh.beginModel(len(v), len(f))
-    bvh.addSubModel(v, f.astype(np.int32))
-    bvh.endModel()
-    obj = fcl.CollisionObject(bvh, fcl.Transform())
+    model = fcl.BVHModel()
+    model.beginModel(len(v), len(f))
+    model.addSubModel(v, f.astype(np.int32))
+    model.endModel()
+    obj = fcl.CollisionObject(model, fcl.Transform())
+    bvh = None
+    if importlib.util.find_spec("numba") is not None:  # the compiled tree's sphere test too
+        from reach_icr.hand.mesh_bvh import MeshBVH
+
+        bvh = MeshBVH(v, f)
     rng = np.random.default_rng(7)
     tri = v[f]
     idx = rng.choice(fine_ellipsoid.n_points, 400)
@@ -278,6 +286,8 @@ def test_sphere_probe_matches_brute_force_and_fcl(fine_ellipsoid):
         d = float(np.sqrt(np.min(np.einsum("ij,ij->i", q - c, q - c))))
         got = probe.sphere_hits(c, r)
         assert got is (d <= r)
+        if bvh is not None and abs(d - r) > 1e-12:
+            assert bvh.sphere_hits(c, r) is got
         ball = fcl.CollisionObject(fcl.Sphere(r), fcl.Transform(c))
         if abs(d - r) > 1e-9:
             assert got is bool(fcl.collide(ball, obj, fcl.CollisionRequest(), fcl.CollisionResult()))
@@ -317,6 +327,7 @@ def test_mesh_bvh_box_hits_match_brute_force_and_fcl(fine_ellipsoid):
     model.endModel()
     obj = fcl.CollisionObject(model, fcl.Transform())
     tri = v[f]
+    lo, hi = tri.min(axis=1), tri.max(axis=1)
     rng = np.random.default_rng(5)
     hits = compared = 0
     for k in range(300):
@@ -327,7 +338,9 @@ def test_mesh_bvh_box_hits_match_brute_force_and_fcl(fine_ellipsoid):
         n = fine_ellipsoid.normals[i]
         c = fine_ellipsoid.points[i] + n * (half @ np.abs(R.T @ n) * (k % 5 != 0) + offset)  # its face at offset
         got = bvh.box_hits(R, c, half)
-        assert got is bool(triangles_meet_box((tri - c) @ R, half).any())
+        ext = np.abs(R) @ half  # a face can meet the box only where its bounding box meets the box's
+        near = np.all((lo <= c + ext) & (hi >= c - ext), axis=1)
+        assert got is bool(triangles_meet_box((tri[near] - c) @ R, half).any())
         grown, shrunk = _fcl_box_hits(obj, R, c, half + 1e-7), _fcl_box_hits(obj, R, c, half - 1e-7)
         if grown == shrunk:
             assert got is grown
@@ -374,8 +387,7 @@ def test_finger_free_on_a_fine_mesh_matches_brute_force(allegro, fine_ellipsoid)
     from reach_icr.jit import numba_enabled
 
     cc = CollisionChecker(allegro, fine_ellipsoid)
-    assert cc._spheres is not None
-    assert (cc._boxes is not None) == numba_enabled()  # boxes on the tree when the kernels run
+    assert (cc._bvh is not None) == numba_enabled() != (cc._spheres is not None)  # the tree when compiled
     rng = np.random.default_rng(11)
     n_hit = n = 0
     for T in _palm_poses_along_x(0.02, 0.0, 0.09):

@@ -11,10 +11,11 @@ model of ``SurfaceModel.to_trimesh()``; a 2D contour becomes the side wall of a 
 extruded along ``z`` over ``|z| <= 10 rho``. Against a mesh of at least
 :data:`~reach_icr.hand.sphere_probe.MIN_FACES` faces, spheres are tested by
 :class:`~reach_icr.hand.sphere_probe.SphereProbe` instead (the same answer, at a cost that does
-not grow with the face count, where FCL's grows with it), and boxes, when the compiled kernels
-run, by :class:`~reach_icr.hand.mesh_bvh.MeshBVH` (the same answer; its tree builds in a sixth
-of the time FCL's takes, 0.4 s against 2.6 s of CPU on 498k faces); FCL's BVH of the object is
-then built only if some other geometry (a cylinder, a mesh link) needs it.
+not grow with the face count, where FCL's grows with it); when the compiled kernels run,
+spheres and boxes are tested by :class:`~reach_icr.hand.mesh_bvh.MeshBVH` instead (the same
+answers; its tree builds in a sixth of the time FCL's takes, 0.4 s against 2.6 s of CPU on 498k
+faces, and needs no k-d tree). FCL's BVH of the object is built only if some other geometry (a
+cylinder, a mesh link) needs it.
 
 Penetration tolerance (signed-distance approach)
 ------------------------------------------------
@@ -143,14 +144,15 @@ class CollisionChecker:
         self._mesh = (verts, faces)
         self._fcl_object = None  # FCL's BVH of the object: built on the first FCL test (:attr:`_object`)
         large = not self._planar and len(faces) >= MIN_FACES
-        self._spheres = SphereProbe(verts, faces) if large else None
-        """Exact sphere tests of a large mesh (:mod:`reach_icr.hand.sphere_probe`), else ``None`` (FCL)."""
-        self._boxes = None
+        self._bvh = self._spheres = None
         if large and numba_enabled():
             from .mesh_bvh import MeshBVH  # imports numba
 
-            self._boxes = MeshBVH(verts, faces)
-        """Exact box tests of a large mesh (:mod:`reach_icr.hand.mesh_bvh`, compiled), else ``None`` (FCL)."""
+            self._bvh = MeshBVH(verts, faces)
+        elif large:
+            self._spheres = SphereProbe(verts, faces)
+        """Sphere and box tests of a large mesh: :mod:`reach_icr.hand.mesh_bvh` (compiled) when the
+        kernels run, else spheres by :mod:`reach_icr.hand.sphere_probe`; ``None``: FCL."""
         self._obj_points, self._obj_normals = pts, nrm
         self._obj_tree = cKDTree(pts)
         self._obj_center = pts.mean(axis=0)
@@ -228,12 +230,13 @@ class CollisionChecker:
             near &= np.abs(c[:, 2]) <= 10.0 * self._obj_radius
         for i in np.flatnonzero(near):
             g, M = geoms[i], poses_in_object[i]
-            if g.kind == "sphere" and self._spheres is not None:  # bound_radius is the eroded radius
-                if self._spheres.sphere_hits(M[:3, 3], g.bound_radius):
+            if self._bvh is not None and g.kind in ("sphere", "box"):  # a sphere's bound_radius is its radius
+                if (self._bvh.sphere_hits(M[:3, 3], g.bound_radius) if g.kind == "sphere"
+                        else self._bvh.box_hits(M[:3, :3], M[:3, 3], g.half_extents)):
                     return True
                 continue
-            if g.kind == "box" and self._boxes is not None:
-                if self._boxes.box_hits(M[:3, :3], M[:3, 3], g.half_extents):
+            if g.kind == "sphere" and self._spheres is not None:  # bound_radius is the eroded radius
+                if self._spheres.sphere_hits(M[:3, 3], g.bound_radius):
                     return True
                 continue
             g.fcl_object.setTransform(fcl.Transform(M[:3, :3], M[:3, 3]))

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["LEAF", "MeshBVH", "box_hits_kernel", "warm_up"]
+__all__ = ["LEAF", "MeshBVH", "box_hits_kernel", "sphere_hits_kernel", "warm_up"]
 
 #: Faces per leaf of the tree.
 LEAF: int = 8
@@ -82,6 +82,11 @@ class MeshBVH:
                                     np.ascontiguousarray(rotation, dtype=float),
                                     np.ascontiguousarray(centre, dtype=float),
                                     np.ascontiguousarray(half, dtype=float)))
+
+    def sphere_hits(self, centre, radius: float) -> bool:
+        """Whether the closed ball of ``radius`` [m] about ``centre`` ``(3,)`` meets a triangle."""
+        return bool(sphere_hits_kernel(self.lower, self.upper, self.triangles, self.n_leaves,
+                                       np.ascontiguousarray(centre, dtype=float), float(radius)))
 
 
 @numba.njit(cache=True)
@@ -165,7 +170,79 @@ def box_hits_kernel(lower, upper, triangles, n_leaves, R, c, h) -> bool:  # prag
     return False
 
 
+@numba.njit(cache=True)
+def _closest_sq(p, a, b, c) -> float:  # pragma: no cover - compiled
+    """Squared distance from ``p`` to the triangle ``abc``: the closest point of
+    :func:`~reach_icr.hand.sphere_probe.closest_points` (Ericson 5.1.5, the regions in his order)."""
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = ab @ ap, ac @ ap
+    bp, cp = p - b, p - c
+    d3, d4 = ab @ bp, ac @ bp
+    d5, d6 = ab @ cp, ac @ cp
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    if d1 <= 0 and d2 <= 0:
+        q = a
+    elif d3 >= 0 and d4 <= d3:
+        q = b
+    elif vc <= 0 and d1 >= 0 and d3 <= 0:
+        q = a + ab * (d1 / (d1 - d3))
+    elif d6 >= 0 and d5 <= d6:
+        q = c
+    elif vb <= 0 and d2 >= 0 and d6 <= 0:
+        q = a + ac * (d2 / (d2 - d6))
+    elif va <= 0 and d4 - d3 >= 0 and d5 - d6 >= 0:
+        q = b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))
+    elif va + vb + vc == 0.0:  # collinear corners: the nearest of the three edges
+        return min(_segment_sq(p, a, b), _segment_sq(p, a, c), _segment_sq(p, b, c))
+    else:
+        denom = 1.0 / (va + vb + vc)
+        q = a + ab * (vb * denom) + ac * (vc * denom)
+    d = q - p
+    return d @ d
+
+
+@numba.njit(cache=True)
+def _segment_sq(p, a, b) -> float:  # pragma: no cover - compiled
+    """Squared distance from ``p`` to the segment ``ab``."""
+    ab = b - a
+    n = ab @ ab
+    t = 0.0 if n == 0.0 else min(max((p - a) @ ab / n, 0.0), 1.0)
+    d = a + ab * t - p
+    return d @ d
+
+
+@numba.njit(cache=True)
+def sphere_hits_kernel(lower, upper, triangles, n_leaves, c, r) -> bool:  # pragma: no cover - compiled
+    """:meth:`MeshBVH.sphere_hits` on the tree's arrays."""
+    n_tri = triangles.shape[0]
+    first_leaf = n_leaves - 1
+    stack = np.empty(128, dtype=np.int64)
+    stack[0] = 0
+    top = 1
+    r2 = r * r
+    while top > 0:
+        top -= 1
+        k = stack[top]
+        d2 = 0.0
+        for i in range(3):
+            g = max(lower[k, i] - c[i], c[i] - upper[k, i], 0.0)
+            d2 += g * g
+        if not d2 <= r2:  # apart, or an empty node (inf)
+            continue
+        if k < first_leaf:
+            stack[top] = 2 * k + 1
+            stack[top + 1] = 2 * k + 2
+            top += 2
+            continue
+        start = (k - first_leaf) * LEAF
+        for f in range(start, min(start + LEAF, n_tri)):
+            if _closest_sq(c, triangles[f, 0], triangles[f, 1], triangles[f, 2]) <= r2:
+                return True
+    return False
+
+
 def warm_up() -> None:
     """Compile :func:`box_hits_kernel` (or load it from numba's cache): one box against a tetrahedron."""
     tet = MeshBVH(np.eye(4, 3), np.array([[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]]))
     tet.box_hits(np.eye(3), np.zeros(3), np.full(3, 0.1))
+    tet.sphere_hits(np.zeros(3), 0.1)
