@@ -147,7 +147,9 @@ def _vertex_region(W, indptr, indices, i, seed, B, lens, r, slack, mask, accepte
                     nn += 1
         bad = -1
         for vv in range(V):
-            v = (first + vv) % V
+            v = first + vv  # (first + vv) % V without the division
+            if v >= V:
+                v -= V
             start = -1
             settled = False
             for t in range(nn):  # certificates of the accepted neighbours
@@ -156,10 +158,15 @@ def _vertex_region(W, indptr, indices, i, seed, B, lens, r, slack, mask, accepte
                 j = J[sq, v]
                 room = M[sq, v] - slack
                 if room >= 0.0:
-                    d = 0.0
-                    for c in range(w):
-                        x = W[p, j, c] - W[q, j, c]
-                        d += x * x
+                    if w == 6:  # written out (wrench space of 3D objects)
+                        x0, x1, x2 = W[p, j, 0] - W[q, j, 0], W[p, j, 1] - W[q, j, 1], W[p, j, 2] - W[q, j, 2]
+                        x3, x4, x5 = W[p, j, 3] - W[q, j, 3], W[p, j, 4] - W[q, j, 4], W[p, j, 5] - W[q, j, 5]
+                        d = (((((0.0 + x0 * x0) + x1 * x1) + x2 * x2) + x3 * x3) + x4 * x4) + x5 * x5
+                    else:
+                        d = 0.0
+                        for c in range(w):
+                            x = W[p, j, c] - W[q, j, c]
+                            d += x * x
                     if d <= room * room:
                         J[s, v] = j
                         M[s, v] = M[sq, v] - np.sqrt(d)
@@ -173,12 +180,19 @@ def _vertex_region(W, indptr, indices, i, seed, B, lens, r, slack, mask, accepte
             L = lens[v]
             served = False
             for jj in range(m):
-                j = (start + jj) % m
+                j = start + jj  # (start + jj) % m
+                if j >= m:
+                    j -= m
                 kill = killer[v, j]
                 if kill >= 0:  # the killer facet alone
-                    x = 0.0 + B[v, 0, kill] * W[p, j, 0]
-                    for c in range(1, w):
-                        x += B[v, c, kill] * W[p, j, c]
+                    if w == 6:
+                        x = (((((0.0 + B[v, 0, kill] * W[p, j, 0]) + B[v, 1, kill] * W[p, j, 1])
+                               + B[v, 2, kill] * W[p, j, 2]) + B[v, 3, kill] * W[p, j, 3])
+                             + B[v, 4, kill] * W[p, j, 4]) + B[v, 5, kill] * W[p, j, 5]
+                    else:
+                        x = 0.0 + B[v, 0, kill] * W[p, j, 0]
+                        for c in range(1, w):
+                            x += B[v, c, kill] * W[p, j, c]
                     if x < r:
                         continue
                 if w == 6:  # one pass, the sum in the same order (wrench space of 3D objects)
@@ -285,7 +299,9 @@ def _paper_region(W, indptr, indices, i, seed, AT, r, mask, marked, queue, membe
                         continue
                     reach = False
                     for jj in range(1, m):
-                        j2 = (j + jj) % m
+                        j2 = j + jj  # (j + jj) % m
+                        if j2 >= m:
+                            j2 -= m
                         x = 0.0 + AT[0, k] * W[p, j2, 0]
                         for c in range(1, w):
                             x += AT[c, k] * W[p, j2, c]
