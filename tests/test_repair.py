@@ -18,10 +18,23 @@ def _with_duplicates(seed: int, n: int = 3000) -> np.ndarray:
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_first_duplicates_is_np_unique_first_occurrence(seed):
+@pytest.mark.parametrize("float32", [False, True])
+def test_first_duplicates_is_np_unique_first_occurrence(seed, float32):
+    """Both paths: float64 rows, and float32-exact rows (an STL file's) sorted by their bits."""
     v = _with_duplicates(seed)
+    if float32:
+        v = v.astype(np.float32).astype(float)
     _, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
     np.testing.assert_array_equal(repair.first_duplicates(v), first[inverse.reshape(-1)])
+
+
+def test_face_areas2_is_the_cross_product_norm():
+    rng = np.random.default_rng(3)
+    v = rng.normal(size=(200, 3))
+    f = rng.integers(0, 200, size=(500, 3))
+    tri = v[f]
+    want = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    np.testing.assert_array_equal(repair._face_areas2(v, f), want)  # the same floats
 
 
 def test_first_duplicates_of_unique_rows_is_identity():

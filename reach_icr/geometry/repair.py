@@ -90,13 +90,21 @@ def _validated(vertices, faces, name: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _face_areas2(v: np.ndarray, f: np.ndarray) -> np.ndarray:
-    tri = v[f]
-    return np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    """Twice each face's area: ``|np.cross(b - a, c - a)|``, the same floats, written out (no
+    (F, 3, 3) corner array)."""
+    vx, vy, vz = (np.ascontiguousarray(v[:, k]) for k in range(3))
+    a, b, c = f[:, 0], f[:, 1], f[:, 2]
+    ux, uy, uz = vx[b] - vx[a], vy[b] - vy[a], vz[b] - vz[a]
+    wx, wy, wz = vx[c] - vx[a], vy[c] - vy[a], vz[c] - vz[a]
+    cx, cy, cz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+    return np.sqrt(cx * cx + cy * cy + cz * cz)
 
 
-def _drop_degenerate(v: np.ndarray, f: np.ndarray, name: str) -> np.ndarray:
+def _drop_degenerate(v: np.ndarray, f: np.ndarray, name: str, unique: np.ndarray | None = None) -> np.ndarray:
+    """``f`` less its faces with a repeated vertex or zero area. ``unique``: a mask of ``v``'s rows
+    holding every distinct row (the extent is theirs; duplicates change no minimum or maximum)."""
     area2 = _face_areas2(v, f)
-    scale = max(float(np.ptp(v, axis=0).max()), 1e-300)
+    scale = max(float(np.ptp(v if unique is None else v[unique], axis=0).max()), 1e-300)
     degenerate = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 0] == f[:, 2]) | (area2 <= 1e-14 * scale**2)
     if degenerate.all():
         raise DegenerateMeshError(f"every face of mesh '{name}' has zero area; the mesh is flat or collapsed")
@@ -110,13 +118,22 @@ def first_duplicates(v: np.ndarray) -> np.ndarray:
     """``(V,)`` int: for each vertex, the first vertex with exactly its coordinates (itself when
     unique). What ``np.unique(v, axis=0, return_index=True, return_inverse=True)`` gives as
     ``first[inverse]``, by one stable lexicographic sort (``np.unique`` on rows sorts a structured
-    view: 2.8 s against 0.1 s for 250k vertices)."""
+    view: 2.8 s against 0.1 s for 250k vertices); float32 coordinates (STL) sort as two integer
+    keys of their bits (0.26 s against 0.39 s for the 1.5M corners of a 498k-face STL)."""
     if len(v) == 0:
         return np.zeros(0, np.int64)
-    order = np.lexsort(v.T[::-1])  # stable: equal rows keep their file order
-    s = v[order]
+    v32 = v.astype(np.float32)
     new = np.ones(len(v), bool)
-    new[1:] = np.any(s[1:] != s[:-1], axis=1)
+    if np.array_equal(v32, v):  # float32 coordinates (an STL file): rows as two integer keys
+        bits = (v32 + np.float32(0.0)).view(np.uint32).astype(np.uint64)  # + 0.0: -0.0 is 0.0
+        hi, lo = (bits[:, 0] << np.uint64(32)) | bits[:, 1], bits[:, 2]
+        order = np.lexsort((lo, hi))  # stable: equal rows keep their file order
+        hi, lo = hi[order], lo[order]
+        new[1:] = (hi[1:] != hi[:-1]) | (lo[1:] != lo[:-1])
+    else:
+        order = np.lexsort(v.T[::-1])
+        s = v[order]
+        new[1:] = np.any(s[1:] != s[:-1], axis=1)
     rep = np.empty(len(v), np.int64)
     rep[order] = order[new][np.cumsum(new) - 1]
     return rep
@@ -311,8 +328,9 @@ def clean_mesh(vertices, faces, name: str = "mesh", scale: float = 1.0) -> Clean
     n_file = len(v)
     referenced = np.zeros(n_file, bool)
     referenced[f.ravel()] = True
-    f = first_duplicates(v)[f]  # exact duplicates -> first occurrence
-    f = _drop_degenerate(v, f, name)
+    rep = first_duplicates(v)
+    f = rep[f]  # exact duplicates -> first occurrence
+    f = _drop_degenerate(v, f, name, unique=rep == np.arange(len(v)))
     stray = int((~referenced).sum())
     if stray:
         warnings.warn(f"mesh '{name}': dropped {stray} stray vertices that no face uses", ReachICRWarning,
