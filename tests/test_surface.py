@@ -200,6 +200,21 @@ def test_implausible_scale_warns_and_names_object_scale(size, word):
     assert np.isclose(np.ptp(obj.points, axis=0).max(), 0.05, rtol=0.05)
 
 
+def test_mesh_center_is_trimeshs_center_of_mass_bit_for_bit():
+    """The written-out centre of mass gives trimesh's floats exactly (the bottle's goldens depend on
+    its last bits): built-in meshes, a moved ellipsoid far from the origin, a box, a torus."""
+    from reach_icr.geometry.surface import mesh_center
+
+    e = trimesh.creation.icosphere(4)
+    e.apply_scale([0.04, 0.03, 0.02])
+    e.apply_translation([3.1, -2.7, 0.9])
+    meshes = [objects.get_object(n).to_trimesh() for n in ("bottle", "sphere", "cylinder", "parallelepiped")]
+    meshes += [e, trimesh.creation.box((0.02, 0.05, 0.01)), trimesh.creation.torus(0.04, 0.01)]
+    for m in meshes:
+        want = trimesh.Trimesh(m.vertices, m.faces, process=False, validate=False).center_mass
+        np.testing.assert_array_equal(mesh_center(np.asarray(m.vertices), np.asarray(m.faces), True), want)
+
+
 def test_builtins_keep_their_vertices_and_can_be_sampled():
     b = objects.get_object("bottle")
     assert b.surface == "vertices" and b.n_points == 6842

@@ -55,13 +55,39 @@ def watertight_warning(name: str, watertight: bool, strict: bool, stacklevel: in
     warnings.warn(msg, ReachICRWarning, stacklevel=stacklevel)
 
 
+def _volume_and_center(vertices: np.ndarray, faces: np.ndarray) -> tuple[float, np.ndarray]:
+    """``(volume, centre of mass)`` of a closed mesh: what ``trimesh.Trimesh(vertices, faces).volume``
+    and ``.center_mass`` give, the same floats (the same steps of ``trimesh.triangles.mass_properties``:
+    its offset, cross products and integral rows), without the inertia's terms and trimesh's array
+    hashing (0.36 -> 0.1 s of CPU on 498k faces). ``tests/test_surface_sampling.py`` checks the
+    equality bit for bit."""
+    from trimesh.triangles import cross
+
+    tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces, dtype=np.int64)]
+    crosses = cross(tri)  # trimesh crosses the triangles before it offsets them
+    sample = tri[:: len(tri) // 10 + 1].reshape((-1, 3))
+    offset = (sample.min(axis=0) + sample.max(axis=0)) / 2.0
+    t = tri - offset
+    f1 = t[:, 0, :] + t[:, 1, :] + t[:, 2, :]
+    squares = t[:, 0, :] ** 2 + t[:, 1, :] ** 2
+    f2 = squares + t[:, 0, :] * t[:, 1, :] + t[:, 2, :] * f1
+    integral = np.zeros((4, len(f1)))
+    integral[0] = crosses[:, 0] * f1[:, 0]
+    integral[1:4] = (crosses * f2).T
+    integrated = integral.sum(axis=1) / np.array([6, 24, 24, 24], dtype=np.float64)
+    volume = integrated[0]
+    return float(volume), integrated[1:4] / volume + offset
+
+
 def mesh_center(vertices: np.ndarray, faces: np.ndarray, watertight: bool) -> np.ndarray:
     """Centre of mass of a closed mesh, else its area-weighted surface centroid ``(3,)`` [m]."""
     import trimesh
 
+    if watertight and len(faces):
+        volume, center = _volume_and_center(vertices, faces)
+        if volume > 0:
+            return np.asarray(center, dtype=float)
     mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
-    if watertight and mesh.volume > 0:
-        return np.asarray(mesh.center_mass, dtype=float)
     areas = mesh.area_faces
     return (mesh.triangles_center * areas[:, None]).sum(axis=0) / areas.sum()
 
