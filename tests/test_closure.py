@@ -3,7 +3,7 @@ from itertools import combinations
 import numpy as np
 import pytest
 
-from reach_icr.geometry import closure, objects
+from reach_icr.geometry import closure, hull_builds, objects
 from reach_icr.geometry.wrenches import primitive_wrenches
 from reach_icr.icr import regions
 
@@ -118,7 +118,7 @@ def test_qhull_refusals_of_the_unmerged_build_are_answered_by_the_raised_roundof
             continue
         except QhullError:
             refused += 1
-        builds = list(closure._unmerged_builds(W))
+        builds = list(hull_builds._unmerged_builds(W))
         assert len(builds) == 2 and builds[0][0] is None and builds[1][0] is not None
         ref = ConvexHull(W)
         assert _planes(closure.convex_hull(W).equations) == _planes(ref.equations)
@@ -209,9 +209,9 @@ def test_qhull_facets_are_scipy_convexhull_s():
                 ref = ConvexHull(W, qhull_options=opt or None)
             except QhullError:
                 with pytest.raises(QhullError):
-                    closure._qhull_facets(W, opt)
+                    hull_builds._qhull_facets(W, opt)
                 continue
-            simplices, neighbors, equations = closure._qhull_facets(W, opt)
+            simplices, neighbors, equations = hull_builds._qhull_facets(W, opt)
             assert np.array_equal(simplices, ref.simplices) and np.array_equal(neighbors, ref.neighbors)
             assert np.array_equal(equations, ref.equations)
 

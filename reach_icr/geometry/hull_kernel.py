@@ -3,7 +3,7 @@ does in numpy after Qhull, in one call.
 
 - :func:`verify_unmerged`: the check that makes Qhull's unmerged build (``Q0``) the hull: every
   point within ``margin`` below every facet plane, every ridge with a facet on both sides, and
-  every listed vertex extreme by more than ``margin`` (``closure._vertices_extreme``);
+  every listed vertex extreme by more than ``margin`` (``hull_builds._vertices_extreme``);
 - :func:`grasp_facets`: the distinct facets (Qhull's triangulated pieces of one facet merged by
   their rounded plane equations, first occurrence kept, as ``closure._distinct_rows``), the
   wrench-facet incidence and the hull's vertices, and optionally the check above, in one call
@@ -65,10 +65,10 @@ def _distinct(equations, key_scale, weights):
     facet is a copy when an earlier one has the same key (same hash, then key by key)."""
     F0, c1 = equations.shape
     flat = equations.ravel()
-    kflat = np.empty(F0 * c1)
+    keys = np.empty((F0, c1), np.int64)
+    kflat = keys.ravel()
     for i in range(F0 * c1):  # vectorizes
-        kflat[i] = np.rint(flat[i] / key_scale / 1e3)
-    keys = kflat.astype(np.int64).reshape((F0, c1))
+        kflat[i] = np.int64(np.rint(flat[i] / key_scale / 1e3))
     size = 16
     while size < 2 * F0:
         size *= 2
@@ -103,18 +103,32 @@ def _distinct(equations, key_scale, weights):
 @numba.njit(cache=True, nogil=True)
 def _extreme(pts, simplices, equations, margin):
     """Every listed vertex is the unique maximizer, by more than ``margin``, of the sum of its
-    facets' normals (``closure._vertices_extreme``; per vertex the facets are summed in index
+    facets' normals (``hull_builds._vertices_extreme``; per vertex the facets are summed in index
     order, as ``np.bincount`` does: one pass over the facets adds each to its vertices' sums)."""
     n, d = pts.shape
     F0, s = simplices.shape
     U = np.zeros((n, d))
     listed = np.zeros(n, np.bool_)
-    for f in range(F0):
-        for c in range(s):
-            v = simplices[f, c]
-            listed[v] = True
-            for e in range(d):
-                U[v, e] += equations[f, e]
+    if d == 6:  # written out (6D wrenches): the same sums, 25% faster
+        for f in range(F0):
+            e0, e1, e2 = equations[f, 0], equations[f, 1], equations[f, 2]
+            e3, e4, e5 = equations[f, 3], equations[f, 4], equations[f, 5]
+            for c in range(s):
+                v = simplices[f, c]
+                listed[v] = True
+                U[v, 0] += e0
+                U[v, 1] += e1
+                U[v, 2] += e2
+                U[v, 3] += e3
+                U[v, 4] += e4
+                U[v, 5] += e5
+    else:
+        for f in range(F0):
+            for c in range(s):
+                v = simplices[f, c]
+                listed[v] = True
+                for e in range(d):
+                    U[v, e] += equations[f, e]
     ptsT = np.ascontiguousarray(pts.T)
     acc = np.empty(n)
     for v in range(n):
