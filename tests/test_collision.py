@@ -349,6 +349,20 @@ def test_mesh_bvh_box_hits_match_brute_force_and_fcl(fine_ellipsoid):
     assert compared > 290 and 60 < hits < 240
 
 
+def test_mesh_bvh_morton_codes_interleave_the_bits():
+    """The magic-bits Morton code equals the bit-by-bit interleaving (x in bit 0, y in 1, z in 2)."""
+    pytest.importorskip("numba")
+    from reach_icr.hand import mesh_bvh
+
+    q = np.random.default_rng(1).integers(0, 1024, size=(2000, 3))
+    want = np.zeros(len(q), np.int64)
+    for bit in range(10):
+        for axis in range(3):
+            want |= ((q[:, axis] >> bit) & 1) << (3 * bit + axis)
+    got = mesh_bvh._spread(q[:, 0]) | (mesh_bvh._spread(q[:, 1]) << 1) | (mesh_bvh._spread(q[:, 2]) << 2)
+    np.testing.assert_array_equal(got, want)
+
+
 def test_triangles_meet_box_known_answers():
     """A triangle in the plane z = d against the unit box: it meets the box for |d| <= 1 when it
     covers the box's shadow, and a triangle beside the box's corner misses it by its edge axis."""

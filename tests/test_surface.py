@@ -200,6 +200,17 @@ def test_implausible_scale_warns_and_names_object_scale(size, word):
     assert np.isclose(np.ptp(obj.points, axis=0).max(), 0.05, rtol=0.05)
 
 
+def test_written_out_cross_and_norm_are_numpys_floats():
+    """The sample's face normals and areas (hence its pool and points) do not change with the
+    written-out cross product and norm."""
+    from reach_icr.geometry import sampling
+
+    tri = np.random.default_rng(8).normal(size=(400, 3, 3))
+    c = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    np.testing.assert_array_equal(sampling._face_cross(tri), c)
+    np.testing.assert_array_equal(sampling._norm3(c), np.linalg.norm(c, axis=1))
+
+
 def test_mesh_center_is_trimeshs_center_of_mass_bit_for_bit():
     """The written-out centre of mass gives trimesh's floats exactly (the bottle's goldens depend on
     its last bits): built-in meshes, a moved ellipsoid far from the origin, a box, a torus."""

@@ -121,9 +121,25 @@ def auto_spacing(area: float, tip_radius: float | None = None) -> float:
     return r
 
 
-def _pool(tri: np.ndarray, count: int, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``count`` uniform points on the triangles ``tri (F, 3, 3)``: ``(points, face, bary (count, 3))``."""
-    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+def _face_cross(tri: np.ndarray) -> np.ndarray:
+    """``(F, 3)``: ``np.cross(b - a, c - a)`` of the triangles ``tri (F, 3, 3)``, the same floats,
+    written out per component (numpy's cross moves axes and copies: 0.05 against 0.02 s on 498k faces)."""
+    u, w = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    out = np.empty_like(u)
+    out[:, 0] = u[:, 1] * w[:, 2] - u[:, 2] * w[:, 1]
+    out[:, 1] = u[:, 2] * w[:, 0] - u[:, 0] * w[:, 2]
+    out[:, 2] = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+    return out
+
+
+def _norm3(x: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(x, axis=1)`` of ``(F, 3)`` rows, the same floats (the squares summed in order)."""
+    return np.sqrt(x[:, 0] * x[:, 0] + x[:, 1] * x[:, 1] + x[:, 2] * x[:, 2])
+
+
+def _pool(tri: np.ndarray, count: int, rng, area2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``count`` uniform points on the triangles ``tri (F, 3, 3)`` of doubled areas ``area2 (F,)``:
+    ``(points, face, bary (count, 3))``."""
     cdf = np.cumsum(area2)
     face = np.minimum(np.searchsorted(cdf, rng.random(count) * cdf[-1], side="right"), len(tri) - 1)
     su = np.sqrt(rng.random(count))
@@ -329,8 +345,8 @@ def sample_surface(vertices, faces, spacing: float, seed: int = defaults.SEED) -
     v = np.asarray(vertices, float)
     f = np.asarray(faces, np.int64)
     tri = v[f]
-    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    area2 = np.linalg.norm(cross, axis=1)
+    cross = _face_cross(tri)
+    area2 = _norm3(cross)
     area = 0.5 * float(area2.sum())
     r = float(spacing)
     if not (math.isfinite(r) and r > 0):
@@ -346,7 +362,7 @@ def sample_surface(vertices, faces, spacing: float, seed: int = defaults.SEED) -
     comp_f = face_components(f, len(v))
     rng = np.random.default_rng(seed)
     n_pool = max(64, math.ceil(defaults.SURFACE_POOL_DENSITY * area / r**2))
-    pool, pface, pbary = _pool(tri, n_pool, rng)
+    pool, pface, pbary = _pool(tri, n_pool, rng, area2)
     pn, pc = fn[pface], comp_f[pface]
     conflicts = cKDTree(pool).query_pairs(r, output_type="ndarray").reshape(-1, 2).astype(np.int64)
     conflicts = conflicts[_same_side(conflicts, pn, pc)]
@@ -362,7 +378,7 @@ def sample_surface(vertices, faces, spacing: float, seed: int = defaults.SEED) -
     nrm = smooth_normals(f, tri, fn, face, pbary[keep])
     # area of each sample: the pool points nearest to it on its side of the surface
     k = min(4, len(pts))
-    apool, aface, _ = _pool(tri, _AREA_POOL_FACTOR * n_pool, rng)
+    apool, aface, _ = _pool(tri, _AREA_POOL_FACTOR * n_pool, rng, area2)
     pn, pc = fn[aface], comp_f[aface]
     _, nn = cKDTree(pts).query(apool, k=k)
     nn = nn.reshape(len(apool), k)
