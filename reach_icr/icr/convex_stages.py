@@ -74,17 +74,11 @@ def _stage1(S, m, r, vptr, vidx, served, certs, start):
 
 
 @numba.njit(cache=True, nogil=True)
-def _unreachable(S, m, r, vidx, a, b):
-    """Stage 2: the first facet of ``vidx[a:b]`` that no wrench lies beyond, or -1."""
+def _unreachable(reach, vidx, a, b):
+    """Stage 2: the first facet of ``vidx[a:b]`` that no wrench lies beyond (``reach[k] == 0``), or -1."""
     for e in range(a, b):
-        k = vidx[e]
-        reach = False
-        for j in range(m):
-            if S[j, k] >= r:
-                reach = True
-                break
-        if not reach:
-            return k
+        if reach[vidx[e]] == 0:
+            return vidx[e]
     return -1
 
 
@@ -272,13 +266,13 @@ def _remember(dead, k):
 
 
 @numba.njit(cache=True, nogil=True)
-def classify(S, m, r, vptr, vidx, tau, served, ws, certs, start):
+def classify(S, m, r, vptr, vidx, tau, served, ws, certs, start, reach):
     """Status of a point that :func:`screen` left undecided at vertex ``start - 1``, whose
     margins are ``S`` (``convex_kernel._margins``): ``served[:start]`` are stage 1's verdicts
     so far, the other vertices' are found here; then stages 2-5, every vertex's cheap stages
     before any game (a point ruled out by stage 2 or 4 is not passed through, whatever its LPs). ``ws``: the
     workspaces ``(G, cols, key, T, basis, lam, q, inset)``; ``certs``: as :func:`screen` reads
-    them."""
+    them; ``reach[k]``: how many wrenches are beyond facet ``k``."""
     cols, key = ws[1], ws[2]
     _, _, kill3, dead = certs
     V = vptr.shape[0] - 1
@@ -286,7 +280,7 @@ def classify(S, m, r, vptr, vidx, tau, served, ws, certs, start):
         return ACCEPTED
     for v in range(V):
         if not served[v]:
-            k = _unreachable(S, m, r, vidx, vptr[v], vptr[v + 1])
+            k = _unreachable(reach, vidx, vptr[v], vptr[v + 1])
             if k >= 0:
                 _remember(dead, k)
                 return DEAD
@@ -341,30 +335,44 @@ def screen(W, p, AT, B, acc, r, vptr, vidx, certs, served):
                     x += AT[c, k] * W[p, j, c]
                 if not x >= r:
                     continue
+            good = 0  # margins >= r (a NaN is not): counted in the vectorized pass, no branch
             if w == 6:  # one pass (the wrench space of 3D objects), the same sums
                 y0, y1, y2, y3, y4, y5 = W[p, j, 0], W[p, j, 1], W[p, j, 2], W[p, j, 3], W[p, j, 4], W[p, j, 5]
                 for e in range(L):
-                    acc[e] = (((((0.0 + B[v, 0, e] * y0) + B[v, 1, e] * y1) + B[v, 2, e] * y2) + B[v, 3, e] * y3)
-                              + B[v, 4, e] * y4) + B[v, 5, e] * y5
+                    x = (((((0.0 + B[v, 0, e] * y0) + B[v, 1, e] * y1) + B[v, 2, e] * y2) + B[v, 3, e] * y3)
+                         + B[v, 4, e] * y4) + B[v, 5, e] * y5
+                    acc[e] = x
+                    good += x >= r
             else:
-                y = W[p, j, 0]
-                for e in range(L):
-                    acc[e] = 0.0 + B[v, 0, e] * y
-                for c in range(1, w):
-                    y = W[p, j, c]
-                    for e in range(L):
-                        acc[e] += B[v, c, e] * y
+                good = _block(W, p, j, B, v, L, acc, r)
+            if good == L:
+                cert[v] = j
+                served[v] = True
+                break
             for e in range(L):
                 if not acc[e] >= r:
                     kill1[v, j] = a + e
                     break
-            else:
-                cert[v] = j
-                served[v] = True
-                break
         if not served[v]:
             return -1 - v
     return ACCEPTED
+
+
+@numba.njit(cache=True, nogil=True)
+def _block(W, p, j, B, v, L, acc, r):
+    """``acc[:L]`` = the margins of wrench ``j`` of ``p`` on vertex ``v``'s block, coordinate by
+    coordinate (any wrench dimension); returns how many are ``>= r``."""
+    y = W[p, j, 0]
+    for e in range(L):
+        acc[e] = 0.0 + B[v, 0, e] * y
+    for c in range(1, W.shape[2]):
+        y = W[p, j, c]
+        for e in range(L):
+            acc[e] += B[v, c, e] * y
+    good = 0
+    for e in range(L):
+        good += acc[e] >= r
+    return good
 
 
 @numba.njit(cache=True, nogil=True)
