@@ -159,10 +159,9 @@ def _origin_weights(Y: np.ndarray):
     ``w + 1`` equality rows and no inequality row."""
     k, d = Y.shape
     A_eq = np.vstack([np.hstack([Y.T, Y.sum(axis=0)[:, None]]), np.r_[np.ones(k), float(k)][None]])
-    sol = solve_blocks(np.r_[np.zeros(k), -1.0], A_eq=[A_eq], b_eq=np.r_[np.zeros(d), 1.0],
-                       bounds=np.array([[0.0, np.inf]] * k + [[0.0, 1.0]]))
-    x = sol.x[0]
-    if not sol.solved[0] or x[k] <= 0:
+    b_eq = np.r_[np.zeros(d), 1.0]
+    x = _lp_one(np.r_[np.zeros(k), -1.0], A_eq, b_eq, b_eq, np.zeros(k + 1), np.r_[np.full(k, np.inf), 1.0])
+    if x is None or x[k] <= 0:
         return None
     nu = np.clip(x[:k], 0.0, None) + x[k]
     return nu / nu.sum()
@@ -195,12 +194,76 @@ def _pointed_direction(Y: np.ndarray, tol: float):
     if np.linalg.norm(d) > tol and (nY @ d).min() > 1e-6 * np.linalg.norm(d):
         return d / np.linalg.norm(d)
     k, dd = nY.shape  # LP: max t s.t. nY d >= t, -1 <= d <= 1
-    sol = solve_blocks(np.r_[np.zeros(dd), -1.0], A_ub=[np.hstack([-nY, np.ones((k, 1))])], b_ub=np.zeros(k),
-                       bounds=np.array([[-1.0, 1.0]] * dd + [[-np.inf, 1.0]]))
-    if not sol.solved[0] or sol.x[0, dd] <= 1e-6:
+    x = _lp_one(np.r_[np.zeros(dd), -1.0], np.hstack([-nY, np.ones((k, 1))]), np.full(k, -np.inf), np.zeros(k),
+                np.r_[np.full(dd, -1.0), -np.inf], np.ones(dd + 1))
+    if x is None or x[dd] <= 1e-6:
         return None
-    d = sol.x[0, :dd]
+    d = x[:dd]
     return d / np.linalg.norm(d)
+
+
+def _lp_one(c, A, lhs, rhs, lb, ub):
+    """One dense LP ``min c . x`` s.t. ``lhs <= A x <= rhs`` (equal entries: equality rows),
+    ``lb <= x <= ub``: its optimal ``x`` or None. The model, options and acceptance of
+    ``scipy.optimize.linprog(method='highs')`` (what :func:`~reach_icr.geometry.lp.solve_blocks`
+    calls for one block: the same column-wise matrix of the nonzeros, presolve on, dual simplex,
+    and its check of the solution's residuals, ``10 sqrt(1e-9)``), so the same HiGHS run and the
+    same answer, without ``linprog``'s input parsing and sparse stacking (3-5 ms per call, most of a
+    call on these ``(k, 7)`` LPs). Falls back to ``solve_blocks`` where scipy's ``_highspy`` is absent."""
+    if _HIGHS is None:
+        eq = lhs == rhs
+        sol = solve_blocks(c, A_ub=[A[~eq]] if (~eq).any() else None, b_ub=rhs[~eq] if (~eq).any() else None,
+                           A_eq=[A[eq]] if eq.any() else None, b_eq=rhs[eq] if eq.any() else None,
+                           bounds=np.stack([lb, ub], axis=1))
+        return sol.x[0] if sol.solved[0] else None
+    h, inf = _HIGHS, _HIGHS.kHighsInf
+    At = np.asarray(A, float).T  # column-wise: per column its nonzero rows, ascending
+    nz = At != 0
+    lp = h.HighsLp()
+    lp.num_col_, lp.num_row_ = At.shape
+    lp.a_matrix_.num_col_, lp.a_matrix_.num_row_ = At.shape
+    lp.a_matrix_.format_ = h.MatrixFormat.kColwise
+    lp.col_cost_ = np.asarray(c, float)
+    lp.col_lower_, lp.col_upper_ = np.clip(lb, -inf, inf), np.clip(ub, -inf, inf)
+    lp.row_lower_, lp.row_upper_ = np.clip(lhs, -inf, inf), np.clip(rhs, -inf, inf)
+    lp.a_matrix_.start_ = np.r_[0, np.cumsum(nz.sum(axis=1))].astype(np.int32)
+    lp.a_matrix_.index_ = np.nonzero(nz)[1].astype(np.int32)
+    lp.a_matrix_.value_ = At[nz]
+    solver = h._Highs()
+    if solver.passOptions(_highs_options()) == h.HighsStatus.kError or solver.passModel(lp) == h.HighsStatus.kError:
+        return None
+    if solver.run() == h.HighsStatus.kError or solver.getModelStatus() != h.HighsModelStatus.kOptimal:
+        return None
+    sol = solver.getSolution()
+    x, row = np.array(sol.col_value), np.array(sol.row_value)
+    tol = np.sqrt(1e-9) * 10  # linprog's _check_result: bounds, inequality slack, equality residual
+    eq = lhs == rhs
+    bad = (x < lb - tol) | (x > ub + tol)
+    if bad.any() or np.isnan(x).any() or (rhs[~eq] - row[~eq] < -tol).any() or (np.abs(rhs[eq] - row[eq]) > tol).any():
+        return None
+    return x
+
+
+def _highs_options():
+    """The HiGHS options ``linprog(method='highs')`` sets (built once)."""
+    global _OPTIONS
+    if _OPTIONS is None:
+        h = _HIGHS
+        o = h.HighsOptions()
+        o.presolve = "on"
+        o.highs_debug_level = h.HighsDebugLevel.kHighsDebugLevelNone
+        o.log_to_console = False
+        o.output_flag = False
+        o.simplex_strategy = int(h.simplex_constants.SimplexStrategy.kSimplexStrategyDual)
+        _OPTIONS = o
+    return _OPTIONS
+
+
+try:  # scipy's own HiGHS binding (the one linprog calls); private, so optional
+    from scipy.optimize._highspy import _core as _HIGHS
+except ImportError:  # pragma: no cover
+    _HIGHS = None
+_OPTIONS = None
 
 
 def _pointed_cone(X, Y, B, dvec, tol) -> _Cone:
