@@ -29,6 +29,13 @@ import numpy as np
 
 __all__ = ["TEST_CODES", "grow"]
 
+#: The block minimum is taken over the margins' bits as integers: ``k ^ ((k >> 63) & _MAGNITUDE)``
+#: orders the int64 bit patterns of finite doubles as the doubles (-0.0 just below +0.0, which
+#: compare equal), and an integer minimum vectorizes where a float one cannot without fastmath;
+#: ``_TOP`` is +inf's key (the minimum of no margins, as before).
+_MAGNITUDE = np.int64(0x7FFFFFFFFFFFFFFF)
+_TOP = np.int64(0x7FF0000000000000)
+
 #: Inclusion tests this kernel decides, by code.
 TEST_CODES = {"paper": 0, "vertex": 1}
 
@@ -108,8 +115,7 @@ def _vertex_region(W, indptr, indices, i, seed, B, lens, r, slack, mask, accepte
     served the first neighbour looked at: the facet that rejected the wrench last
     (``killer[v, j]``, a column of ``B[v]``) alone, then the whole block of ``v``'s facets at once
     (``acc``, summed over the coordinates in order, the same floats as the killer's), its minimum
-    in four independent chains (LLVM does not vectorize a float minimum; four chains hide the
-    compare's latency).
+    in the same pass, over the margins' bits (see ``_MAGNITUDE``).
 
     Returns ``(total, tests, J, M)``: the region is appended to ``members[total:]`` (unsorted),
     ``J`` and ``M`` are grown on demand."""
@@ -117,6 +123,9 @@ def _vertex_region(W, indptr, indices, i, seed, B, lens, r, slack, mask, accepte
     V = lens.shape[0]
     use_mask = mask.shape[0] > 0
     acc = np.empty(B.shape[2])
+    bits = acc.view(np.int64)
+    one = np.empty(1, np.int64)
+    one_f = one.view(np.float64)
     killer = np.full((max(V, 1), m), -1, np.int64)
     nbrs = np.empty(64, np.int64)
     first = 0  # the vertex that rejected the last point
@@ -195,11 +204,15 @@ def _vertex_region(W, indptr, indices, i, seed, B, lens, r, slack, mask, accepte
                             x += B[v, c, kill] * W[p, j, c]
                     if x < r:
                         continue
-                if w == 6:  # one pass, the sum in the same order (wrench space of 3D objects)
+                if w == 6:  # one pass: the sum in the same order (wrench space of 3D objects), and its minimum
                     y0, y1, y2, y3, y4, y5 = W[p, j, 0], W[p, j, 1], W[p, j, 2], W[p, j, 3], W[p, j, 4], W[p, j, 5]
+                    lo = _TOP
                     for e in range(L):
                         acc[e] = (((((0.0 + B[v, 0, e] * y0) + B[v, 1, e] * y1) + B[v, 2, e] * y2) + B[v, 3, e] * y3)
                                   + B[v, 4, e] * y4) + B[v, 5, e] * y5
+                        k = bits[e]  # the float's bits, mapped to an integer of the same order
+                        k ^= (k >> 63) & _MAGNITUDE
+                        lo = k if k < lo else lo
                 else:
                     y = W[p, j, 0]
                     for e in range(L):
@@ -208,20 +221,13 @@ def _vertex_region(W, indptr, indices, i, seed, B, lens, r, slack, mask, accepte
                         y = W[p, j, c]
                         for e in range(L):
                             acc[e] += B[v, c, e] * y
-                l0 = l1 = l2 = l3 = np.inf  # min(acc[:L])
-                L4 = L - L % 4
-                for e in range(0, L4, 4):
-                    x0, x1, x2, x3 = acc[e], acc[e + 1], acc[e + 2], acc[e + 3]
-                    l0 = x0 if x0 < l0 else l0
-                    l1 = x1 if x1 < l1 else l1
-                    l2 = x2 if x2 < l2 else l2
-                    l3 = x3 if x3 < l3 else l3
-                for e in range(L4, L):
-                    x = acc[e]
-                    l0 = x if x < l0 else l0
-                l0 = l1 if l1 < l0 else l0
-                l2 = l3 if l3 < l2 else l2
-                low = l2 if l2 < l0 else l0
+                    lo = _TOP
+                    for e in range(L):
+                        k = bits[e]
+                        k ^= (k >> 63) & _MAGNITUDE
+                        lo = k if k < lo else lo
+                one[0] = lo ^ ((lo >> 63) & _MAGNITUDE)
+                low = one_f[0]
                 if low >= r:
                     J[s, v] = j
                     M[s, v] = low - r
