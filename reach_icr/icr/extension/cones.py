@@ -11,8 +11,8 @@ from scipy.spatial import ConvexHull, QhullError
 
 from ... import defaults
 from ...geometry.closure import convex_hull
-from ...geometry.lp import solve_blocks
 from ...jit import frozen, numba_enabled
+from .highs import _lp_one
 
 
 @dataclass(frozen=True, eq=False)
@@ -200,70 +200,6 @@ def _pointed_direction(Y: np.ndarray, tol: float):
         return None
     d = x[:dd]
     return d / np.linalg.norm(d)
-
-
-def _lp_one(c, A, lhs, rhs, lb, ub):
-    """One dense LP ``min c . x`` s.t. ``lhs <= A x <= rhs`` (equal entries: equality rows),
-    ``lb <= x <= ub``: its optimal ``x`` or None. The model, options and acceptance of
-    ``scipy.optimize.linprog(method='highs')`` (what :func:`~reach_icr.geometry.lp.solve_blocks`
-    calls for one block: the same column-wise matrix of the nonzeros, presolve on, dual simplex,
-    and its check of the solution's residuals, ``10 sqrt(1e-9)``), so the same HiGHS run and the
-    same answer, without ``linprog``'s input parsing and sparse stacking (3-5 ms per call, most of a
-    call on these ``(k, 7)`` LPs). Falls back to ``solve_blocks`` where scipy's ``_highspy`` is absent."""
-    if _HIGHS is None:
-        eq = lhs == rhs
-        sol = solve_blocks(c, A_ub=[A[~eq]] if (~eq).any() else None, b_ub=rhs[~eq] if (~eq).any() else None,
-                           A_eq=[A[eq]] if eq.any() else None, b_eq=rhs[eq] if eq.any() else None,
-                           bounds=np.stack([lb, ub], axis=1))
-        return sol.x[0] if sol.solved[0] else None
-    h, inf = _HIGHS, _HIGHS.kHighsInf
-    At = np.asarray(A, float).T  # column-wise: per column its nonzero rows, ascending
-    nz = At != 0
-    lp = h.HighsLp()
-    lp.num_col_, lp.num_row_ = At.shape
-    lp.a_matrix_.num_col_, lp.a_matrix_.num_row_ = At.shape
-    lp.a_matrix_.format_ = h.MatrixFormat.kColwise
-    lp.col_cost_ = np.asarray(c, float)
-    lp.col_lower_, lp.col_upper_ = np.clip(lb, -inf, inf), np.clip(ub, -inf, inf)
-    lp.row_lower_, lp.row_upper_ = np.clip(lhs, -inf, inf), np.clip(rhs, -inf, inf)
-    lp.a_matrix_.start_ = np.r_[0, np.cumsum(nz.sum(axis=1))].astype(np.int32)
-    lp.a_matrix_.index_ = np.nonzero(nz)[1].astype(np.int32)
-    lp.a_matrix_.value_ = At[nz]
-    solver = h._Highs()
-    if solver.passOptions(_highs_options()) == h.HighsStatus.kError or solver.passModel(lp) == h.HighsStatus.kError:
-        return None
-    if solver.run() == h.HighsStatus.kError or solver.getModelStatus() != h.HighsModelStatus.kOptimal:
-        return None
-    sol = solver.getSolution()
-    x, row = np.array(sol.col_value), np.array(sol.row_value)
-    tol = np.sqrt(1e-9) * 10  # linprog's _check_result: bounds, inequality slack, equality residual
-    eq = lhs == rhs
-    bad = (x < lb - tol) | (x > ub + tol)
-    if bad.any() or np.isnan(x).any() or (rhs[~eq] - row[~eq] < -tol).any() or (np.abs(rhs[eq] - row[eq]) > tol).any():
-        return None
-    return x
-
-
-def _highs_options():
-    """The HiGHS options ``linprog(method='highs')`` sets (built once)."""
-    global _OPTIONS
-    if _OPTIONS is None:
-        h = _HIGHS
-        o = h.HighsOptions()
-        o.presolve = "on"
-        o.highs_debug_level = h.HighsDebugLevel.kHighsDebugLevelNone
-        o.log_to_console = False
-        o.output_flag = False
-        o.simplex_strategy = int(h.simplex_constants.SimplexStrategy.kSimplexStrategyDual)
-        _OPTIONS = o
-    return _OPTIONS
-
-
-try:  # scipy's own HiGHS binding (the one linprog calls); private, so optional
-    from scipy.optimize._highspy import _core as _HIGHS
-except ImportError:  # pragma: no cover
-    _HIGHS = None
-_OPTIONS = None
 
 
 def _pointed_cone(X, Y, B, dvec, tol) -> _Cone:

@@ -9,9 +9,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from ... import defaults
-from ...geometry.lp import solve_blocks
 from ...jit import frozen, numba_enabled
 from .cones import _origin_weights
+from .highs import solve_blocks
 
 #: Hull-case decisions of :class:`_HullGauge` keep this relative distance from the boundary
 #: (gauge ``1``); closer candidates go to the reference LP :func:`_lp_relint`.
