@@ -59,7 +59,7 @@ def _volume_and_center(vertices: np.ndarray, faces: np.ndarray) -> tuple[float, 
     """``(volume, centre of mass)`` of a closed mesh: what ``trimesh.Trimesh(vertices, faces).volume``
     and ``.center_mass`` give, the same floats (the same steps of ``trimesh.triangles.mass_properties``:
     its offset, cross products and integral rows), without the inertia's terms and trimesh's array
-    hashing (0.36 -> 0.1 s of CPU on 498k faces). ``tests/test_surface_sampling.py`` checks the
+    hashing (0.36 -> 0.1 s of CPU on 498k faces). ``tests/test_surface.py`` checks the
     equality bit for bit."""
     from trimesh.triangles import cross
 

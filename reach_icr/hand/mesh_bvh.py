@@ -25,6 +25,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ..errors import InvalidParameterError
+
 __all__ = ["LEAF", "MeshBVH", "box_hits_kernel", "sphere_hits_kernel", "warm_up"]
 
 #: Faces per leaf of the tree.
@@ -51,12 +53,16 @@ class MeshBVH:
 
     Args:
         vertices: ``(V, 3)`` float [m].
-        faces: ``(F, 3)`` int, at least one.
+        faces: ``(F, 3)`` int, at least one. Faces should not be slivers (``clean_mesh`` drops
+            those of doubled area under ``1e-14`` of the scale squared): the sphere test's
+            closest point on a triangle narrower than about ``1e-14`` m can read far off.
     """
 
     def __init__(self, vertices, faces):
         v = np.asarray(vertices, dtype=float)
         f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+        if len(f) == 0:
+            raise InvalidParameterError("MeshBVH needs at least one face; give the object's triangles")
         tri = v[f]
         order = np.argsort(_morton(tri[:, 0] + tri[:, 1] + tri[:, 2]), kind="stable")  # by centroid
         self.triangles = tri = np.ascontiguousarray(tri[order])
@@ -109,7 +115,11 @@ def _triangle_meets_box(t, h) -> bool:  # pragma: no cover - compiled
     n0 = e[0, 1] * e[1, 2] - e[0, 2] * e[1, 1]
     n1 = e[0, 2] * e[1, 0] - e[0, 0] * e[1, 2]
     n2 = e[0, 0] * e[1, 1] - e[0, 1] * e[1, 0]
-    if abs(n0 * t[0, 0] + n1 * t[0, 1] + n2 * t[0, 2]) > abs(n0) * h[0] + abs(n1) * h[1] + abs(n2) * h[2]:
+    rn = abs(n0) * h[0] + abs(n1) * h[1] + abs(n2) * h[2]
+    q0 = n0 * t[0, 0] + n1 * t[0, 1] + n2 * t[0, 2]  # all three corners: a collinear triangle's
+    q1 = n0 * t[1, 0] + n1 * t[1, 1] + n2 * t[1, 2]  # normal is rounding noise, and its corners
+    q2 = n0 * t[2, 0] + n1 * t[2, 1] + n2 * t[2, 2]  # project apart
+    if min(q0, q1, q2) > rn or max(q0, q1, q2) < -rn:
         return False
     for i in range(3):
         j, k = (i + 1) % 3, (i + 2) % 3

@@ -69,7 +69,8 @@ def triangles_meet_box(tri: np.ndarray, half: np.ndarray) -> np.ndarray:
     sep = (tri.min(axis=1) > half).any(axis=1) | (tri.max(axis=1) < -half).any(axis=1)
     edge = tri[:, [1, 2, 0]] - tri
     n = np.cross(edge[:, 0], edge[:, 1])
-    sep |= np.abs(np.einsum("ij,ij->i", n, tri[:, 0])) > np.abs(n) @ half
+    pn, rn = np.einsum("ij,ikj->ik", n, tri), np.abs(n) @ half  # all three corners: exact for collinear ones
+    sep |= (pn.min(axis=1) > rn) | (pn.max(axis=1) < -rn)
     for i in range(3):  # axis e_i x edge: zero on component i, (-e_k, e_j) on the other two (j, k)
         j, k = (i + 1) % 3, (i + 2) % 3
         for m in range(3):

@@ -14,12 +14,10 @@ evaluation cannot have:
   each facet tries first the wrench that reached it last.
 
 The accepted set does not depend on the visiting order: a point is tested at most once, its
-verdict depends on the point alone, and the region is the connected component of the seed in
-the accepted (and candidate) points. So the FIFO queue here and the reference's sorted waves
-give the same regions and the same count of tests (asserted in ``tests/test_growth_kernel.py``).
-
-The finger planes (facets touching finger ``i``, and per hull vertex of ``i`` its incident
-facets) are built here from the hull's incidence, as ``growth_reference.finger_planes`` does.
+verdict depends on the point alone, and the region is the seed's connected component in the
+accepted (and candidate) points. So the FIFO queue here and the reference's sorted waves give
+the same regions and tests (``tests/test_growth_kernel.py``). The finger planes are built here
+from the hull's incidence, as ``growth_reference.finger_planes`` does.
 """
 
 from __future__ import annotations
@@ -31,8 +29,9 @@ __all__ = ["TEST_CODES", "grow"]
 
 #: The block minimum is taken over the margins' bits as integers: ``k ^ ((k >> 63) & _MAGNITUDE)``
 #: orders the int64 bit patterns of finite doubles as the doubles (-0.0 just below +0.0, which
-#: compare equal), and an integer minimum vectorizes where a float one cannot without fastmath;
-#: ``_TOP`` is +inf's key (the minimum of no margins, as before).
+#: compare equal; margins are finite, as the surface model's points and normals are checked to
+#: be, and a NaN would order by its sign bit), and an integer minimum vectorizes where a float
+#: one cannot without fastmath; ``_TOP`` is +inf's key (the minimum of no margins, as before).
 _MAGNITUDE = np.int64(0x7FFFFFFFFFFFFFFF)
 _TOP = np.int64(0x7FF0000000000000)
 
