@@ -41,8 +41,7 @@ TEST_CODES = {"paper": 0, "vertex": 1}
 
 @numba.njit(cache=True, nogil=True)
 def _finger_planes(normals, incT, owner, finger):
-    """``AT (w, K)``: the facets touching ``finger`` (normals as columns; the ``paper`` test).
-    ``incT``: ``(k, F)`` incidence, one row per wrench."""
+    """``AT (w, K)``: the facets touching ``finger``, normals as columns (``incT``: ``(k, F)``)."""
     k, F = incT.shape
     w = normals.shape[1]
     touch = np.zeros(F, np.bool_)
