@@ -11,7 +11,7 @@ from reach_icr.geometry.objects import get_object
 from reach_icr.geometry.wrenches import primitive_wrenches
 from reach_icr.icr.extension import ExtensionResult, extend_icr
 from reach_icr.icr.extension.cones import _cone
-from reach_icr.icr.extension.gauge import _gauge_simplex, _lp_relint
+from reach_icr.icr.extension.gauge import _gauge_simplex, _gauge_simplex_numpy, _lp_relint
 from reach_icr.icr.regions import audit_regions, compute_icr, random_grasp
 
 
@@ -89,23 +89,20 @@ def test_lp_relint_against_direct():
 
 # --- API ------------------------------------------------------------------------------------
 def test_gauge_simplex_bounds_against_highs():
-    """The batched simplex's certified value and dual bound bracket HiGHS's gauge optimum."""
-    from scipy.optimize import linprog
+    """The batched simplex's certified value and dual bound bracket HiGHS's gauge optimum: the
+    one the extension calls (compiled when the kernels run) and the numpy reference, each."""
+    from kernel_cases import gauge_lp_value
 
     rng = np.random.default_rng(3)
     w, m, k = 6, 5, 40
     V = rng.normal(size=(k, w))
     V -= V.mean(axis=0)  # the origin inside CH(V)
     Wc = rng.normal(size=(25, m, w)) * rng.uniform(0.1, 2.0, size=(25, 1, 1))
-    g, lb = _gauge_simplex(Wc, V)
-    for b in range(len(Wc)):
-        A = np.zeros((w + 1, m + k))
-        A[:w, :m], A[:w, m:], A[w, :m] = Wc[b].T, V.T, 1.0
-        res = linprog(np.r_[np.zeros(m), np.ones(k)], A_eq=A, b_eq=np.r_[np.zeros(w), 1.0], bounds=(0, None),
-                      method="highs")
-        assert res.status == 0
-        assert lb[b] <= res.fun + 1e-9 and g[b] >= res.fun - 1e-9
-        assert np.isfinite(g[b]) and abs(g[b] - lb[b]) < 1e-7  # converged on these small problems
+    for g, lb in (_gauge_simplex(Wc, V), _gauge_simplex_numpy(Wc, V)):
+        for b in range(len(Wc)):
+            f = gauge_lp_value(Wc[b], V)
+            assert lb[b] <= f + 1e-9 and g[b] >= f - 1e-9
+            assert np.isfinite(g[b]) and abs(g[b] - lb[b]) < 1e-7  # converged on these small problems
 
 
 def test_bad_input(planar):

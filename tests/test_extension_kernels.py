@@ -65,7 +65,7 @@ def test_paper_extension_same_with_kernels(name, mu, fingers, start):
 def test_gauge_simplex_matches_numpy_and_highs():
     """The compiled gauge simplex brackets HiGHS's gauge optimum like the numpy form, and where both
     converge they agree (degenerate rows too: repeated wrenches, a candidate inside ``-CH(V)``)."""
-    from scipy.optimize import linprog
+    from kernel_cases import gauge_lp_value
 
     from reach_icr.icr.extension import gauge
 
@@ -78,15 +78,11 @@ def test_gauge_simplex_matches_numpy_and_highs():
     Wc[5] = -0.01 * V[:m]  # deep inside: gauge < 1
     jit.warm_up()
     g, lb = gauge._gauge_simplex(Wc, V)
-    with jit.reference_only():
-        g0, lb0 = gauge._gauge_simplex(Wc, V)
+    g0, lb0 = gauge._gauge_simplex_numpy(Wc, V)  # the reference itself, with or without the kernels
     for b in range(len(Wc)):
-        A = np.zeros((w + 1, m + k))
-        A[:w, :m], A[:w, m:], A[w, :m] = Wc[b].T, V.T, 1.0
-        res = linprog(np.r_[np.zeros(m), np.ones(k)], A_eq=A, b_eq=np.r_[np.zeros(w), 1.0], bounds=(0, None),
-                      method="highs")
-        assert res.status == 0
-        assert lb[b] <= res.fun + 1e-9 and g[b] >= res.fun - 1e-9
+        f = gauge_lp_value(Wc[b], V)
+        assert lb[b] <= f + 1e-9 and g[b] >= f - 1e-9
+        assert lb0[b] <= f + 1e-9 and g0[b] >= f - 1e-9
         if abs(g[b] - lb[b]) < 1e-9 and abs(g0[b] - lb0[b]) < 1e-9:
             assert abs(g[b] - g0[b]) < 1e-8
     assert np.isfinite(g).sum() >= 35 and g[5] < 1.0
@@ -105,7 +101,6 @@ def test_unique_rows_match_np_unique():
         A[rng.random(A.shape) < 0.05] = -0.0
         got, want = cones._unique_rows(A, 1e-9), cones._unique_rows_reference(A, 1e-9)
         assert got.shape == want.shape and np.array_equal(got, want), trial
-
 
 
 def test_unique_rows_shared_keys(monkeypatch):

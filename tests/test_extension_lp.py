@@ -9,6 +9,9 @@ from scipy.optimize import linprog
 from reach_icr.geometry import lp
 from reach_icr.icr.extension import cones, highs
 
+# without scipy's HiGHS module every path here is linprog itself: nothing to compare
+pytestmark = pytest.mark.skipif(highs._HIGHS is None, reason="scipy has no _highspy module here: no direct HiGHS path")
+
 
 def _linprog(c, A, lhs, rhs, lb, ub):
     eq = lhs == rhs

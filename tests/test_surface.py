@@ -203,12 +203,14 @@ def test_implausible_scale_warns_and_names_object_scale(size, word):
 def test_written_out_cross_and_norm_are_numpys_floats():
     """The sample's face normals and areas (hence its pool and points) do not change with the
     written-out cross product and norm."""
-    from reach_icr.geometry import sampling
+    from reach_icr.geometry import repair
 
-    tri = np.random.default_rng(8).normal(size=(400, 3, 3))
+    v = np.random.default_rng(8).normal(size=(1200, 3))
+    f = np.arange(1200).reshape(400, 3)
+    tri = v[f]
     c = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    np.testing.assert_array_equal(sampling._face_cross(tri), c)
-    np.testing.assert_array_equal(sampling._norm3(c), np.linalg.norm(c, axis=1))
+    np.testing.assert_array_equal(repair.face_cross(v, f), c)
+    np.testing.assert_array_equal(repair.row_norms(c), np.linalg.norm(c, axis=1))
 
 
 def test_mesh_center_is_trimeshs_center_of_mass_bit_for_bit():

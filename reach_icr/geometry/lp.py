@@ -80,6 +80,14 @@ def _take(x, b: int):
     return x[b : b + 1]
 
 
+def linprog_joint(cc, A_ub, b_ub, A_eq, b_eq, bounds, n_blocks: int, n: int):
+    """The joint solve of :func:`solve_blocks` through ``scipy.optimize.linprog`` (HiGHS):
+    ``(B * n,)`` optimum of the stacked blocks, or ``None`` when it did not solve."""
+    res = linprog(cc, A_ub=_stack(A_ub), b_ub=_rhs(b_ub, n_blocks), A_eq=_stack(A_eq), b_eq=_rhs(b_eq, n_blocks),
+                  bounds=_bounds(bounds, n_blocks, n), method="highs")
+    return np.asarray(res.x, float) if res.status == 0 else None
+
+
 def solve_blocks(
     c: np.ndarray,
     A_ub: Sequence | np.ndarray | None = None,
@@ -88,6 +96,7 @@ def solve_blocks(
     b_eq: Sequence | np.ndarray | None = None,
     bounds=(0, None),
     isolate: bool = True,
+    joint=linprog_joint,
 ) -> BlockSolution:
     """Solve ``B`` independent LP blocks of ``n`` variables each in one HiGHS call.
 
@@ -101,6 +110,9 @@ def solve_blocks(
             ``(B, n, 2)``.
         isolate: after a failed joint solve, re-solve the blocks one by one (the failure policy
             above); False leaves every block unsolved.
+        joint: the solve of the stacked blocks, ``joint(cc, A_ub, b_ub, A_eq, b_eq, bounds,
+            n_blocks, n) -> (B * n,) | None`` (:func:`linprog_joint`; the extension passes its
+            direct HiGHS call, :func:`reach_icr.icr.extension.highs.solve_blocks`).
 
     Returns:
         A :class:`BlockSolution`.
@@ -111,10 +123,9 @@ def solve_blocks(
     if n_blocks == 0:
         return BlockSolution(np.zeros((0, n)), np.zeros(0, bool), True)
     cc = np.tile(c, n_blocks) if c.ndim == 1 else c.reshape(-1)
-    res = linprog(cc, A_ub=_stack(A_ub), b_ub=_rhs(b_ub, n_blocks), A_eq=_stack(A_eq), b_eq=_rhs(b_eq, n_blocks),
-                  bounds=_bounds(bounds, n_blocks, n), method="highs")
-    if res.status == 0:
-        return BlockSolution(np.asarray(res.x, float).reshape(n_blocks, n), np.ones(n_blocks, bool), True)
+    xs = joint(cc, A_ub, b_ub, A_eq, b_eq, bounds, n_blocks, n)
+    if xs is not None:
+        return BlockSolution(xs.reshape(n_blocks, n), np.ones(n_blocks, bool), True)
     x = np.full((n_blocks, n), np.nan)
     solved = np.zeros(n_blocks, bool)
     if isolate and n_blocks > 1:
@@ -122,6 +133,6 @@ def solve_blocks(
         for b in range(n_blocks):
             one = solve_blocks(
                 c if c.ndim == 1 else c[b : b + 1], _take(A_ub, b), _take(b_ub, b), _take(A_eq, b), _take(b_eq, b),
-                np.asarray(bounds)[b : b + 1] if per_block_bounds else bounds, isolate=False)
+                np.asarray(bounds)[b : b + 1] if per_block_bounds else bounds, isolate=False, joint=joint)
             x[b], solved[b] = one.x[0], one.solved[0]
     return BlockSolution(x, solved, False)

@@ -89,15 +89,25 @@ def _validated(vertices, faces, name: str) -> tuple[np.ndarray, np.ndarray]:
     return v, f
 
 
-def _face_areas2(v: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """Twice each face's area: ``|np.cross(b - a, c - a)|``, the same floats, written out (no
-    (F, 3, 3) corner array)."""
+def face_cross(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """``(F, 3)``: ``np.cross(b - a, c - a)`` of the faces ``f`` of vertices ``v``, the same floats,
+    written out per component from the coordinate columns (no ``(F, 3, 3)`` corner array, none of
+    ``np.cross``'s axis moves and copies). Sampling's face normals and areas use it too."""
     vx, vy, vz = (np.ascontiguousarray(v[:, k]) for k in range(3))
     a, b, c = f[:, 0], f[:, 1], f[:, 2]
     ux, uy, uz = vx[b] - vx[a], vy[b] - vy[a], vz[b] - vz[a]
     wx, wy, wz = vx[c] - vx[a], vy[c] - vy[a], vz[c] - vz[a]
-    cx, cy, cz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
-    return np.sqrt(cx * cx + cy * cy + cz * cz)
+    return np.stack([uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx], axis=1)
+
+
+def row_norms(x: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(x, axis=1)`` of ``(F, 3)`` rows, the same floats (the squares summed in order)."""
+    return np.sqrt(x[:, 0] * x[:, 0] + x[:, 1] * x[:, 1] + x[:, 2] * x[:, 2])
+
+
+def _face_areas2(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Twice each face's area: ``|np.cross(b - a, c - a)|``, the same floats."""
+    return row_norms(face_cross(v, f))
 
 
 def _drop_degenerate(v: np.ndarray, f: np.ndarray, name: str, unique: np.ndarray | None = None) -> np.ndarray:

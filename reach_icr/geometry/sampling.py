@@ -55,6 +55,7 @@ from scipy.spatial import cKDTree
 
 from .. import defaults
 from ..errors import InvalidParameterError
+from .repair import face_cross, row_norms
 from .surface_model import csr_from_edges
 
 __all__ = ["SurfaceSample", "auto_spacing", "face_components", "sample_surface", "smooth_normals", "surface_graph"]
@@ -119,22 +120,6 @@ def auto_spacing(area: float, tip_radius: float | None = None) -> float:
         r = min(r, defaults.SURFACE_TIP_SPACING_FRACTION * float(tip_radius))
         r = max(r, math.sqrt(_MPS_DENSITY * area / defaults.SURFACE_MAX_AUTO_POINTS))
     return r
-
-
-def _face_cross(tri: np.ndarray) -> np.ndarray:
-    """``(F, 3)``: ``np.cross(b - a, c - a)`` of the triangles ``tri (F, 3, 3)``, the same floats,
-    written out per component (numpy's cross moves axes and copies: 0.05 against 0.02 s on 498k faces)."""
-    u, w = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    out = np.empty_like(u)
-    out[:, 0] = u[:, 1] * w[:, 2] - u[:, 2] * w[:, 1]
-    out[:, 1] = u[:, 2] * w[:, 0] - u[:, 0] * w[:, 2]
-    out[:, 2] = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
-    return out
-
-
-def _norm3(x: np.ndarray) -> np.ndarray:
-    """``np.linalg.norm(x, axis=1)`` of ``(F, 3)`` rows, the same floats (the squares summed in order)."""
-    return np.sqrt(x[:, 0] * x[:, 0] + x[:, 1] * x[:, 1] + x[:, 2] * x[:, 2])
 
 
 def _pool(tri: np.ndarray, count: int, rng, area2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -345,8 +330,8 @@ def sample_surface(vertices, faces, spacing: float, seed: int = defaults.SEED) -
     v = np.asarray(vertices, float)
     f = np.asarray(faces, np.int64)
     tri = v[f]
-    cross = _face_cross(tri)
-    area2 = _norm3(cross)
+    cross = face_cross(v, f)
+    area2 = row_norms(cross)
     area = 0.5 * float(area2.sum())
     r = float(spacing)
     if not (math.isfinite(r) and r > 0):

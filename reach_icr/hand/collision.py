@@ -13,7 +13,7 @@ extruded along ``z`` over ``|z| <= 10 rho``. Against a mesh of at least
 :class:`~reach_icr.hand.sphere_probe.SphereProbe` instead (the same answer, at a cost that does
 not grow with the face count, where FCL's grows with it); when the compiled kernels run,
 spheres and boxes are tested by :class:`~reach_icr.hand.mesh_bvh.MeshBVH` instead (the same
-answers; its tree builds in a sixth of the time FCL's takes, 0.4 s against 2.6 s of CPU on 498k
+answers; its tree builds in an eighth of the time FCL's takes, 0.4 s against 3.4 s of CPU on 498k
 faces, and needs no k-d tree). FCL's BVH of the object is built only if some other geometry (a
 cylinder, a mesh link) needs it.
 

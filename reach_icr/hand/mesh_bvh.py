@@ -2,7 +2,8 @@
 
 FCL decides whether a hand link's box meets the object from a BVH of the object's triangles, and
 building that BVH (python-fcl's ``BVHModel``, oriented boxes fitted to every node) is the one cost
-of a plan that grows with the face count: 2.6 s of CPU for the 498k-face ellipsoid, against 0.02
+of a plan that grows with the face count: 3.4 s of CPU for the 498k-face ellipsoid (2.6 s of it
+in ``endModel``), against 0.02
 s for its 4.9k-face twin. The hand's links cover the whole object over a plan (every part of a
 partition of the surface is reached by some link's box), so building it in parts, lazily, saves
 nothing.

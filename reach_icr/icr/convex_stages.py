@@ -276,8 +276,8 @@ def classify(S, m, r, vptr, vidx, tau, served, ws, certs, start, reach):
     cols, key = ws[1], ws[2]
     _, _, kill3, dead = certs
     V = vptr.shape[0] - 1
-    if _stage1(S, m, r, vptr, vidx, served, certs, start):
-        return ACCEPTED
+    if _stage1(S, m, r, vptr, vidx, served, certs, start):  # only with start == 0: screen hands over
+        return ACCEPTED                                      # at an unserved vertex start - 1
     for v in range(V):
         if not served[v]:
             k = _unreachable(reach, vidx, vptr[v], vptr[v + 1])
@@ -315,8 +315,9 @@ def screen(W, p, AT, B, acc, r, vptr, vidx, certs, served):
     facet's vertex unserved and unreached, or an earlier one); every vertex served by one wrench
     makes it ``ACCEPTED`` (stage 1). Per vertex the wrench that served it last (``cert[v]``) is
     tried first, each wrench first on the facet that ruled it out last (``kill1``), then on the
-    vertex's block ``B[v]`` in one pass. Written without calls, so that no array reference is
-    counted in the loop."""
+    vertex's block ``B[v]`` in one pass. The per-vertex loop is written without calls for 6D
+    wrenches, so that no array reference is counted there (``_dead`` runs once per point, and
+    other wrench spaces take ``_block``)."""
     cert, kill1, _, dead = certs
     m, w = W.shape[1], W.shape[2]
     if _dead(W, p, AT, r, dead):

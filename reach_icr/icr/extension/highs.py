@@ -122,32 +122,18 @@ def _bounds(bounds, n_blocks: int, n: int):
     return b[:, 0].copy(), b[:, 1].copy()
 
 
-def solve_blocks(c, A_ub=None, b_ub=None, A_eq=None, b_eq=None, bounds=(0, None),
-                 isolate: bool = True) -> BlockSolution:
-    """:func:`reach_icr.geometry.lp.solve_blocks` on the direct HiGHS call (same arguments, answers
-    and failure policy)."""
-    if _HIGHS is None:
-        return _lp.solve_blocks(c, A_ub, b_ub, A_eq, b_eq, bounds, isolate)
-    c = np.asarray(c, float)
-    n_blocks = len(A_eq if A_eq is not None else A_ub) if c.ndim == 1 else c.shape[0]
-    n = c.shape[-1]
-    if n_blocks == 0:
-        return BlockSolution(np.zeros((0, n)), np.zeros(0, bool), True)
-    cc = np.tile(c, n_blocks) if c.ndim == 1 else c.reshape(-1)
+def _joint(cc, A_ub, b_ub, A_eq, b_eq, bounds, n_blocks: int, n: int):
+    """The joint solve of :func:`reach_icr.geometry.lp.solve_blocks` on the direct HiGHS call."""
     ub_r, eq_r = _lp._rhs(b_ub, n_blocks), _lp._rhs(b_eq, n_blocks)
     rhs = np.concatenate([v for v in (ub_r, eq_r) if v is not None])
     lhs = np.concatenate([v for v in (None if ub_r is None else np.full(len(ub_r), -np.inf), eq_r) if v is not None])
     lb, ub = _bounds(bounds, n_blocks, n)
-    x = _run(cc, _block_csc(A_ub, A_eq, n_blocks), lhs, rhs, lb, ub)
-    if x is not None:
-        return BlockSolution(x.reshape(n_blocks, n), np.ones(n_blocks, bool), True)
-    x = np.full((n_blocks, n), np.nan)
-    solved = np.zeros(n_blocks, bool)
-    if isolate and n_blocks > 1:
-        per_block_bounds = not isinstance(bounds, tuple) and np.asarray(bounds).ndim == 3
-        for b in range(n_blocks):
-            one = solve_blocks(
-                c if c.ndim == 1 else c[b : b + 1], _lp._take(A_ub, b), _lp._take(b_ub, b), _lp._take(A_eq, b),
-                _lp._take(b_eq, b), np.asarray(bounds)[b : b + 1] if per_block_bounds else bounds, isolate=False)
-            x[b], solved[b] = one.x[0], one.solved[0]
-    return BlockSolution(x, solved, False)
+    return _run(cc, _block_csc(A_ub, A_eq, n_blocks), lhs, rhs, lb, ub)
+
+
+def solve_blocks(c, A_ub=None, b_ub=None, A_eq=None, b_eq=None, bounds=(0, None),
+                 isolate: bool = True) -> BlockSolution:
+    """:func:`reach_icr.geometry.lp.solve_blocks` with the joint solve on the direct HiGHS call
+    (same arguments, answers and failure policy; ``linprog`` where scipy lacks the module)."""
+    return _lp.solve_blocks(c, A_ub, b_ub, A_eq, b_eq, bounds, isolate,
+                            joint=_lp.linprog_joint if _HIGHS is None else _joint)
